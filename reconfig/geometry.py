@@ -1,0 +1,111 @@
+"""The scene's bodies as kernel models, and NumPy-in, NumPy-out host wrappers.
+
+The physics lives once, in ``kernels/``; this module only converts scene dataclasses
+into kernel pytrees (float64 on the host) and evaluates kernels for host code: the
+checker, the figures and the planner's set-up. Points and poses are in the world frame
+unless a name says otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels import planar_arm, planar_contact, planar_shapes
+from reconfig import scene as sc
+
+
+def object_shape(shape: sc.Disc | sc.Ellipse | sc.RoundedPolygon) -> planar_shapes.Shape:
+    """The kernel shape of a scene object's shape (object frame, float64)."""
+    if isinstance(shape, sc.Disc):
+        return planar_shapes.Disc(jnp.asarray(shape.radius, jnp.float64))
+    if isinstance(shape, sc.Ellipse):
+        a, b = shape.semi_axes
+        return planar_shapes.Ellipse(jnp.asarray(a, jnp.float64), jnp.asarray(b, jnp.float64))
+    if isinstance(shape, sc.RoundedPolygon):
+        return planar_shapes.rounded_polygon(
+            np.asarray(shape.vertices, np.float64), float(shape.corner_radius)
+        )
+    raise TypeError(f"unknown shape {type(shape).__name__}")
+
+
+def arm_model(agent: sc.PlanarArmSpec) -> planar_arm.PlanarArm:
+    """The kernel model of a planar arm (float64)."""
+    return planar_arm.planar_arm(
+        agent.base,
+        agent.links,
+        agent.joint_limits,
+        agent.tip_radius,
+        agent.link_radius,
+        dtype=jnp.float64,
+    )
+
+
+def obstacle_polygons(environment: sc.Environment) -> list[np.ndarray]:
+    """Each obstacle's vertices ``(V, 2)``, world frame, CCW."""
+    return [np.asarray(o.vertices, np.float64) for o in environment.obstacles]
+
+
+@dataclass(frozen=True)
+class MassProperties:
+    """Mass properties of a planar object of uniform density."""
+
+    mass: float
+    """kg."""
+    area: float
+    """m^2."""
+    com_object: np.ndarray
+    """(2,) centre of mass in the object frame, m (zero for a disc or an ellipse)."""
+    mean_distance: float
+    """Mean distance of the support area from the COM, m (limit surface, MODEL.md §5)."""
+
+
+def mass_properties(obj: sc.PlanarObject) -> MassProperties:
+    """Area, COM and limit-surface mean distance of the object."""
+    shape = object_shape(obj.shape)
+    return MassProperties(
+        mass=float(obj.mass),
+        area=float(planar_shapes.area(shape)),
+        com_object=np.asarray(planar_shapes.centroid(shape)),
+        mean_distance=float(planar_shapes.mean_distance_from_centroid(shape)),
+    )
+
+
+def com_world(T_world_object: np.ndarray, com_object: np.ndarray) -> np.ndarray:
+    """The COM in the world frame for object pose ``(x, y, theta)``."""
+    c, s = np.cos(T_world_object[2]), np.sin(T_world_object[2])
+    return np.asarray(T_world_object[:2]) + np.array([[c, -s], [s, c]]) @ com_object
+
+
+# ---------------------------------------------------------------- host evaluation
+
+
+@lru_cache(maxsize=64)
+def _jitted(function):
+    return jax.jit(function)
+
+
+def to_numpy(tree):
+    """A pytree of JAX arrays as NumPy arrays."""
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def evaluate(function, *args):
+    """``function(*args)`` jitted once per function (and argument structure), as NumPy."""
+    return to_numpy(_jitted(function)(*args))
+
+
+def contact_frame(T_world_object, shape: planar_shapes.Shape, u: float):
+    """World contact point, outward normal and tangent at boundary parameter ``u``."""
+    return evaluate(
+        planar_contact.contact_frame, jnp.asarray(T_world_object, jnp.float64), shape, u
+    )
+
+
+def forward_kinematics(arm: planar_arm.PlanarArm, q):
+    """Joint positions ``(L+1, 2)`` (base, joints, fingertip centre) and tip pose (3,)."""
+    return evaluate(planar_arm.forward_kinematics, arm, jnp.asarray(q, jnp.float64))
