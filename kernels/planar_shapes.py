@@ -267,7 +267,8 @@ def _ellipse_closest_point(a, b, p, iterations: int = 6):
     Works in the first quadrant on ``|p|`` and mirrors back; converges to near machine
     precision in a handful of iterations for points inside and outside.
     """
-    px, py = jnp.abs(p[0]), jnp.abs(p[1])
+    dtype = jnp.result_type(p, a, float)
+    px, py = jnp.abs(p[0]).astype(dtype), jnp.abs(p[1]).astype(dtype)
     tx = jnp.full_like(px, 0.7071067811865476)
     ty = tx
     for _ in range(iterations):
@@ -277,9 +278,10 @@ def _ellipse_closest_point(a, b, p, iterations: int = 6):
         rx, ry = x - ex, y - ey
         qx, qy = px - ex, py - ey
         q = jnp.hypot(qx, qy)
-        # q = 0 only at a circle's centre, where every boundary point is closest: keep the
-        # current estimate there instead of dividing by zero.
-        degenerate = q <= _tiny(q)
+        # q = 0 only at a circle's centre (or exactly on the evolute), where every
+        # candidate is as close: keep the current estimate instead of dividing by ~0.
+        # The threshold is relative: compiled code rounds a*a - b*b to ~1e-19, not 0.
+        degenerate = q <= jnp.finfo(jnp.result_type(q)).eps * (a + b)
         ratio = jnp.hypot(rx, ry) / jnp.where(degenerate, 1.0, q)
         new_tx = jnp.clip((qx * ratio + ex) / a, 0.0, 1.0)
         new_ty = jnp.clip((qy * ratio + ey) / b, 0.0, 1.0)

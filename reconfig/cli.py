@@ -8,6 +8,7 @@ exits with status 1.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -93,9 +94,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def enable_compilation_cache() -> None:
+    """Keep compiled kernels between runs (JAX's persistent cache), so a second command
+    on a scene of the same shape skips compilation. ``RECONFIG_CACHE_DIR`` names the
+    folder (default ``~/.cache/reconfig/jax``); ``RECONFIG_CACHE_DIR=off`` disables it."""
+    import jax
+
+    folder = os.environ.get("RECONFIG_CACHE_DIR") or str(Path.home() / ".cache/reconfig/jax")
+    if folder.lower() == "off":
+        return
+    jax.config.update("jax_compilation_cache_dir", folder)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.05)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    enable_compilation_cache()
     try:
         return args.run(args)
     except ReconfigError as error:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+import jax
 import numpy as np
 import proxsuite
 import qpsolvers
@@ -86,12 +87,14 @@ def check_forces(G, w_ext, forces, mu, modes, slip_signs, f_min, f_max):
     """``(equilibrium_residual, worst friction/bound violation)`` of given forces."""
     forces = np.asarray(forces, np.float64).reshape(-1, 2)
     equilibrium = float(np.linalg.norm(G @ forces.reshape(-1) + w_ext))
-    worst = 0.0
-    for i, f in enumerate(forces):
-        law = planar_contact.friction_violation(f, mu[i], modes[i], slip_signs[i])
-        bounds = max(f_min + f[1], -f[1] - f_max, 0.0)
-        worst = max(worst, float(law), bounds)
-    return equilibrium, worst
+    law = _FRICTION_VIOLATIONS(
+        forces, np.asarray(mu, np.float64), np.asarray(modes), np.asarray(slip_signs, np.float64)
+    )
+    bounds = np.maximum(np.maximum(f_min + forces[:, 1], -forces[:, 1] - f_max), 0.0)
+    return equilibrium, float(max(np.max(np.asarray(law)), np.max(bounds), 0.0))
+
+
+_FRICTION_VIOLATIONS = jax.jit(jax.vmap(planar_contact.friction_violation))
 
 
 class ContactForceQP:

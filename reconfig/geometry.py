@@ -18,6 +18,23 @@ import numpy as np
 from kernels import planar_arm, planar_contact, planar_shapes
 from reconfig import scene as sc
 
+# ---------------------------------------------------------------- host evaluation
+
+
+@lru_cache(maxsize=64)
+def _jitted(function):
+    return jax.jit(function)
+
+
+def to_numpy(tree):
+    """A pytree of JAX arrays as NumPy arrays."""
+    return jax.tree_util.tree_map(np.asarray, tree)
+
+
+def evaluate(function, *args):
+    """``function(*args)`` jitted once per function (and argument structure), as NumPy."""
+    return to_numpy(_jitted(function)(*args))
+
 
 def object_shape(shape: sc.Disc | sc.Ellipse | sc.RoundedPolygon) -> planar_shapes.Shape:
     """The kernel shape of a scene object's shape (object frame, float64)."""
@@ -64,39 +81,24 @@ class MassProperties:
     """Mean distance of the support area from the COM, m (limit surface, MODEL.md §5)."""
 
 
+def _shape_moments(shape: planar_shapes.Shape):
+    return (
+        planar_shapes.area(shape),
+        planar_shapes.centroid(shape),
+        planar_shapes.mean_distance_from_centroid(shape),
+    )
+
+
 def mass_properties(obj: sc.PlanarObject) -> MassProperties:
     """Area, COM and limit-surface mean distance of the object."""
-    shape = object_shape(obj.shape)
-    return MassProperties(
-        mass=float(obj.mass),
-        area=float(planar_shapes.area(shape)),
-        com_object=np.asarray(planar_shapes.centroid(shape)),
-        mean_distance=float(planar_shapes.mean_distance_from_centroid(shape)),
-    )
+    area, com, mean_distance = evaluate(_shape_moments, object_shape(obj.shape))
+    return MassProperties(float(obj.mass), float(area), com, float(mean_distance))
 
 
 def com_world(T_world_object: np.ndarray, com_object: np.ndarray) -> np.ndarray:
     """The COM in the world frame for object pose ``(x, y, theta)``."""
     c, s = np.cos(T_world_object[2]), np.sin(T_world_object[2])
     return np.asarray(T_world_object[:2]) + np.array([[c, -s], [s, c]]) @ com_object
-
-
-# ---------------------------------------------------------------- host evaluation
-
-
-@lru_cache(maxsize=64)
-def _jitted(function):
-    return jax.jit(function)
-
-
-def to_numpy(tree):
-    """A pytree of JAX arrays as NumPy arrays."""
-    return jax.tree_util.tree_map(np.asarray, tree)
-
-
-def evaluate(function, *args):
-    """``function(*args)`` jitted once per function (and argument structure), as NumPy."""
-    return to_numpy(_jitted(function)(*args))
 
 
 def contact_frame(T_world_object, shape: planar_shapes.Shape, u: float):

@@ -19,6 +19,7 @@ from reconfig import scene as sc
 from reconfig.errors import SceneError
 from reconfig.placement import AgentPlacement, place_agents
 
+FRICTION_MARGINS = jax.vmap(planar_contact.friction_margin)
 SHAPE_NAMES = {sc.Disc: "disc", sc.Ellipse: "ellipse", sc.RoundedPolygon: "rounded polygon"}
 
 
@@ -86,7 +87,7 @@ def _initial_twist(scene: sc.Scene, com_object: np.ndarray) -> np.ndarray:
     goal[2] = scene.object.start[2] + float(se2.wrap_angle(goal[2] - scene.object.start[2]))
     goal = jnp.asarray(goal)
     h = 1e-6
-    poses = [np.asarray(se2.interpolate(start, goal, f)) for f in (0.0, h)]
+    poses = [geometry.evaluate(se2.interpolate, start, goal, f) for f in (0.0, h)]
     coms = [geometry.com_world(p, com_object) for p in poses]
     return np.concatenate([(coms[1] - coms[0]) / h, [(poses[1][2] - poses[0][2]) / h]])
 
@@ -97,20 +98,22 @@ def holding_wrenches(scene: sc.Scene, mass: geometry.MassProperties):
     Always gravity (zero on a table); with support friction, also the table's friction
     on the object as it starts moving toward the goal (MODEL.md §5).
     """
-    gravity = np.asarray(
-        planar_contact.gravity_wrench(
-            jnp.asarray(mass.mass), jnp.asarray(scene.environment.gravity, jnp.float64)
-        )
+    gravity = geometry.evaluate(
+        planar_contact.gravity_wrench,
+        jnp.asarray(mass.mass),
+        jnp.asarray(scene.environment.gravity, jnp.float64),
     )
     wrenches = [("at rest", gravity)]
     mu_support = scene.environment.support_friction
     start, goal = np.asarray(scene.object.start), np.asarray(scene.object.goal)
     if mu_support > 0 and not np.allclose(start, goal):
         twist = _initial_twist(scene, mass.com_object)
-        table = np.asarray(
-            planar_contact.support_friction_wrench(
-                jnp.asarray(twist), mass.mass, mu_support, mass.mean_distance
-            )
+        table = geometry.evaluate(
+            planar_contact.support_friction_wrench,
+            jnp.asarray(twist),
+            mass.mass,
+            mu_support,
+            mass.mean_distance,
         )
         wrenches.append(("starting toward the goal (table friction)", gravity + table))
     return wrenches
@@ -173,7 +176,7 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
     com = geometry.com_world(start, mass.com_object)
     points = np.stack([p.contact_point for p in placements]) - com
     normals = np.stack([p.normal for p in placements])
-    G = np.asarray(planar_contact.grasp_matrix(jnp.asarray(points), jnp.asarray(normals)))
+    G = geometry.evaluate(planar_contact.grasp_matrix, jnp.asarray(points), jnp.asarray(normals))
     mu = np.array([a.friction for a in scene.agents])
     n = len(scene.agents)
     modes = np.full(n, planar_contact.FIXED)
@@ -241,10 +244,7 @@ def format_report(report: GraspReport) -> str:
         if s.solved:
             normals = ", ".join(f"{-fn:.3f}" for fn in s.forces[:, 1])
             mu = np.array([a.friction for a in scene.agents])
-            margins = [
-                float(planar_contact.friction_margin(fi, m))
-                for fi, m in zip(s.forces, mu, strict=True)
-            ]
+            margins = geometry.evaluate(FRICTION_MARGINS, jnp.asarray(s.forces), jnp.asarray(mu))
             lines.append(
                 f"  holding {h.label} (w_ext [{w}]): normal forces [{normals}] N, "
                 f"smallest friction margin {max(min(margins), 0.0):.3f} N, "

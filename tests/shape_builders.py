@@ -7,20 +7,9 @@ import numpy as np
 from hypothesis import strategies as st
 
 from kernels import planar_shapes as shapes
+from reconfig.scene import max_corner_radius
 
-
-def max_corner_radius(vertices: np.ndarray) -> float:
-    """Largest fillet radius a convex CCW polygon admits (each edge keeps length >= 0)."""
-    d_in = vertices - np.roll(vertices, 1, axis=0)
-    lengths_in = np.linalg.norm(d_in, axis=1)
-    d_in = d_in / lengths_in[:, None]
-    d_out = np.roll(d_in, -1, axis=0)
-    turn = np.arctan2(
-        d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0], np.sum(d_in * d_out, axis=1)
-    )
-    take = np.tan(0.5 * turn)  # per unit radius
-    edge_length = np.roll(lengths_in, -1)  # edge i runs from vertex i to i + 1
-    return float(np.min(edge_length / (take + np.roll(take, -1))))
+__all__ = ["max_corner_radius", "regular_polygon", "convex_polygons", "planar_shapes"]
 
 
 def regular_polygon(n: int, circumradius: float, phase: float = 0.0) -> np.ndarray:

@@ -257,3 +257,12 @@ def test_turning_angle_is_the_unwrapped_normal_angle(shape, fraction, pick):
     # One full turn of the boundary parameter turns the normal by exactly 2 pi.
     period = float(shapes.parameter_period(shape))
     assert float(turning_angle(shape, u + period)) - psi == pytest.approx(2 * np.pi, abs=1e-9)
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_circular_ellipse_centre_is_a_radius_deep(dtype):
+    """At a circle's centre every boundary point is closest; compiled code must not
+    collapse the closest point onto the centre (a*a - b*b rounds to ~1e-19 under jit)."""
+    circle = shapes.Ellipse(jnp.asarray(0.0275, dtype), jnp.asarray(0.0275, dtype))
+    depth = float(signed_distance(circle, jnp.zeros(2, dtype)))
+    assert depth == pytest.approx(-0.0275, rel=1e-6)
