@@ -126,6 +126,21 @@ def link_segments(arm: PlanarArm, q: Array) -> Array:
     return jnp.stack([joints[:-1], joints[1:]], axis=1)
 
 
+def clearance_segments(arm: PlanarArm, q: Array) -> Array:
+    """(L, 2, 2) link capsule axes for collision checks against the grasped object.
+
+    The last link's end inside the fingertip disc is covered by the fingertip, which
+    touches the object by design: that part is dropped, so a link's clearance measures
+    how close the arm comes to the object elsewhere than at the contact.
+    """
+    segments = link_segments(arm, q)
+    last = segments[-1]
+    direction = last[1] - last[0]
+    length = _safe_norm(direction)
+    keep = jnp.maximum(length - arm.tip_radius, 0.0) / jnp.maximum(length, 1e-12)
+    return segments.at[-1, 1].set(last[0] + keep * direction)
+
+
 def reach_bounds(arm: PlanarArm) -> tuple[Array, Array]:
     """``(r_min, r_max)``, m: the fingertip centre's distance range from the base origin.
 

@@ -15,8 +15,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import planar_arm, planar_contact, planar_shapes
+from kernels import planar_arm, planar_contact, planar_rollout, planar_shapes
 from reconfig import scene as sc
+from reconfig.errors import ReconfigError
 
 # ---------------------------------------------------------------- host evaluation
 
@@ -111,3 +112,39 @@ def contact_frame(T_world_object, shape: planar_shapes.Shape, u: float):
 def forward_kinematics(arm: planar_arm.PlanarArm, q):
     """Joint positions ``(L+1, 2)`` (base, joints, fingertip centre) and tip pose (3,)."""
     return evaluate(planar_arm.forward_kinematics, arm, jnp.asarray(q, jnp.float64))
+
+
+def stacked_arms(agents) -> planar_arm.PlanarArm:
+    """The agents' arm models stacked along a leading agent axis (for the rollout).
+
+    The rollout needs one link count for every agent; a scene mixing link counts gets a
+    clear error naming them.
+    """
+    counts = sorted({len(a.links) for a in agents})
+    if len(counts) != 1:
+        raise ReconfigError(
+            f"agents have different numbers of links {counts}; the planner needs one link "
+            "count for every agent"
+        )
+    models = [arm_model(a) for a in agents]
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *models)
+
+
+def segment(scene: sc.Scene, T_start, T_end) -> planar_rollout.Segment:
+    """The rollout's fixed data for the object moving from ``T_start`` to ``T_end``."""
+    polygons = obstacle_polygons(scene.environment)
+    if polygons:
+        most = max(len(v) for v in polygons)
+        # Pad each polygon to a common vertex count by repeating its last vertex (a
+        # zero-length edge changes no distance).
+        padded = [np.concatenate([v, np.repeat(v[-1:], most - len(v), axis=0)]) for v in polygons]
+        obstacles = jnp.asarray(np.stack(padded))
+    else:
+        obstacles = jnp.zeros((0, 3, 2))
+    return planar_rollout.Segment(
+        object_shape(scene.object.shape),
+        jnp.asarray(T_start, jnp.float64),
+        jnp.asarray(T_end, jnp.float64),
+        stacked_arms(scene.agents),
+        obstacles,
+    )

@@ -82,14 +82,7 @@ def _score(arm, q, centre, shape, T_world_object, obstacles):
     reach = jnp.linalg.norm(joints[-1] - centre)
     excess = jnp.max(planar_arm.joint_limit_excess(arm, q))
     margin = jnp.min(planar_arm.joint_limit_margin(arm, q))
-    segments = planar_arm.link_segments(arm, q)
-    # The end of the last link inside the fingertip disc is covered by the fingertip,
-    # which touches the object by design: measure only the part outside it.
-    last = segments[-1]
-    direction = last[1] - last[0]
-    length = jnp.linalg.norm(direction)
-    keep = jnp.maximum(length - arm.tip_radius, 0.0) / jnp.maximum(length, 1e-12)
-    segments = segments.at[-1, 1].set(last[0] + keep * direction)
+    segments = planar_arm.clearance_segments(arm, q)
     to_object = jax.vmap(
         lambda seg: planar_collision.capsule_shape_distance(
             shape, T_world_object, seg[0], seg[1], arm.link_radius

@@ -482,3 +482,17 @@ def test_float32_inputs_stay_float32():
     q_solved, residual = jax.jit(pa.inverse_kinematics_3r)(arm, target, q)
     assert float(residual) < 1e-5
     np.testing.assert_allclose(q_solved, q, atol=1e-4)
+
+
+def test_clearance_segments_drop_the_part_inside_the_fingertip():
+    arm = pa.planar_arm([0.1, 0.2, 0.3], [0.15, 0.12, 0.04], [[-3, 3]] * 3, 0.012, 0.008)
+    q = jnp.asarray([0.3, -0.5, 0.9])
+    full = np.asarray(pa.link_segments(arm, q))
+    clear = np.asarray(pa.clearance_segments(arm, q))
+    np.testing.assert_allclose(clear[:-1], full[:-1])
+    np.testing.assert_allclose(clear[-1, 0], full[-1, 0])
+    # The last axis now ends on the fingertip circle, along the last link.
+    end_to_centre = full[-1, 1] - clear[-1, 1]
+    assert np.linalg.norm(end_to_centre) == pytest.approx(0.012)
+    link = full[-1, 1] - full[-1, 0]
+    assert abs(link[0] * end_to_centre[1] - link[1] * end_to_centre[0]) < 1e-12
