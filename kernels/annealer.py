@@ -1,0 +1,137 @@
+"""Simulated annealing over relative velocity matrices, one chain (MODEL.md §7).
+
+A chain holds a candidate ``X`` (n, K), its modes (n, K), its energy and the NNLS
+weights that warm-start its force checks. A proposal perturbs one agent's block of
+``width`` consecutive steps with Gaussian noise and, with probability
+``flip_probability`` per entry of the block, redraws the mode; Metropolis accepts it
+with probability ``min(1, exp(-dE / T))``. ``anneal`` runs a fixed number of iterations
+(one ``lax.scan``) at the given temperatures and records the energy after each.
+
+The energy is any function ``energy(X, modes, lambda_start) -> (energy, lambda)``; the
+driver closes it over the segment and batches chains with ``vmap``. Shapes and loop
+counts are static; temperatures, scales and probabilities are traced.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+MODES = 3  # fixed, roll, slide
+
+
+class Chain(NamedTuple):
+    """One annealing chain's state."""
+
+    X: Array  # (n, K) contact advances per step, m
+    modes: Array  # (n, K) int
+    energy: Array  # ()
+    lam: Array  # (2n,) NNLS weights of the first step, to warm-start
+    best_X: Array  # (n, K) best candidate seen
+    best_modes: Array  # (n, K)
+    best_energy: Array  # ()
+    accepted: Array  # () number of accepted proposals
+
+
+Energy = Callable[[Array, Array, Array], tuple[Array, Array]]
+
+
+def start_chain(energy: Energy, X: Array, modes: Array, lam: Array) -> Chain:
+    """A chain at ``(X, modes)`` with its energy evaluated."""
+    e, lam = energy(X, modes, lam)
+    return Chain(X, modes, e, lam, X, modes, e, jnp.zeros((), jnp.int32))
+
+
+def propose(
+    key: Array, X: Array, modes: Array, scale: Array, flip_probability: Array, width: int
+) -> tuple[Array, Array]:
+    """Perturb one random agent's block of ``width`` consecutive steps."""
+    n, K = X.shape
+    k_agent, k_start, k_noise, k_flip, k_mode = jax.random.split(key, 5)
+    agent = jax.random.randint(k_agent, (), 0, n)
+    first = jax.random.randint(k_start, (), 0, max(K - width, 0) + 1)
+    steps = jnp.arange(K)
+    block = (
+        (jnp.arange(n)[:, None] == agent) & (steps[None] >= first) & (steps[None] < first + width)
+    )
+    noise = scale * jax.random.normal(k_noise, X.shape, X.dtype)
+    X_new = jnp.where(block, X + noise, X)
+    flip = block & (jax.random.uniform(k_flip, modes.shape) < flip_probability)
+    new_modes = jnp.where(flip, jax.random.randint(k_mode, modes.shape, 0, MODES), modes)
+    return X_new, new_modes
+
+
+def anneal(
+    energy: Energy,
+    chain: Chain,
+    key: Array,
+    temperatures: Array,
+    scales: Array,
+    flip_probability: Array,
+    width: int = 2,
+) -> tuple[Chain, Array]:
+    """Run ``len(temperatures)`` Metropolis iterations; returns the chain and its energy
+    after each iteration (the trace)."""
+
+    def step(chain: Chain, inputs):
+        key, T, scale = inputs
+        k_propose, k_accept = jax.random.split(key)
+        X_new, modes_new = propose(k_propose, chain.X, chain.modes, scale, flip_probability, width)
+        e_new, lam_new = energy(X_new, modes_new, chain.lam)
+        # A NaN or infinite energy is never accepted.
+        finite = jnp.isfinite(e_new)
+        log_u = jnp.log(jax.random.uniform(k_accept, (), chain.energy.dtype))
+        accept = finite & (log_u * T < chain.energy - e_new)
+        X = jnp.where(accept, X_new, chain.X)
+        modes = jnp.where(accept, modes_new, chain.modes)
+        e = jnp.where(accept, e_new, chain.energy)
+        lam = jnp.where(accept, lam_new, chain.lam)
+        better = e < chain.best_energy
+        chain = Chain(
+            X,
+            modes,
+            e,
+            lam,
+            jnp.where(better, X, chain.best_X),
+            jnp.where(better, modes, chain.best_modes),
+            jnp.where(better, e, chain.best_energy),
+            chain.accepted + accept.astype(jnp.int32),
+        )
+        return chain, e
+
+    keys = jax.random.split(key, temperatures.shape[0])
+    return jax.lax.scan(step, chain, (keys, temperatures, scales))
+
+
+def geometric_temperatures(T0: Array, final_ratio: Array, iterations: int) -> Array:
+    """(iterations,) temperatures falling geometrically from ``T0`` to ``T0 * final_ratio``."""
+    fraction = jnp.arange(iterations, dtype=jnp.result_type(T0)) / max(iterations - 1, 1)
+    return T0 * final_ratio**fraction
+
+
+def initial_temperature(
+    energy: Energy,
+    chain: Chain,
+    key: Array,
+    scale: Array,
+    flip_probability: Array,
+    samples: int = 32,
+    acceptance: float = 0.8,
+    width: int = 2,
+) -> Array:
+    """``T_0`` that accepts ``acceptance`` of the uphill moves seen from the start:
+    ``-mean(uphill dE) / ln(acceptance)`` over ``samples`` proposals."""
+
+    def delta(k):
+        X, modes = propose(k, chain.X, chain.modes, scale, flip_probability, width)
+        e, _ = energy(X, modes, chain.lam)
+        return e - chain.energy
+
+    d = jax.vmap(delta)(jax.random.split(key, samples))
+    uphill = jnp.isfinite(d) & (d > 0)
+    mean_uphill = jnp.sum(jnp.where(uphill, d, 0.0)) / jnp.maximum(jnp.sum(uphill), 1)
+    return jnp.maximum(mean_uphill, jnp.finfo(d.dtype).tiny) / -jnp.log(acceptance)
