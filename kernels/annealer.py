@@ -135,3 +135,59 @@ def initial_temperature(
     uphill = jnp.isfinite(d) & (d > 0)
     mean_uphill = jnp.sum(jnp.where(uphill, d, 0.0)) / jnp.maximum(jnp.sum(uphill), 1)
     return jnp.maximum(mean_uphill, jnp.finfo(d.dtype).tiny) / -jnp.log(acceptance)
+
+
+def replica_exchange(chains: Chain, temperatures: Array, key: Array, offset: int) -> Chain:
+    """Parallel tempering's swap move over a batch of chains (leading axis ``R``) that run
+    at ``temperatures`` (R,), sorted. Pairs ``(i, i + 1)`` for ``i = offset, offset + 2, ...``
+    swap their states with probability ``min(1, exp((E_i - E_j)(1/T_i - 1/T_j)))``, which
+    keeps every replica's Boltzmann distribution stationary; alternate ``offset`` 0 and 1.
+    The best-so-far fields stay with their chain."""
+    R = temperatures.shape[0]
+    index = jnp.arange(R)
+    is_left = ((index - offset) % 2 == 0) & (index + 1 < R)
+    partner = jnp.where(
+        is_left, index + 1, jnp.where(((index - offset) % 2 == 1) & (index >= 1), index - 1, index)
+    )
+    beta = 1.0 / temperatures
+    log_ratio = (chains.energy - chains.energy[partner]) * (beta - beta[partner])
+    u = jax.random.uniform(key, (R,), chains.energy.dtype)
+    # One decision per pair, made by its left member and shared with the right one.
+    left = jnp.where(is_left, index, partner)
+    swap = (jnp.log(u[left]) < log_ratio[left]) & (partner != index)
+    swap = swap & jnp.isfinite(chains.energy[partner])
+    source = jnp.where(swap, partner, index)
+
+    def take(field):
+        return field[source]
+
+    return chains._replace(
+        X=take(chains.X),
+        modes=take(chains.modes),
+        energy=take(chains.energy),
+        lam=take(chains.lam),
+    )
+
+
+def random_selection(
+    energy: Energy,
+    key: Array,
+    shape: tuple[int, int],
+    draws: int,
+    scale: Array,
+    lam: Array,
+) -> tuple[Array, Array, Array, Array]:
+    """The prior art's baseline: the best of ``draws`` random candidates (``X`` Gaussian of
+    standard deviation ``scale``, modes uniform). Returns ``(X, modes, energy, energies)``."""
+    k_x, k_m = jax.random.split(key)
+    X = scale * jax.random.normal(k_x, (draws, *shape), jnp.result_type(scale, float))
+    modes = jax.random.randint(k_m, (draws, *shape), 0, MODES)
+
+    def one(_, inputs):
+        x, m = inputs
+        e, _ = energy(x, m, lam)
+        return None, jnp.where(jnp.isfinite(e), e, jnp.inf)
+
+    _, energies = jax.lax.scan(one, None, (X, modes))
+    best = jnp.argmin(energies)
+    return X[best], modes[best], energies[best], energies

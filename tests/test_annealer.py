@@ -6,6 +6,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from kernels import annealer
 
@@ -142,3 +143,65 @@ def test_anneals_the_planar_energy_of_a_shipped_scene():
     finals, traces = jax.jit(jax.vmap(one))(jax.random.split(jax.random.key(0), 4))
     assert np.all(np.isfinite(np.asarray(traces)))
     assert np.all(np.asarray(finals.best_energy) <= start + 1e-12)
+
+
+def test_replica_exchange_keeps_each_temperature_boltzmann():
+    """Three replicas at different temperatures over mode-only energies, with Metropolis
+    moves and swaps alternating: each replica's mode frequencies are its own Boltzmann
+    distribution (a wrong swap rule biases them)."""
+    levels = jnp.asarray([0.0, 0.5, 1.2])
+
+    def energy(X, modes, lam):
+        return levels[modes[0, 0]], lam
+
+    temperatures = jnp.asarray([0.3, 0.7, 1.5])
+    start = annealer.start_chain(energy, jnp.zeros((1, 1)), jnp.zeros((1, 1), int), jnp.zeros(2))
+    chains = jax.tree_util.tree_map(lambda x: jnp.stack([x] * 3), start)
+
+    def sweep(chains, inputs):
+        key, it = inputs
+        k_move, k_swap = jax.random.split(key)
+        moved, _ = jax.vmap(
+            lambda c, k, T: annealer.anneal(energy, c, k, T[None], jnp.zeros(1), 1.0, width=1)
+        )(chains, jax.random.split(k_move, 3), temperatures)
+        swapped = annealer.replica_exchange(moved, temperatures, k_swap, it % 2)
+        return swapped, swapped.modes[:, 0, 0]
+
+    iterations = 30_000
+    keys = jax.random.split(jax.random.key(8), iterations)
+    _, modes = jax.jit(lambda c: jax.lax.scan(sweep, c, (keys, jnp.arange(iterations))))(chains)
+    modes = np.asarray(modes)
+    for r, T in enumerate(np.asarray(temperatures)):
+        expected = np.exp(-np.asarray(levels) / T)
+        counts = np.bincount(modes[:, r], minlength=3) / iterations
+        np.testing.assert_allclose(counts, expected / expected.sum(), atol=0.02)
+
+
+def test_replica_exchange_swaps_states_between_neighbours_only():
+    levels = jnp.asarray([0.0, 0.5, 1.2])
+    chains = annealer.Chain(
+        X=jnp.arange(4.0).reshape(4, 1, 1),
+        modes=jnp.asarray([2, 1, 0, 2]).reshape(4, 1, 1),
+        energy=levels[jnp.asarray([2, 1, 0, 2])],
+        lam=jnp.zeros((4, 2)),
+        best_X=jnp.zeros((4, 1, 1)),
+        best_modes=jnp.zeros((4, 1, 1), int),
+        best_energy=jnp.zeros(4),
+        accepted=jnp.zeros(4, jnp.int32),
+    )
+    # Infinitely cold left replica, hot right one: a lower energy on the right always
+    # moves left; the pairing with offset 1 leaves replica 0 and 3 alone.
+    temperatures = jnp.asarray([1e-6, 1.0, 2.0, 4.0])
+    swapped = annealer.replica_exchange(chains, temperatures, jax.random.key(0), 1)
+    np.testing.assert_array_equal(np.asarray(swapped.X).ravel(), [0.0, 2.0, 1.0, 3.0])
+    np.testing.assert_array_equal(swapped.best_energy, chains.best_energy)
+
+
+def test_random_selection_returns_the_best_draw():
+    X, modes, best, energies = jax.jit(
+        partial(annealer.random_selection, toy_energy, shape=(2, 4), draws=500)
+    )(jax.random.key(1), scale=jnp.asarray(0.03), lam=jnp.zeros(4))
+    assert float(best) == float(jnp.min(energies))
+    # Eager and jitted float32 sums may differ in the last bit.
+    assert float(toy_energy(X, modes, None)[0]) == pytest.approx(float(best), rel=1e-6)
+    assert energies.shape == (500,)
