@@ -61,7 +61,8 @@ def propose(
     noise = scale * jax.random.normal(k_noise, X.shape, X.dtype)
     X_new = jnp.where(block, X + noise, X)
     flip = block & (jax.random.uniform(k_flip, modes.shape) < flip_probability)
-    new_modes = jnp.where(flip, jax.random.randint(k_mode, modes.shape, 0, MODES), modes)
+    redrawn = jax.random.randint(k_mode, modes.shape, 0, MODES, dtype=modes.dtype)
+    new_modes = jnp.where(flip, redrawn, modes)
     return X_new, new_modes
 
 

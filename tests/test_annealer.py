@@ -205,3 +205,18 @@ def test_random_selection_returns_the_best_draw():
     # Eager and jitted float32 sums may differ in the last bit.
     assert float(toy_energy(X, modes, None)[0]) == pytest.approx(float(best), rel=1e-6)
     assert energies.shape == (500,)
+
+
+def test_int32_modes_keep_their_dtype_under_x64():
+    """Mode redraws take the modes' dtype (a scan carry must keep its type)."""
+    with jax.enable_x64(True):
+        chain = annealer.start_chain(
+            toy_energy,
+            jnp.zeros((2, 4), jnp.float32),
+            jnp.zeros((2, 4), jnp.int32),
+            jnp.zeros(4, jnp.float32),
+        )
+        final, _ = annealer.anneal(
+            toy_energy, chain, jax.random.key(0), jnp.ones(5), jnp.full(5, 0.01), 0.5
+        )
+    assert final.modes.dtype == jnp.int32

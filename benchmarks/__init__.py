@@ -1,0 +1,1 @@
+"""Benchmarks, run on purpose (not by the tests): ``python -m benchmarks [--quick]``."""
