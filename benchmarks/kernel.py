@@ -14,9 +14,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import annealer, planar_contact, planar_energy
+from kernels import annealer, planar_energy
 from reconfig import geometry
-from reconfig.placement import place_agents
+from reconfig.placement import initial_state
 from reconfig.scene import load_scene
 
 SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
@@ -32,31 +32,10 @@ def _to_float32(tree):
 
 def _problem():
     scene = load_scene(SCENE)
-    placements = place_agents(scene)
     start = np.asarray(scene.object.start)
-    goal = start + np.array([0.01, 0.0, 0.1])
-    segment = geometry.segment(scene, start, goal)
-    mass = geometry.mass_properties(scene.object)
-    model = planar_energy.ForceModel(
-        jnp.asarray(mass.mass),
-        jnp.asarray(mass.com_object),
-        jnp.asarray(scene.environment.gravity),
-        jnp.asarray(scene.environment.support_friction),
-        jnp.asarray(mass.mean_distance),
-        jnp.asarray([a.friction for a in scene.agents]),
-        jnp.asarray(scene.forces.min_normal_force / 2),
-        jnp.asarray(0.05),
-    )
-    contacts = planar_contact.ContactState(
-        jnp.asarray([a.contact for a in scene.agents]),
-        jnp.asarray(
-            [
-                p.q.sum() + a.base[2] - start[2]
-                for p, a in zip(placements, scene.agents, strict=True)
-            ]
-        ),
-    )
-    q0 = jnp.asarray(np.stack([p.q for p in placements]))
+    segment = geometry.segment(scene, start, start + np.array([0.01, 0.0, 0.1]))
+    model = geometry.force_model(scene, lever=0.05)
+    contacts, q0 = initial_state(scene)
     return _to_float32((segment, model, contacts, q0)), len(scene.agents)
 
 
@@ -65,11 +44,9 @@ def measure(chain_counts, repeats=3):
     (segment, model, contacts, q0), n = _problem()
     weights = planar_energy.default_weights(jnp.float32)
 
-    def energy(X, modes, lam):
-        terms = planar_energy.candidate_energy(
-            segment, model, weights, contacts, q0, X, modes, lam, force_iterations=20
-        )
-        return terms.energy, terms.weights_lambda[0]
+    energy = planar_energy.annealer_energy(
+        segment, model, weights, contacts, q0, force_iterations=20
+    )
 
     def one(key):
         chain = annealer.start_chain(

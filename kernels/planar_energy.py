@@ -147,3 +147,17 @@ def candidate_energy(
     return EnergyTerms(
         energy, reach, joint_limits, penetration, force, sliding, smoothness, lambdas
     )
+
+
+def annealer_energy(segment, model, weights, contacts, q_start, force_iterations: int = 30):
+    """The annealer's energy function ``(X, modes, lambda) -> (energy, lambda)`` of one
+    segment: :func:`candidate_energy` closed over everything but the candidate, returning
+    the first step's NNLS weights to warm-start the next proposal."""
+
+    def energy(X, modes, lam):
+        terms = candidate_energy(
+            segment, model, weights, contacts, q_start, X, modes, lam, force_iterations
+        )
+        return terms.energy, terms.weights_lambda[0]
+
+    return energy

@@ -15,7 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import planar_arm, planar_contact, planar_rollout, planar_shapes
+from kernels import planar_arm, planar_contact, planar_energy, planar_rollout, planar_shapes
 from reconfig import scene as sc
 from reconfig.errors import ReconfigError
 
@@ -147,4 +147,20 @@ def segment(scene: sc.Scene, T_start, T_end) -> planar_rollout.Segment:
         jnp.asarray(T_end, jnp.float64),
         stacked_arms(scene.agents),
         obstacles,
+    )
+
+
+def force_model(scene: sc.Scene, lever: float | None = None) -> planar_energy.ForceModel:
+    """The energy's force model of a scene (float64). ``lever`` (m) scales the torque row
+    of equilibrium to newtons; by default the object's mean distance from its COM."""
+    mass = mass_properties(scene.object)
+    return planar_energy.ForceModel(
+        mass=jnp.asarray(mass.mass),
+        com_object=jnp.asarray(mass.com_object),
+        gravity=jnp.asarray(scene.environment.gravity, jnp.float64),
+        support_friction=jnp.asarray(scene.environment.support_friction, jnp.float64),
+        mean_distance=jnp.asarray(mass.mean_distance),
+        friction=jnp.asarray([a.friction for a in scene.agents], jnp.float64),
+        weight_floor=jnp.asarray(scene.forces.min_normal_force / 2, jnp.float64),
+        lever=jnp.asarray(mass.mean_distance if lever is None else lever, jnp.float64),
     )

@@ -155,3 +155,25 @@ def place_agents(scene: sc.Scene, pose: np.ndarray | None = None) -> list[AgentP
     T = np.asarray(scene.object.start if pose is None else pose, np.float64)
     obstacles = geometry.obstacle_polygons(scene.environment)
     return [place_agent(agent, shape, T, obstacles) for agent in scene.agents]
+
+
+def initial_state(scene: sc.Scene, placements: list[AgentPlacement] | None = None):
+    """The rollout's start: contact states (fields (n,)) and joint angles (n, L).
+
+    Each contact starts at the agent's scene contact; its fingertip orientation relative
+    to the object is that of the placed arm (base angle plus the joint angles).
+    """
+    if placements is None:
+        placements = place_agents(scene)
+    theta = scene.object.start[2]
+    contacts = planar_contact.ContactState(
+        jnp.asarray([a.contact for a in scene.agents], jnp.float64),
+        jnp.asarray(
+            [
+                a.base[2] + float(np.sum(p.q)) - theta
+                for a, p in zip(scene.agents, placements, strict=True)
+            ],
+            jnp.float64,
+        ),
+    )
+    return contacts, jnp.asarray(np.stack([p.q for p in placements]))

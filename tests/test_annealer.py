@@ -126,11 +126,9 @@ def test_anneals_the_planar_energy_of_a_shipped_scene():
     weights = planar_energy.default_weights(jnp.float64)
     n, K = 3, 4
 
-    def energy(X, modes, lam):
-        terms = planar_energy.candidate_energy(
-            segment, model, weights, contacts, q0, X, modes, lam, force_iterations=20
-        )
-        return terms.energy, terms.weights_lambda[0]
+    energy = planar_energy.annealer_energy(
+        segment, model, weights, contacts, q0, force_iterations=20
+    )
 
     def one(key):
         chain = annealer.start_chain(

@@ -22,17 +22,7 @@ def setup(name, motion=(0.004, 0.0, 0.05)):
     _, contacts, q0, _ = start_of(scene)
     start = np.asarray(scene.object.start)
     segment = geometry.segment(scene, start, start + np.asarray(motion))
-    mass = geometry.mass_properties(scene.object)
-    model = planar_energy.ForceModel(
-        mass=jnp.asarray(mass.mass),
-        com_object=jnp.asarray(mass.com_object),
-        gravity=jnp.asarray(scene.environment.gravity, jnp.float64),
-        support_friction=jnp.asarray(scene.environment.support_friction),
-        mean_distance=jnp.asarray(mass.mean_distance),
-        friction=jnp.asarray([a.friction for a in scene.agents]),
-        weight_floor=jnp.asarray(scene.forces.min_normal_force / 2),
-        lever=jnp.asarray(0.05),
-    )
+    model = geometry.force_model(scene, lever=0.05)
     return scene, segment, model, contacts, q0
 
 

@@ -10,7 +10,7 @@ import pytest
 from kernels import planar_contact, planar_rollout, se2
 from reconfig import geometry
 from reconfig.errors import ReconfigError
-from reconfig.placement import place_agents
+from reconfig.placement import initial_state, place_agents
 from reconfig.scene import load_scene, parse_scene
 from tests.scenes import ellipse_scene
 
@@ -20,18 +20,8 @@ rollout = jax.jit(planar_rollout.rollout)
 
 def start_of(scene):
     placements = place_agents(scene)
-    shape = geometry.object_shape(scene.object.shape)
-    contacts = planar_contact.ContactState(
-        jnp.asarray([a.contact for a in scene.agents]),
-        jnp.asarray(
-            [
-                p.q.sum() + a.base[2] - scene.object.start[2]
-                for p, a in zip(placements, scene.agents, strict=True)
-            ]
-        ),
-    )
-    q = jnp.asarray(np.stack([p.q for p in placements]))
-    return shape, contacts, q, placements
+    contacts, q = initial_state(scene, placements)
+    return geometry.object_shape(scene.object.shape), contacts, q, placements
 
 
 def test_interpolate_is_a_constant_screw():
