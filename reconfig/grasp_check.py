@@ -57,9 +57,11 @@ class GraspReport:
 def _object_obstacle_clearance(shape, pose, obstacles) -> float:
     if not obstacles:
         return float("inf")
-    distance = jax.jit(planar_collision.shape_polygon_distance)
     T = jnp.asarray(pose, jnp.float64)
-    return min(float(distance(shape, T, jnp.asarray(v))) for v in obstacles)
+    return min(
+        float(geometry.evaluate(planar_collision.shape_polygon_distance, shape, T, jnp.asarray(v)))
+        for v in obstacles
+    )
 
 
 def _agent_bodies(placement: AgentPlacement, agent: sc.PlanarArmSpec):
@@ -71,9 +73,9 @@ def _agent_bodies(placement: AgentPlacement, agent: sc.PlanarArmSpec):
 
 
 def _pair_clearance(bodies_a, bodies_b) -> float:
-    distance = jax.jit(planar_collision.capsule_capsule_distance)
+    distance = planar_collision.capsule_capsule_distance
     return min(
-        float(distance(a0, a1, ra, b0, b1, rb))
+        float(geometry.evaluate(distance, a0, a1, ra, b0, b1, rb))
         for a0, a1, ra in bodies_a
         for b0, b1, rb in bodies_b
     )
