@@ -18,6 +18,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from kernels.se2 import cross, perp, wrap_angle
+
 ArrayLike = jax.typing.ArrayLike
 
 
@@ -54,27 +56,9 @@ def planar_arm(
 # --------------------------------------------------------------------------- helpers
 
 
-def wrap_angle(a: ArrayLike) -> Array:
-    """Angle(s) ``a`` (rad) wrapped to ``(-pi, pi]``."""
-    a = jnp.asarray(a)
-    wrapped = jnp.pi - jnp.mod(jnp.pi - a, 2.0 * jnp.pi)
-    # mod can round up to exactly 2 pi for an argument just below a multiple of 2 pi.
-    return jnp.where(wrapped <= -jnp.pi, wrapped + 2.0 * jnp.pi, wrapped)
-
-
 def _nearest_representative(angle: Array, reference: Array) -> Array:
     """``angle + 2 pi k`` closest to ``reference`` (rad)."""
     return reference + wrap_angle(angle - reference)
-
-
-def _perp(v: Array) -> Array:
-    """``v`` rotated by +90 degrees (last axis of length 2)."""
-    return jnp.stack([-v[..., 1], v[..., 0]], axis=-1)
-
-
-def _cross(a: Array, b: Array) -> Array:
-    """Planar cross product ``a_x b_y - a_y b_x`` over the last axis."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
 def _safe_norm(v: Array) -> Array:
@@ -116,7 +100,7 @@ def tip_pose(arm: PlanarArm, q: Array) -> Array:
 def jacobian(arm: PlanarArm, q: Array) -> Array:
     """(3, L) closed-form ``d tip_pose / d q``: rows d x, d y (m/rad) and d phi (1)."""
     joints, _ = forward_kinematics(arm, q)
-    linear = _perp(joints[-1] - joints[:-1])  # (L, 2): column j is perp(tip - joint j)
+    linear = perp(joints[-1] - joints[:-1])  # (L, 2): column j is perp(tip - joint j)
     return jnp.concatenate([linear.T, jnp.ones_like(linear[None, :, 0])], axis=0)
 
 
@@ -181,7 +165,7 @@ def joint_torques(arm: PlanarArm, q: Array, force_world: Array, point_world: Arr
     fingertip, ``tau`` is the load and the actuators must supply ``-tau``.
     """
     joints, _ = forward_kinematics(arm, q)
-    return _cross(point_world - joints[:-1], force_world)
+    return cross(point_world - joints[:-1], force_world)
 
 
 # --------------------------------------------------------------------------- inverse kinematics

@@ -55,8 +55,11 @@ def inverse(T_a_b: Array) -> Array:
 
 
 def wrap_angle(angle: Array) -> Array:
-    """Angle wrapped to ``[-pi, pi)``."""
-    return (angle + jnp.pi) % TWO_PI - jnp.pi
+    """Angle(s) (rad) wrapped to ``(-pi, pi]``."""
+    angle = jnp.asarray(angle)
+    wrapped = jnp.pi - jnp.mod(jnp.pi - angle, TWO_PI)
+    # mod can round up to exactly 2 pi for an argument just below a multiple of 2 pi.
+    return jnp.where(wrapped <= -jnp.pi, wrapped + TWO_PI, wrapped)
 
 
 def interpolate(T_start: Array, T_end: Array, fraction: Array) -> Array:

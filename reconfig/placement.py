@@ -115,8 +115,8 @@ def place_agent(
     """Best initial configuration of one agent touching the object at ``agent.contact``."""
     arm = geometry.arm_model(agent)
     T = jnp.asarray(T_world_object, jnp.float64)
-    point, normal, tangent = geometry.to_numpy(
-        jax.jit(planar_contact.contact_frame)(T, shape, jnp.asarray(agent.contact, jnp.float64))
+    point, normal, tangent = geometry.contact_frame(
+        T, shape, jnp.asarray(agent.contact, jnp.float64)
     )
     centre = point + agent.tip_radius * normal
     candidates = _candidates(arm, jnp.asarray(centre))
