@@ -8,7 +8,14 @@ step. The energy sums, over steps,
 - hard residuals (weighted by ``hard``): fingertip reach error, joint-limit excess,
   penetration of every collision pair, force infeasibility;
 - soft terms: sliding distance (rolling is preferred), smoothness of ``X`` across steps,
-  and a clearance margin below which bodies are penalised.
+  a clearance margin below which bodies are penalised, a joint-limit margin below which
+  joints are penalised, and at the segment's end a grasp-quality term: the NNLS residuals
+  of resisting six disturbance wrenches (plus and minus ``disturbance`` newtons along
+  x, y and the lever-scaled torque) on top of the external wrench, so the next segment
+  starts from a grasp that can take a push. (The friction margin is the NNLS floor.)
+
+The planar boundary is a closed curve, so a contact cannot leave the valid surface; that
+hard term exists only in space.
 
 A candidate is admissible when every hard residual is below its tolerance. Weights are
 traced values, so a sweep over them does not recompile. One chain; ``vmap`` batches.
@@ -46,11 +53,23 @@ class EnergyWeights(NamedTuple):
     smoothness: Array  # per m^2 of step-to-step change of X
     clearance: Array  # per m of clearance missing below ``clearance_margin``
     clearance_margin: Array  # m
+    joint_margin: Array  # per rad of joint-limit margin missing below ``joint_margin_threshold``
+    joint_margin_threshold: Array  # rad
+    quality: Array  # per N of end-of-segment disturbance residual
+    disturbance: Array  # N, size of the end-of-segment test disturbances
 
 
 def default_weights(dtype=jnp.float32) -> EnergyWeights:
     """Weights that rank any hard violation far above any soft cost."""
-    return EnergyWeights(*(jnp.asarray(v, dtype) for v in (1e3, 1.0, 1e2, 10.0, 0.005)))
+    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0)
+    return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
+
+
+def disturbance_targets(b: Array, disturbance: Array) -> Array:
+    """(6, 3) NNLS targets: ``b`` plus and minus ``disturbance`` along each of its three
+    (lever-scaled) axes."""
+    eye = jnp.eye(3, dtype=b.dtype)
+    return b[None] + disturbance * jnp.concatenate([eye, -eye])
 
 
 class EnergyTerms(NamedTuple):
@@ -63,6 +82,9 @@ class EnergyTerms(NamedTuple):
     force: Array  # () N, NNLS residual
     sliding: Array  # () m
     smoothness: Array  # () m^2
+    clearance_shortfall: Array  # () m below the clearance margin
+    joint_margin_shortfall: Array  # () rad below the joint-limit margin threshold
+    quality: Array  # () N, end-of-segment disturbance residuals
     weights_lambda: Array  # (K+1, 2n) NNLS weights at every step (to warm-start)
 
 
@@ -94,8 +116,9 @@ def candidate_energy(
 ) -> EnergyTerms:
     """Energy of ``X`` (n, K) and ``modes`` (n, K) from the given start state.
 
-    ``lambda_start`` (2n,) warm-starts the first step's NNLS; each later step starts
-    from the previous step's solution.
+    ``lambda_start`` warm-starts the NNLS: (K+1, 2n) gives every step its own start (a
+    chain's weights for its current candidate); (2n,) starts the first step, and each
+    later step starts from the previous step's solution.
     """
     out = planar_rollout.rollout(segment, contacts, q_start, X, modes)
     n = X.shape[0]
@@ -108,8 +131,12 @@ def candidate_energy(
     def frame(T, u):
         return jax.vmap(lambda ui: planar_contact.contact_frame(T, segment.shape, ui))(u)
 
+    per_step_start = lambda_start.ndim == 2
+
     def step_force(lam, inputs):
-        T, u, mode, slip, w = inputs
+        T, u, mode, slip, w, lam_given = inputs
+        if per_step_start:
+            lam = lam_given
         points, normals, _ = frame(T, u)
         com = T[:2] + se2.rotation(T[2]) @ model.com_object
         G = planar_contact.grasp_matrix(points - com, normals) * scale[:, None]
@@ -118,9 +145,24 @@ def candidate_energy(
         lam, residual = force_feasibility.nnls_residual(W, -w * scale, lam, floor, force_iterations)
         return lam, (lam, residual)
 
+    starts = lambda_start if per_step_start else jnp.zeros((X.shape[1] + 1, 2 * n), X.dtype)
     _, (lambdas, force_residual) = jax.lax.scan(
-        step_force, lambda_start, (out.poses, out.contacts.u, step_modes, slips, w_ext)
+        step_force,
+        lambda_start[0] if per_step_start else lambda_start,
+        (out.poses, out.contacts.u, step_modes, slips, w_ext, starts),
     )
+    # End-of-segment grasp quality: resist six disturbances from the last step's weights.
+    T_end = out.poses[-1]
+    points, normals, _ = frame(T_end, out.contacts.u[-1])
+    com_end = T_end[:2] + se2.rotation(T_end[2]) @ model.com_object
+    G_end = planar_contact.grasp_matrix(points - com_end, normals) * scale[:, None]
+    W_end = force_feasibility.generator_matrix(G_end, model.friction, step_modes[-1], slips[-1])
+    floor = jnp.full((2 * n,), model.weight_floor)
+    targets = disturbance_targets(-w_ext[-1] * scale, weights.disturbance)
+    _, disturbed = jax.vmap(
+        lambda b: force_feasibility.nnls_residual(W_end, b, lambdas[-1], floor, force_iterations)
+    )(targets)
+    quality = jnp.sum(disturbed)
     relu = jax.nn.relu
     penetration = (
         jnp.sum(relu(-out.object_clearance))
@@ -138,14 +180,29 @@ def candidate_energy(
     force = jnp.sum(force_residual)
     sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0))
     smoothness = jnp.sum(jnp.diff(X, axis=1) ** 2)
+    limits = segment.arms.joint_limits  # (n, L, 2)
+    margins = jnp.minimum(out.q - limits[None, :, :, 0], limits[None, :, :, 1] - out.q)
+    joint_margin = jnp.sum(relu(weights.joint_margin_threshold - jnp.min(margins, axis=2)))
     energy = (
         weights.hard * (reach + joint_limits + penetration + force)
         + weights.sliding * sliding
         + weights.smoothness * smoothness
         + weights.clearance * margin_shortfall
+        + weights.joint_margin * joint_margin
+        + weights.quality * quality
     )
     return EnergyTerms(
-        energy, reach, joint_limits, penetration, force, sliding, smoothness, lambdas
+        energy,
+        reach,
+        joint_limits,
+        penetration,
+        force,
+        sliding,
+        smoothness,
+        margin_shortfall,
+        joint_margin,
+        quality,
+        lambdas,
     )
 
 
