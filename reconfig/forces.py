@@ -9,12 +9,14 @@ linear, so the QP here is exact (MODEL.md §2, §4):
                 roll, fixed:  |f_t| <= -mu f_n                 (friction cone)
                 slide:        f_t = -mu f_n * slip_sign        (on the cone, along the slip)
                 f_min <= -f_n <= f_max                         (normal force bounds)
+                optionally |tau_ij| <= tau_max,ij              (joint-torque limits)
 
-One :class:`ContactForceQP` per contact count keeps a ProxSuite dense QP object whose
-structure never changes (a sliding contact's equality is an inequality row with equal
-bounds), so a path of problems reuses it and warm-starts from the previous answer.
-Whatever ProxSuite reports, the answer is re-checked (``equilibrium_residual``,
-``friction_violation``) before it is called solved.
+:func:`force_qp` writes it out; one :class:`ContactForceQP` per contact count solves it
+with a backend of :mod:`reconfig.qp_backends` (by default a ProxSuite dense QP object
+whose structure never changes: a sliding contact's equality is an inequality row with
+equal bounds), so a path of problems reuses it and warm-starts from the previous
+answer. Whatever the solver reports, the answer is re-checked (``equilibrium_residual``,
+``friction_violation``, ``torque_violation``) before it is called solved.
 """
 
 from __future__ import annotations
@@ -24,15 +26,15 @@ from dataclasses import dataclass
 
 import jax
 import numpy as np
-import proxsuite
-import qpsolvers
 import scipy.optimize
 
 from kernels import planar_contact
 from reconfig.errors import ReconfigError
+from reconfig.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
 
 EQUILIBRIUM_TOLERANCE = 1e-8  # N (and N m): accepted |G f + w_ext|
 FRICTION_TOLERANCE = 1e-8  # N: accepted friction-law violation
+TORQUE_TOLERANCE = 1e-8  # N m: accepted excess of a joint torque over its limit
 ROWS_PER_CONTACT = 3
 
 
@@ -43,7 +45,8 @@ class ForceSolution:
     status: str
     """"solved", "infeasible" (no admissible forces) or "failed" (solver trouble)."""
     forces: np.ndarray
-    """(n, 2) ``(f_t, f_n)`` per contact, N; the solver's last iterate when not solved."""
+    """(n, 2) ``(f_t, f_n)`` per contact, N; the solver's last iterate when not solved
+    (NaN when the solver returned none)."""
     equilibrium_residual: float
     """|G f + w_ext|, N and N m."""
     friction_violation: float
@@ -52,6 +55,8 @@ class ForceSolution:
     message: str = ""
     solver: str = "proxsuite"
     """Which solver produced ``forces``."""
+    torque_violation: float = 0.0
+    """Worst excess of a joint torque over its limit, N m (0 without torque limits)."""
 
     @property
     def solved(self) -> bool:
@@ -97,93 +102,137 @@ def check_forces(G, w_ext, forces, mu, modes, slip_signs, f_min, f_max):
 _FRICTION_VIOLATIONS = jax.jit(jax.vmap(planar_contact.friction_violation))
 
 
-class ContactForceQP:
-    """A reusable ProxSuite dense QP for ``n`` planar contacts (settings of
-    PERFORMANCE.md: tight ``eps_abs``, no preconditioner, warm start along a path)."""
+def force_qp(G, w_ext, mu, modes, slip_signs, f_min, f_max, torque_map=None, torque_limit=None):
+    """The contact-force QP ``(H, g, A, b, C, lower, upper)`` of the module docstring.
 
-    def __init__(self, n_contacts: int, eps_abs: float = 1e-9, max_iter: int = 10_000):
+    ``G`` (3, 2n), ``w_ext`` (3,). The torque equation is divided by the largest lever
+    arm in ``G`` (m) so both equations are in newtons: without a preconditioner ProxSuite
+    otherwise calls feasible grasps infeasible. Rows of ``C``: :func:`friction_rows`,
+    then, when ``torque_map`` (n, L, 2) and ``torque_limit`` (n, L) are given, one row
+    per joint ``-limit <= tau_ij <= limit`` with ``tau_i = torque_map[i] @ f_i`` (N m;
+    an infinite limit leaves the row unbounded), each divided by its largest coefficient
+    (m) so it too reads in newtons.
+    """
+    G = np.asarray(G, np.float64)
+    w_ext = np.asarray(w_ext, np.float64)
+    n = G.shape[1] // 2
+    C, lower, upper = friction_rows(mu, modes, slip_signs, f_min, f_max)
+    if torque_map is not None:
+        torque_map = np.asarray(torque_map, np.float64)
+        limit = np.asarray(torque_limit, np.float64)
+        links = torque_map.shape[1]
+        rows = np.zeros((n * links, 2 * n))
+        for i in range(n):
+            rows[i * links : (i + 1) * links, 2 * i : 2 * i + 2] = torque_map[i]
+        scale = np.max(np.abs(rows), axis=1)
+        scale = np.where(scale > 1e-12, scale, 1.0)
+        bound = limit.reshape(-1) / scale
+        C = np.concatenate([C, rows / scale[:, None]])
+        lower = np.concatenate([lower, -bound])
+        upper = np.concatenate([upper, bound])
+    lever = max(float(np.max(np.abs(G[2]))), 1e-6)
+    scale = np.array([1.0, 1.0, 1.0 / lever])
+    return np.eye(2 * n), np.zeros(2 * n), scale[:, None] * G, -scale * w_ext, C, lower, upper
+
+
+def torque_violation(forces, torque_map, torque_limit) -> float:
+    """Worst excess of ``|tau_ij|`` over its limit, N m (0 within limits): ``forces``
+    (n, 2), ``torque_map`` (n, L, 2), ``torque_limit`` (n, L)."""
+    forces = np.asarray(forces, np.float64).reshape(-1, 2)
+    tau = np.einsum("ilk,ik->il", np.asarray(torque_map, np.float64), forces)
+    return float(max(np.max(np.abs(tau) - np.asarray(torque_limit, np.float64)), 0.0))
+
+
+class ContactForceQP:
+    """A reusable contact-force QP for ``n`` planar contacts.
+
+    ``backend`` is a name for :func:`reconfig.qp_backends.make_backend` (default
+    ``"proxsuite"``: ProxSuite's dense QP object with PERFORMANCE.md's settings, tight
+    ``eps_abs``, no preconditioner, and DAQP deciding whenever ProxSuite does not report
+    solved) or a :class:`~reconfig.qp_backends.QPBackend`. Along a path of problems the
+    backend's QP object is reused and, with ``warm_start``, starts from the previous
+    answer. Every answer is re-checked (equilibrium, friction, bounds, torque limits).
+    """
+
+    def __init__(
+        self,
+        n_contacts: int,
+        eps_abs: float = 1e-9,
+        max_iter: int = 10_000,
+        backend: str | QPBackend = NATIVE_PROXSUITE,
+        warm_start: bool = True,
+    ):
         self.n = n_contacts
         self.eps_abs = eps_abs
-        self._qp = proxsuite.proxqp.dense.QP(2 * n_contacts, 3, ROWS_PER_CONTACT * n_contacts)
-        s = self._qp.settings
-        s.eps_abs = eps_abs
-        s.eps_rel = 0.0
-        s.eps_primal_inf = 1e-6
-        s.eps_dual_inf = 1e-6
-        s.max_iter = max_iter
-        s.verbose = False
-        self._initialised = False
+        self.backend = make_backend(backend, eps_abs, max_iter)
+        self.warm_start = warm_start
+        self._solves = 0
 
-    def solve(self, G, w_ext, mu, modes, slip_signs, f_min, f_max) -> ForceSolution:
+    def solve(
+        self,
+        G,
+        w_ext,
+        mu,
+        modes,
+        slip_signs,
+        f_min,
+        f_max,
+        torque_map=None,
+        torque_limit=None,
+    ) -> ForceSolution:
+        """Forces for one problem; ``torque_map`` (n, L, 2) and ``torque_limit`` (n, L)
+        (N m per N, N m) add joint-torque limits (see :func:`force_qp`)."""
         G = np.asarray(G, np.float64)
         w_ext = np.asarray(w_ext, np.float64)
         if G.shape != (3, 2 * self.n):
             raise ReconfigError(f"grasp matrix has shape {G.shape}; expected (3, {2 * self.n})")
-        C, lower, upper = friction_rows(mu, modes, slip_signs, f_min, f_max)
-        H = np.eye(2 * self.n)
-        g = np.zeros(2 * self.n)
-        # Torque rows are forces times a lever arm of centimetres: without a preconditioner
-        # ProxSuite then declares feasible grasps infeasible. Divide the torque equation by
-        # the largest lever arm so both equations are in newtons.
-        lever = max(float(np.max(np.abs(G[2]))), 1e-6)
-        scale = np.array([1.0, 1.0, 1.0 / lever])
-        A, b = scale[:, None] * G, -scale * w_ext
+        if (torque_map is None) != (torque_limit is None):
+            raise ReconfigError("give both torque_map and torque_limit, or neither")
+        problem = force_qp(G, w_ext, mu, modes, slip_signs, f_min, f_max, torque_map, torque_limit)
         start = time.perf_counter()
-        try:
-            if not self._initialised:
-                self._qp.init(H, g, A, b, C, lower, upper, compute_preconditioner=False)
-                self._initialised = True
-            else:
-                self._qp.settings.initial_guess = (
-                    proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-                )
-                self._qp.update(H, g, A, b, C, lower, upper, update_preconditioner=False)
-            self._qp.solve()
-        except Exception as error:  # ProxSuite raises plain RuntimeErrors
-            raise ReconfigError(f"the contact-force QP could not be solved: {error}") from error
-        x = np.array(self._qp.results.x, np.float64)  # copy: ProxSuite reuses its buffer
-        status = self._qp.results.info.status
-        solver = "proxsuite"
-        if status != Output.PROXQP_SOLVED:
-            # ProxSuite's infeasibility test (eps_primal_inf = 1e-6) calls about 1 in 150
-            # feasible grasps infeasible, and tighter settings run to max_iter on truly
-            # infeasible ones. An exact active-set solve (DAQP, ~15 us) decides instead.
-            second = _solve_active_set(H, g, A, b, C, lower, upper)
-            if second is not None:
-                x, solver = second, "daqp (proxsuite: " + status.name + ")"
+        x = self.backend.solve(*problem, warm=self.warm_start and self._solves > 0)
+        self._solves += 1
         elapsed = time.perf_counter() - start
+        backend = self.backend
+        if x is None:
+            x = backend.last_iterate
         mu, modes, slip_signs = np.asarray(mu), np.asarray(modes), np.asarray(slip_signs)
-        equilibrium, violation = check_forces(G, w_ext, x, mu, modes, slip_signs, f_min, f_max)
-        ok = equilibrium <= EQUILIBRIUM_TOLERANCE and violation <= FRICTION_TOLERANCE
+        if x is None:
+            x = np.full(2 * self.n, np.nan)
+            equilibrium = violation = torques = float("inf")
+        else:
+            equilibrium, violation = check_forces(G, w_ext, x, mu, modes, slip_signs, f_min, f_max)
+            torques = 0.0 if torque_map is None else torque_violation(x, torque_map, torque_limit)
+        ok = (
+            equilibrium <= EQUILIBRIUM_TOLERANCE
+            and violation <= FRICTION_TOLERANCE
+            and torques <= TORQUE_TOLERANCE
+        )
         if ok:
             verdict, message = "solved", ""
-        elif status in (Output.PROXQP_SOLVED, *INFEASIBLE):
+        elif backend.status in ("solved", "infeasible"):
+            laws = "equilibrium and friction"
+            if torque_map is not None:
+                laws = "equilibrium, friction and the joint-torque limits"
             verdict = "infeasible"
             message = (
-                "no contact forces satisfy equilibrium and friction "
-                f"(equilibrium residual {equilibrium:.2e}, friction violation {violation:.2e})"
+                f"no contact forces satisfy {laws} ({backend.solver}: {backend.status}; "
+                f"equilibrium residual {equilibrium:.2e}, friction violation {violation:.2e}"
+                + ("" if torque_map is None else f", torque excess {torques:.2e} N m")
+                + ")"
             )
         else:
-            verdict, message = "failed", f"ProxSuite stopped with status {status.name}"
+            verdict, message = "failed", f"{backend.solver} stopped: {backend.detail}"
         return ForceSolution(
-            verdict, x.reshape(-1, 2), equilibrium, violation, elapsed, message, solver
+            verdict,
+            np.asarray(x, np.float64).reshape(-1, 2),
+            equilibrium,
+            violation,
+            elapsed,
+            message,
+            backend.solver,
+            torques,
         )
-
-
-Output = proxsuite.proxqp.QPSolverOutput
-INFEASIBLE = (Output.PROXQP_PRIMAL_INFEASIBLE, Output.PROXQP_DUAL_INFEASIBLE)
-
-
-def _solve_active_set(H, g, A, b, C, lower, upper):
-    """The same QP by DAQP through qpsolvers (``l <= C x <= u`` split into ``G x <= h``);
-    None when DAQP finds it infeasible."""
-    has_upper, has_lower = np.isfinite(upper), np.isfinite(lower)
-    G_in = np.concatenate([C[has_upper], -C[has_lower]])
-    h_in = np.concatenate([upper[has_upper], -lower[has_lower]])
-    try:
-        return qpsolvers.solve_qp(H, g, G_in, h_in, A, b, solver="daqp")
-    except Exception as error:  # a backend failure is a failed solve, never a crash
-        raise ReconfigError(f"the contact-force QP could not be solved by DAQP: {error}") from error
 
 
 def solve_contact_forces(G, w_ext, mu, modes, slip_signs, f_min, f_max, eps_abs=1e-9):
