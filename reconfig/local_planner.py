@@ -1,0 +1,579 @@
+"""The local planner: how every agent rolls or slides between two subgoals (MODEL.md §6-7).
+
+From a state (object pose, contacts, joint angles) and a target pose, :class:`LocalPlanner`
+anneals ``chains`` relative velocity matrices at once with the chain kernel
+(``kernels.chain_annealer``, float32 by default), takes the best chain's candidate, rolls
+it out again in float64 with the readable kernels (``planar_rollout``, ``planar_energy``)
+to judge admissibility step by step, and refines the contact forces on the host
+(``reconfig.refinement``). A result always says what it reached and, when no admissible
+motion was found, why.
+
+Compilation: one executable per scene shape (agents, steps, chains, shape type, obstacle
+count, dtype) and block length, compiled ahead of time and kept for the process.
+Temperatures, proposal scales, weights, poses and seeds are traced arguments, so a new
+schedule, segment or seed never recompiles (``compile_count`` counts compilations).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels import chain_annealer, chain_energy, planar_contact, planar_energy, planar_rollout
+from reconfig import geometry
+from reconfig import scene as sc
+from reconfig.errors import ReconfigError
+from reconfig.refinement import SegmentForces, refine_segment_forces, torque_maps_from
+from reconfig.settings import AnnealerSettings
+
+# Admissibility tolerances of the float64 re-rollout (per step and agent).
+REACH_TOLERANCE = 1e-4  # m of fingertip miss
+JOINT_LIMIT_TOLERANCE = 1e-6  # rad beyond a limit
+PENETRATION_TOLERANCE = 1e-6  # m of overlap between any pair of bodies
+# The temperature that makes this fraction of the first uphill moves acceptable is T_0.
+INITIAL_ACCEPTANCE = 0.8
+# Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
+TEMPERING_RUNGS = 8
+
+compile_count = {"count": 0}
+_CHAIN_PROBLEM = jax.jit(chain_energy.chain_problem, static_argnames="steps")
+
+
+@dataclass(frozen=True)
+class LocalState:
+    """Where a segment starts: object pose (x, y, theta), world; contact parameters
+    ``u`` (n,) and fingertip orientations relative to the object ``phi_rel`` (n,), rad;
+    joint angles ``q`` (n, L), rad."""
+
+    pose: np.ndarray
+    u: np.ndarray
+    phi_rel: np.ndarray
+    q: np.ndarray
+
+    @staticmethod
+    def initial(scene: sc.Scene) -> LocalState:
+        """The scene's start: agents placed at their contacts (``placement``)."""
+        from reconfig.placement import initial_state
+
+        contacts, q = initial_state(scene)
+        return LocalState(
+            np.asarray(scene.object.start, np.float64),
+            np.asarray(contacts.u),
+            np.asarray(contacts.phi_rel),
+            np.asarray(q),
+        )
+
+
+@dataclass(frozen=True)
+class Baselines:
+    """The same energy searched by the prior art and by greedy descent."""
+
+    random_energies: np.ndarray
+    """(iterations * chains,) energies of random selection's draws in draw order
+    (``chains`` draws per iteration: the same evaluation budget as the annealer)."""
+    greedy_traces: np.ndarray
+    """(iterations, chains) energies of greedy descent (``T = 0``) from the same start."""
+    random_s: float
+    greedy_s: float
+
+
+@dataclass(frozen=True)
+class LocalPlanResult:
+    """The best motion found for one segment, and how it was found."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    """"" when admissible; else the first violated constraint (step, agent, amount)."""
+    X: np.ndarray
+    """(n, K) contact advances along the object boundary per step, m."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE (``kernels.planar_contact``)."""
+    energy: float
+    """The best candidate's energy re-evaluated in float64."""
+    kernel_energy: float
+    """Its energy as the annealing kernel saw it (the kernel's dtype)."""
+    terms: dict
+    """Float64 energy parts (reach, joint_limits, penetration, force, ...)."""
+    rollout: planar_rollout.Rollout
+    """Float64 states at every step (NumPy), index 0 the start."""
+    forces: SegmentForces | None
+    """Refined contact forces per step (None when the geometry is already inadmissible)."""
+    end_state: LocalState
+    traces: np.ndarray
+    """(iterations, chains) every chain's energy after each iteration."""
+    temperatures: np.ndarray
+    """(iterations,) schedule (times each chain's ladder rung under parallel tempering)."""
+    best_chain: int
+    acceptance: float
+    """Fraction of proposals accepted over all chains."""
+    timings: dict = field(default_factory=dict)
+    """Seconds: compile_s, anneal_s, rollout_s, refine_s, baselines_s, total_s."""
+    baselines: Baselines | None = None
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"
+
+
+def _cast(tree, dtype):
+    return jax.tree_util.tree_map(
+        lambda x: (
+            jnp.asarray(x, dtype)
+            if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
+            else jnp.asarray(x)
+        ),
+        tree,
+    )
+
+
+class _Executables:
+    """Ahead-of-time compiled kernels keyed by their arguments' structure and shapes."""
+
+    def __init__(self):
+        self._cache: dict = {}
+
+    def get(self, name, function, static, *args):
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        key = (name, static, tree, tuple((np.shape(x), jnp.asarray(x).dtype) for x in leaves))
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit, 0.0
+        t0 = time.perf_counter()
+        compiled = jax.jit(function).lower(*args).compile()
+        compile_count["count"] += 1
+        self._cache[key] = compiled
+        return compiled, time.perf_counter() - t0
+
+
+_EXECUTABLES = _Executables()
+
+
+class LocalPlanner:
+    """Annealing local planner of a planar scene (see the module docstring)."""
+
+    def __init__(
+        self,
+        scene: sc.Scene,
+        settings: AnnealerSettings | None = None,
+        dtype=jnp.float32,
+        weights: planar_energy.EnergyWeights | None = None,
+        options: chain_annealer.EnergyOptions | None = None,
+        lever: float | None = None,
+    ):
+        if scene.dimension != 2:
+            raise ReconfigError("the local planner handles planar scenes (dimension = 2) only")
+        bad = [a.name for a in scene.agents if len(a.links) != 3]
+        if bad:
+            raise ReconfigError(
+                f"the annealing kernel needs 3-link arms (closed-form IK); agents {bad} "
+                "have other link counts"
+            )
+        self.scene = scene
+        self.settings = settings if settings is not None else scene.annealer
+        self.dtype = jnp.dtype(dtype)
+        if self.dtype not in (jnp.float32, jnp.float64):
+            raise ReconfigError(f"dtype must be float32 or float64, got {self.dtype}")
+        self.weights64 = (
+            weights if weights is not None else planar_energy.default_weights(jnp.float64)
+        )
+        self.options = options if options is not None else chain_annealer.EnergyOptions()
+        self.model = geometry.force_model(scene, lever)
+        self.n = len(scene.agents)
+
+    # ------------------------------------------------------------------ annealing
+
+    def _problem(self, state: LocalState, target) -> tuple[planar_rollout.Segment, object]:
+        segment = geometry.segment(self.scene, state.pose, target)
+        contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
+        problem = _CHAIN_PROBLEM(
+            segment, self.model, contacts, jnp.asarray(state.q), self.settings.steps_per_segment
+        )
+        return segment, problem
+
+    def _run_blocks(
+        self, problem, weights, state, seed, temperatures, ladder, scales, flip, tempering, timings
+    ):
+        s = self.settings
+        B = s.block_iterations
+        traces = []
+        for block in range(len(temperatures) // B):
+            window = slice(block * B, (block + 1) * B)
+            args = (
+                problem,
+                weights,
+                state,
+                seed,
+                jnp.int32(block * B),
+                jnp.asarray(temperatures[window], self.dtype),
+                ladder,
+                jnp.asarray(scales[window], self.dtype),
+                flip,
+            )
+            run, compile_s = _EXECUTABLES.get(
+                "block", _block_function(self.options), self.options, *args
+            )
+            timings["compile_s"] += compile_s
+            state, trace = run(*args)
+            traces.append(trace)
+            if tempering is not None:
+                partners, rung_of = tempering
+                partner = partners[block % 2]
+                current = jnp.asarray(temperatures[window][-1] * rung_of, self.dtype)
+                swap_args = (state, current, partner, seed, jnp.int32(block))
+                swap, compile_s = _EXECUTABLES.get(
+                    "exchange", chain_annealer.replica_exchange, None, *swap_args
+                )
+                timings["compile_s"] += compile_s
+                state = swap(*swap_args)
+        return state, jnp.concatenate(traces, axis=0)
+
+    def plan(self, state: LocalState, target, baselines: bool = False) -> LocalPlanResult:
+        """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
+        rotation is taken as given (not wrapped)."""
+        total_start = time.perf_counter()
+        target = np.asarray(target, np.float64)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ReconfigError(f"target pose must be 3 finite numbers (x, y, theta), got {target}")
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        B = s.block_iterations
+        if C % 2 and s.parallel_tempering:
+            raise ReconfigError("parallel tempering needs an even number of chains")
+        blocks = max(1, math.ceil(s.iterations / B))
+        iterations = blocks * B
+        timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
+
+        segment, problem64 = self._problem(state, target)
+        problem = _cast(problem64, self.dtype)
+        weights = _cast(self.weights64, self.dtype)
+        seed = jnp.uint32(s.seed)
+        flip = jnp.asarray(s.mode_flip_probability, self.dtype)
+        X0 = jnp.zeros((K, n, C), self.dtype)
+        modes0 = jnp.full((K, n, C), planar_contact.ROLL, jnp.int32)
+        lam0 = jnp.zeros((K + 1, 2 * n, C), self.dtype)
+        start_args = (problem, weights, X0, modes0, lam0)
+        start_fn, compile_s = _EXECUTABLES.get(
+            "start", _start_function(self.options), self.options, *start_args
+        )
+        timings["compile_s"] += compile_s
+        t_anneal = time.perf_counter()
+        chains = start_fn(*start_args)
+
+        ones = jnp.ones((C,), self.dtype)
+        T0 = float(s.initial_temperature)
+        if T0 <= 0.0:
+            T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
+        fraction = np.arange(iterations) / max(iterations - 1, 1)
+        temperatures = T0 * s.final_temperature_ratio**fraction
+        scales = s.proposal_scale * np.maximum(np.sqrt(temperatures / T0), 0.05)
+        tempering = None
+        ladder = ones
+        if s.parallel_tempering:
+            rungs = min(TEMPERING_RUNGS, C)
+            rung_values = (1.0 / s.final_temperature_ratio) ** (
+                np.arange(rungs) / max(rungs - 1, 1)
+            )
+            rung_of = np.resize(rung_values, C)
+            ladder = jnp.asarray(rung_of, self.dtype)
+            partners = [chain_annealer.exchange_partners(C, rungs, offset) for offset in (0, 1)]
+            tempering = ([jnp.asarray(p) for p in partners], rung_of)
+        final, traces = self._run_blocks(
+            problem,
+            weights,
+            chains,
+            seed,
+            temperatures,
+            ladder,
+            scales,
+            flip,
+            tempering,
+            timings,
+        )
+        traces = np.asarray(jax.block_until_ready(traces))
+        timings["anneal_s"] = time.perf_counter() - t_anneal - (timings["compile_s"] - compile_s)
+
+        best = int(np.argmin(np.asarray(final.best_energy)))
+        X = np.asarray(final.best_X[:, :, best], np.float64).T  # (n, K)
+        modes = np.asarray(final.best_modes[:, :, best]).T
+        # Sliding without moving is no slide: call it fixed.
+        modes = np.where((modes == planar_contact.SLIDE) & (X == 0.0), planar_contact.FIXED, modes)
+        result = self._judge(segment, state, target, X, modes, timings)
+        acceptance = float(np.sum(np.asarray(final.accepted))) / (C * iterations)
+        result_baselines = None
+        if baselines:
+            t0 = time.perf_counter()
+            result_baselines = self._baselines(problem, weights, seed, iterations, flip, timings)
+            timings["baselines_s"] = time.perf_counter() - t0
+        timings["total_s"] = time.perf_counter() - total_start
+        return LocalPlanResult(
+            status=result["status"],
+            reason=result["reason"],
+            X=X,
+            modes=modes,
+            energy=result["energy"],
+            kernel_energy=float(np.asarray(final.best_energy)[best]),
+            terms=result["terms"],
+            rollout=result["rollout"],
+            forces=result["forces"],
+            end_state=result["end_state"],
+            traces=traces,
+            temperatures=temperatures,
+            best_chain=best,
+            acceptance=acceptance,
+            timings=timings,
+            baselines=result_baselines,
+        )
+
+    def _calibrate(self, problem, weights, chains, seed, ones, flip, timings) -> float:
+        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
+        whose first iteration accepts everything (``T = inf``) and the rest nothing, run
+        from the start and thrown away; ``-mean(uphill dE) / ln(acceptance)``."""
+        B = self.settings.block_iterations
+        temperatures = np.zeros(B)
+        temperatures[0] = np.inf
+        scales = np.full(B, self.settings.proposal_scale)
+        args = (
+            problem,
+            weights,
+            chains,
+            jnp.uint32(int(seed) ^ 0x5A5A5A5A),
+            jnp.int32(0),
+            jnp.asarray(temperatures, self.dtype),
+            ones,
+            jnp.asarray(scales, self.dtype),
+            flip,
+        )
+        run, compile_s = _EXECUTABLES.get(
+            "block", _block_function(self.options), self.options, *args
+        )
+        timings["compile_s"] += compile_s
+        _, trace = run(*args)
+        dE = np.asarray(trace[0], np.float64) - np.asarray(chains.energy, np.float64)
+        uphill = dE[np.isfinite(dE) & (dE > 0)]
+        if uphill.size == 0:
+            return max(1e-6, 1e-3 * float(np.min(np.asarray(chains.energy))))
+        return float(np.mean(uphill) / -math.log(INITIAL_ACCEPTANCE))
+
+    # ------------------------------------------------------------------ judgement
+
+    def _judge(self, segment, state, target, X, modes, timings) -> dict:
+        """Float64 rollout, energy, admissibility and refined forces of one candidate."""
+        t0 = time.perf_counter()
+        contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
+        rollout, terms = geometry.evaluate(
+            _exact_evaluation,
+            segment,
+            self.model,
+            self.weights64,
+            contacts,
+            jnp.asarray(state.q),
+            jnp.asarray(X),
+            jnp.asarray(modes),
+        )
+        timings["rollout_s"] = time.perf_counter() - t0
+        names = [a.name for a in self.scene.agents]
+        reason = _geometric_violation(rollout, names)
+        term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
+        end_state = LocalState(
+            np.asarray(target), rollout.contacts.u[-1], rollout.contacts.phi_rel[-1], rollout.q[-1]
+        )
+        forces = None
+        if not reason:
+            t0 = time.perf_counter()
+            forces = self._refine(segment, rollout, X, modes)
+            timings["refine_s"] = time.perf_counter() - t0
+            if not forces.solved:
+                reason = f"forces: {forces.reason}"
+        return dict(
+            status="inadmissible" if reason else "admissible",
+            reason=reason,
+            energy=term_values.pop("energy"),
+            terms=term_values,
+            rollout=rollout,
+            forces=forces,
+            end_state=end_state,
+        )
+
+    def _refine(self, segment, rollout, X, modes) -> SegmentForces:
+        f = self.scene.forces
+        G, points, normals = geometry.evaluate(
+            _grasp_matrices, rollout.poses, segment.shape, rollout.contacts.u, self.model.com_object
+        )
+        w_ext = np.asarray(planar_energy.external_wrenches(jnp.asarray(rollout.poses), self.model))
+        leaving_modes = np.concatenate([modes, modes[:, -1:]], axis=1).T
+        slips = np.sign(np.concatenate([X, X[:, -1:]], axis=1)).T
+        slips = np.where(slips == 0.0, 1.0, slips)
+        torque_limits = torque_maps = None
+        limited = [a.max_torque is not None for a in self.scene.agents]
+        if f.torque_limits and any(limited):
+            torque_limits = np.array(
+                [
+                    a.max_torque if a.max_torque is not None else [np.inf] * len(a.links)
+                    for a in self.scene.agents
+                ],
+                np.float64,
+            )
+            torque_maps = torque_maps_from(segment.arms, rollout.q, points, normals)
+        return refine_segment_forces(
+            G,
+            w_ext,
+            np.asarray(self.model.friction),
+            leaving_modes,
+            slips,
+            f.min_normal_force,
+            f.max_normal_force,
+            backend=f.solver,
+            torque_limits=torque_limits,
+            torque_maps=torque_maps,
+        )
+
+    # ------------------------------------------------------------------ baselines
+
+    def _baselines(self, problem, weights, seed, iterations, flip, timings) -> Baselines:
+        """Random selection (``chains`` random candidates per iteration, best so far) and
+        greedy descent (``T = 0``) on the same energy and budget."""
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        t0 = time.perf_counter()
+        random_energies = []
+        lam0 = jnp.zeros((K + 1, 2 * n, C), self.dtype)
+        scale = jnp.asarray(s.proposal_scale, self.dtype)
+        for draw in range(iterations):
+            args = (problem, weights, seed, jnp.int32(draw), scale, lam0)
+            run, compile_s = _EXECUTABLES.get(
+                "random", _random_function(self.options, (K, n, C)), self.options, *args
+            )
+            timings["compile_s"] += compile_s
+            random_energies.append(run(*args))
+        random_energies = np.asarray(jnp.concatenate(random_energies), np.float64)
+        random_energies = np.where(np.isfinite(random_energies), random_energies, np.inf)
+        random_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        X0 = jnp.zeros((K, n, C), self.dtype)
+        modes0 = jnp.full((K, n, C), planar_contact.ROLL, jnp.int32)
+        start_fn, _ = _EXECUTABLES.get(
+            "start", _start_function(self.options), self.options, problem, weights, X0, modes0, lam0
+        )
+        chains = start_fn(problem, weights, X0, modes0, lam0)
+        zeros = np.zeros(iterations)
+        scales = np.full(iterations, s.proposal_scale)
+        _, greedy = self._run_blocks(
+            problem,
+            weights,
+            chains,
+            jnp.uint32(int(seed) ^ 0x0F0F0F0F),
+            zeros,
+            jnp.ones((C,), self.dtype),
+            scales,
+            flip,
+            None,
+            timings,
+        )
+        greedy_s = time.perf_counter() - t0
+        return Baselines(random_energies, np.asarray(greedy), random_s, greedy_s)
+
+
+# ---------------------------------------------------------------------- kernels
+
+
+def _start_function(options):
+    def start(problem, weights, X, modes, lam):
+        return chain_annealer.start(problem, weights, X, modes, lam, options)
+
+    return _named(start, ("start", options))
+
+
+def _block_function(options):
+    def block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
+        return chain_annealer.anneal_block(
+            problem,
+            weights,
+            state,
+            seed,
+            first,
+            temperatures,
+            ladder,
+            scales,
+            flip,
+            width=2,
+            options=options,
+        )
+
+    return _named(block, ("block", options))
+
+
+def _random_function(options, shape):
+    def random_energies(problem, weights, seed, draw, scale, lam):
+        X, modes = chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+        return chain_annealer.evaluate(problem, weights, X, modes, lam, options).energy
+
+    return _named(random_energies, ("random", options, shape))
+
+
+_FUNCTIONS: dict = {}
+
+
+def _named(function, key):
+    """One function object per key, so jit caches and AOT keys stay stable."""
+    return _FUNCTIONS.setdefault(key, function)
+
+
+def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
+    rollout = planar_rollout.rollout(segment, contacts, q, X, modes)
+    terms = planar_energy.candidate_energy(
+        segment,
+        model,
+        weights,
+        contacts,
+        q,
+        X,
+        modes,
+        jnp.zeros(2 * X.shape[0], X.dtype),
+        force_iterations=50,
+    )
+    return rollout, terms
+
+
+def _grasp_matrices(poses, shape, u, com_object):
+    def one(T, u_step):
+        points, normals, _ = jax.vmap(lambda ui: planar_contact.contact_frame(T, shape, ui))(u_step)
+        com = (
+            T[:2]
+            + jnp.array([[jnp.cos(T[2]), -jnp.sin(T[2])], [jnp.sin(T[2]), jnp.cos(T[2])]])
+            @ com_object
+        )
+        return planar_contact.grasp_matrix(points - com, normals), points, normals
+
+    return jax.vmap(one)(poses, u)
+
+
+def _geometric_violation(rollout, names) -> str:
+    """The first violated geometric constraint of a float64 rollout, or ""."""
+    checks = [
+        ("cannot reach its fingertip pose (miss {v:.2e} m)", rollout.reach_error, REACH_TOLERANCE),
+        ("exceeds a joint limit by {v:.2e} rad", rollout.joint_limit_excess, JOINT_LIMIT_TOLERANCE),
+        ("penetrates the object by {v:.2e} m", -rollout.object_clearance, PENETRATION_TOLERANCE),
+        ("penetrates an obstacle by {v:.2e} m", -rollout.obstacle_clearance, PENETRATION_TOLERANCE),
+    ]
+    for message, values, tolerance in checks:
+        bad = np.argwhere(values > tolerance)
+        if bad.size:
+            k, i = bad[0]
+            return f"step {k}: agent {names[i]!r} " + message.format(v=values[k, i])
+    pairs = np.argwhere(-rollout.agent_clearance > PENETRATION_TOLERANCE)
+    if pairs.size:
+        k, i, j = pairs[0]
+        depth = -rollout.agent_clearance[k, i, j]
+        return f"step {k}: agents {names[i]!r} and {names[j]!r} overlap by {depth:.2e} m"
+    bad = np.argwhere(-rollout.object_obstacle_clearance > PENETRATION_TOLERANCE)
+    if bad.size:
+        k = bad[0][0]
+        depth = -rollout.object_obstacle_clearance[k]
+        return f"step {k}: the object penetrates an obstacle by {depth:.2e} m"
+    return ""

@@ -1,0 +1,140 @@
+"""The local planner end to end on the three-arm example (small, fixed-seed runs)."""
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import reconfig  # noqa: F401
+from kernels import planar_contact, planar_energy
+from reconfig import local_planner
+from reconfig.errors import ReconfigError
+from reconfig.local_planner import LocalPlanner, LocalState
+from reconfig.scene import load_scene
+from reconfig.settings import AnnealerSettings
+
+EXAMPLE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
+SETTINGS = AnnealerSettings(chains=64, iterations=150, block_iterations=50, steps_per_segment=6)
+STEP = np.array([0.01, 0.0, 0.1])
+
+
+@cache
+def scene_and_state():
+    scene = load_scene(EXAMPLE)
+    return scene, LocalState.initial(scene)
+
+
+@cache
+def planned(seed=0, baselines=False, tempering=False, initial_temperature=0.0):
+    scene, state = scene_and_state()
+    settings = AnnealerSettings(
+        **{
+            **SETTINGS.__dict__,
+            "seed": seed,
+            "parallel_tempering": tempering,
+            "initial_temperature": initial_temperature,
+        }
+    )
+    return LocalPlanner(scene, settings).plan(state, state.pose + STEP, baselines=baselines)
+
+
+def test_finds_an_admissible_motion_with_refined_forces():
+    result = planned(baselines=True)
+    assert result.admissible, result.reason
+    assert result.X.shape == (3, SETTINGS.steps_per_segment)
+    assert result.traces.shape == (150, 64)
+    forces = result.forces.forces  # (K+1, n, 2)
+    # Equilibrium recomputed here from the rollout's poses and contacts.
+    scene, _ = scene_and_state()
+    from reconfig import geometry
+
+    model = geometry.force_model(scene)
+    shape = geometry.object_shape(scene.object.shape)
+    w_ext = np.asarray(planar_energy.external_wrenches(result.rollout.poses, model))
+    for k, T in enumerate(result.rollout.poses):
+        total = np.zeros(3)
+        for i in range(3):
+            point, normal, tangent = geometry.contact_frame(
+                T, shape, result.rollout.contacts.u[k, i]
+            )
+            f = forces[k, i, 0] * tangent + forces[k, i, 1] * normal
+            r = point - T[:2]  # the ellipse's COM is its centre
+            total += np.array([f[0], f[1], r[0] * f[1] - r[1] * f[0]])
+            mu = scene.agents[i].friction
+            assert forces[k, i, 1] <= -scene.forces.min_normal_force + 1e-9
+            assert abs(forces[k, i, 0]) <= -mu * forces[k, i, 1] + 1e-8
+        np.testing.assert_allclose(total + w_ext[k], 0.0, atol=1e-8)
+    # The end state continues from the rollout's last step.
+    np.testing.assert_allclose(result.end_state.q, result.rollout.q[-1])
+    assert (
+        result.timings["anneal_s"] > 0 and result.timings["total_s"] >= result.timings["anneal_s"]
+    )
+
+
+def test_annealing_beats_random_selection_at_equal_evaluations():
+    result = planned(baselines=True)
+    b = result.baselines
+    assert b.random_energies.shape == (150 * 64,)
+    assert result.traces.min() < 0.5 * b.random_energies.min()
+    assert b.greedy_traces.shape == result.traces.shape
+
+
+def test_same_seed_same_result_and_another_seed_differs():
+    scene, state = scene_and_state()
+    first = planned(seed=5)
+    again = LocalPlanner(scene, AnnealerSettings(**{**SETTINGS.__dict__, "seed": 5})).plan(
+        state, state.pose + STEP
+    )
+    np.testing.assert_array_equal(first.traces, again.traces)
+    np.testing.assert_array_equal(first.X, again.X)
+    other = planned(seed=6)
+    assert not np.array_equal(first.traces, other.traces)
+
+
+def test_temperatures_weights_and_targets_do_not_recompile():
+    scene, state = scene_and_state()
+    planned()  # compiled here (or by an earlier test)
+    before = local_planner.compile_count["count"]
+    planned(initial_temperature=3.0)
+    hotter = planned(initial_temperature=30.0)
+    weights = planar_energy.default_weights()._replace(sliding=np.float32(5.0))
+    LocalPlanner(scene, SETTINGS, weights=weights).plan(state, state.pose + 0.5 * STEP)
+    assert local_planner.compile_count["count"] == before
+    np.testing.assert_allclose(hotter.temperatures[0], 30.0)
+
+
+def test_parallel_tempering_runs_a_ladder():
+    result = planned(tempering=True)
+    assert result.traces.shape == (150, 64)
+    assert np.isfinite(result.energy)
+    plain = planned()
+    assert not np.array_equal(result.traces, plain.traces)
+
+
+def test_unreachable_target_is_inadmissible_with_a_reason():
+    scene, state = scene_and_state()
+    result = LocalPlanner(scene, SETTINGS).plan(state, state.pose + np.array([0.4, 0.0, 0.0]))
+    assert result.status == "inadmissible"
+    assert "reach" in result.reason and "step" in result.reason
+    assert result.forces is None
+    assert result.traces.shape == (150, 64)  # what was reached is kept
+
+
+def test_bad_target_is_rejected_before_any_work():
+    scene, state = scene_and_state()
+    with pytest.raises(ReconfigError, match="target pose"):
+        LocalPlanner(scene, SETTINGS).plan(state, [0.0, 0.0])
+    with pytest.raises(ReconfigError, match="target pose"):
+        LocalPlanner(scene, SETTINGS).plan(state, [0.0, np.nan, 0.0])
+
+
+def test_modes_are_canonical():
+    result = planned()
+    assert set(np.unique(result.modes)) <= {
+        planar_contact.FIXED,
+        planar_contact.ROLL,
+        planar_contact.SLIDE,
+    }
+    sliding = result.modes == planar_contact.SLIDE
+    assert np.all(result.X[sliding] != 0.0)
