@@ -10,7 +10,7 @@ from pathlib import Path
 
 import jax
 
-from benchmarks import kernel
+from benchmarks import kernel, qp
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -24,10 +24,17 @@ def machine() -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
-    parser.add_argument("--quick", action="store_true", help="fewer chain counts (< 1 min)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="two chain counts, no straightforward baseline (about a minute)",
+    )
     args = parser.parse_args(argv)
-    counts = (64, 256) if args.quick else (64, 1024, 16384)
-    rows = kernel.measure(counts)
+    if args.quick:
+        rows = kernel.measure((64, 1024), numpy_chains=(1024,), straightforward=False, repeats=2)
+    else:
+        rows = kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384))
+    rows += qp.measure(repeats=3 if args.quick else 5)
     where = machine()
     results = [
         {"name": n, "value": v, "unit": u, "machine": where, "notes": notes}

@@ -1,8 +1,13 @@
-"""Throughput of the straightforward annealing kernel on the three-arm ellipse scene.
+"""Throughput of the annealing kernel on the three-arm ellipse scene.
 
-One step evaluation = one candidate's rollout, constraints and force check for one step
-of its segment. Compile time is measured apart from run time (first call vs the median
-of later calls). This is the baseline the optimised kernel of issue 3 is measured against.
+One step evaluation = one candidate's rollout, every constraint and the force check for
+one step of its K-step segment (an annealing iteration evaluates K of them per chain).
+The chain kernel (``kernels.chain_annealer``: chains on the minor axis, counter-based
+random numbers, ``BLOCK`` Metropolis iterations fused per call) is timed at several chain
+counts. Compile time is the ahead-of-time ``lower().compile()`` time, apart from run
+time (the median of warm calls). Baselines measured in the same run: the straightforward
+``vmap`` kernel of issue 2 (``kernels.annealer``), the plain vectorised NumPy energy
+(``benchmarks.numpy_energy``) and a pure-Python loop (``benchmarks.python_energy``).
 """
 
 from __future__ import annotations
@@ -14,7 +19,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import annealer, planar_energy
+from benchmarks import numpy_energy, python_energy
+from kernels import annealer, chain_annealer, chain_energy, planar_contact, planar_energy
 from reconfig import geometry
 from reconfig.placement import initial_state
 from reconfig.scene import load_scene
@@ -22,30 +28,71 @@ from reconfig.scene import load_scene
 SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
 STEPS = 8
 BLOCK = 20
+OPTIONS = chain_annealer.EnergyOptions(force_iterations=10, clearance_iterations=12, substeps=1)
 
 
-def _to_float32(tree):
+def _cast(tree, dtype):
     return jax.tree_util.tree_map(
-        lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x, tree
+        lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, tree
     )
 
 
-def _problem():
+def _segment():
     scene = load_scene(SCENE)
     start = np.asarray(scene.object.start)
     segment = geometry.segment(scene, start, start + np.array([0.01, 0.0, 0.1]))
     model = geometry.force_model(scene, lever=0.05)
     contacts, q0 = initial_state(scene)
-    return _to_float32((segment, model, contacts, q0)), len(scene.agents)
+    return segment, model, contacts, q0, len(scene.agents)
 
 
-def measure(chain_counts, repeats=3):
-    """Rows ``(name, value, unit, notes)`` for each chain count."""
-    (segment, model, contacts, q0), n = _problem()
+def _block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
+    return chain_annealer.anneal_block(
+        problem, weights, state, seed, first, temperatures, ladder, scales, flip, 2, OPTIONS
+    )
+
+
+def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3):
+    """``(step evaluations per second, compile seconds)`` of the chain kernel."""
+    segment, model, contacts, q0, n = _segment()
+    problem = _cast(chain_energy.chain_problem(segment, model, contacts, q0, STEPS), dtype)
+    weights = planar_energy.default_weights(dtype)
+    X = jnp.zeros((STEPS, n, chains), dtype)
+    modes = jnp.full((STEPS, n, chains), planar_contact.ROLL, jnp.int32)
+    lam = jnp.zeros((STEPS + 1, 2 * n, chains), dtype)
+    state = jax.jit(lambda p, w, X, m, lam: chain_annealer.start(p, w, X, m, lam, OPTIONS))(
+        problem, weights, X, modes, lam
+    )
+    args = [
+        problem,
+        weights,
+        state,
+        jnp.uint32(1),
+        jnp.int32(0),
+        jnp.full(BLOCK, 1.0, dtype),
+        jnp.ones((chains,), dtype),
+        jnp.full(BLOCK, 0.002, dtype),
+        jnp.asarray(0.05, dtype),
+    ]
+    t0 = time.perf_counter()
+    compiled = jax.jit(_block).lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    state, _ = jax.block_until_ready(compiled(*args))  # warm-up
+    times = []
+    for r in range(repeats):
+        args[2], args[4] = state, jnp.int32(BLOCK * (r + 1))
+        t0 = time.perf_counter()
+        state, _ = jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - t0)
+    return chains * BLOCK * STEPS / float(np.median(times)), compile_s
+
+
+def straightforward_rate(chains: int, repeats: int = 3):
+    """Step evaluations per second of the straightforward ``vmap`` kernel (float32)."""
+    segment, model, contacts, q0, n = _to32(_segment())
     weights = planar_energy.default_weights(jnp.float32)
-
     energy = planar_energy.annealer_energy(
-        segment, model, weights, contacts, q0, force_iterations=20
+        segment, model, weights, contacts, q0, force_iterations=OPTIONS.force_iterations
     )
 
     def one(key):
@@ -55,42 +102,113 @@ def measure(chain_counts, repeats=3):
             jnp.ones((n, STEPS), jnp.int32),
             jnp.zeros(2 * n, jnp.float32),
         )
-        temperatures = jnp.full(BLOCK, 1.0, jnp.float32)
         return annealer.anneal(
-            energy, chain, key, temperatures, jnp.full(BLOCK, 0.002, jnp.float32), jnp.float32(0.05)
+            energy,
+            chain,
+            key,
+            jnp.full(BLOCK, 1.0, jnp.float32),
+            jnp.full(BLOCK, 0.002, jnp.float32),
+            jnp.float32(0.05),
         )
 
     kernel = jax.jit(jax.vmap(one))
-    rows = []
-    for chains in chain_counts:
-        keys = jax.random.split(jax.random.key(0), chains)
+    jax.block_until_ready(kernel(jax.random.split(jax.random.key(0), chains)))
+    times = []
+    for r in range(repeats):
+        keys = jax.random.split(jax.random.key(r + 1), chains)
         t0 = time.perf_counter()
         jax.block_until_ready(kernel(keys))
-        first = time.perf_counter() - t0
-        times = []
-        for r in range(repeats):
-            keys = jax.random.split(jax.random.key(r + 1), chains)
-            t0 = time.perf_counter()
-            jax.block_until_ready(kernel(keys))
-            times.append(time.perf_counter() - t0)
-        run = float(np.median(times))
-        # Each call evaluates the start plus BLOCK proposals per chain, STEPS steps each.
-        evaluations = chains * (BLOCK + 1) * STEPS
+        times.append(time.perf_counter() - t0)
+    return chains * (BLOCK + 1) * STEPS / float(np.median(times))
+
+
+def _to32(values):
+    *trees, n = values
+    return (*_cast(tuple(trees), jnp.float32), n)
+
+
+def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3):
+    """Rows ``(name, value, unit, notes)``."""
+    rows = []
+    rates = {}
+    for chains in chain_counts:
+        rate, compile_s = chain_kernel_rate(chains, repeats=repeats)
+        rates[chains] = rate
+        note = (
+            f"chain kernel, float32, {chains} chains, {STEPS} steps, {BLOCK} fused "
+            f"iterations per call, median of {repeats} warm calls"
+        )
+        rows.append((f"kernel.step_evals_per_s.{chains}", rate, "1/s", note))
+        rows.append((f"kernel.compile_s.{chains}", compile_s, "s", "ahead-of-time lower+compile"))
+    fastest = max(rates, key=rates.get)
+    rows.append(
+        (
+            "kernel.step_evals_per_s",
+            rates[fastest],
+            "1/s",
+            f"fastest measured chain count: {fastest} (float32); goal 5e6",
+        )
+    )
+    rows.append(
+        (
+            "kernel.compile_s",
+            dict(rows_by_name(rows))[f"kernel.compile_s.{fastest}"],
+            "s",
+            f"compile time of the kernel at {fastest} chains",
+        )
+    )
+    rate64, _ = chain_kernel_rate(fastest, jnp.float64, repeats)
+    rows.append(("kernel.step_evals_per_s_f64", rate64, "1/s", f"float64, {fastest} chains"))
+
+    problem, weights = numpy_energy.ellipse_benchmark_problem(STEPS)
+    numpy_rates = {
+        c: numpy_energy.measure_rate(problem, weights, c, repeats=repeats, dtype=np.float32)
+        for c in numpy_chains
+    }
+    best_numpy = max(numpy_rates, key=numpy_rates.get)
+    python_rate = python_energy.measure_rate(problem, weights, chains=10, repeats=repeats)
+    rows.append(
+        (
+            "numpy.step_evals_per_s",
+            numpy_rates[best_numpy],
+            "1/s",
+            f"plain vectorised NumPy energy, float32, best of chain counts {list(numpy_chains)}: "
+            f"{best_numpy}",
+        )
+    )
+    rows.append(("python.step_evals_per_s", python_rate, "1/s", "pure-Python loop, 10 candidates"))
+    rows.append(
+        (
+            "kernel.vs_numpy",
+            rates[fastest] / numpy_rates[best_numpy],
+            "x",
+            "chain kernel / NumPy, each at its fastest measured chain count; goal 10",
+        )
+    )
+    rows.append(
+        ("kernel.vs_python", rates[fastest] / python_rate, "x", "chain kernel / pure Python")
+    )
+    if straightforward:
+        chains = 1024 if 1024 in rates else fastest
+        base = straightforward_rate(chains, repeats)
         rows.append(
             (
-                f"kernel.step_evals_per_s.{chains}",
-                evaluations / run,
+                "straightforward.step_evals_per_s",
+                base,
                 "1/s",
-                f"straightforward kernel, float32, {chains} chains, {STEPS} steps, "
-                f"{BLOCK} iterations per call, median of {repeats}",
+                f"issue 2's vmap kernel, float32, {chains} chains",
             )
         )
         rows.append(
             (
-                f"kernel.compile_s.{chains}",
-                first - run,
-                "s",
-                "first call minus a warm call (tracing and XLA compilation)",
+                "kernel.vs_straightforward",
+                rates[chains] / base,
+                "x",
+                f"chain kernel / straightforward kernel at {chains} chains",
             )
         )
     return rows
+
+
+def rows_by_name(rows):
+    return [(name, value) for name, value, _, _ in rows]

@@ -18,7 +18,7 @@ Two numerical choices differ from the readable energy, both bounded and tested:
 Restriction: every agent is a 3R arm (the closed-form IK); all agents share a link count.
 
 Layout: a candidate is ``X`` (K, n, C) contact advances (m) and ``modes`` (K, n, C) per
-step, agent and chain; NNLS weights are (2n, C).
+step, agent and chain; NNLS weights are (K+1, 2n, C), one warm start per state.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ class ChainProblem(NamedTuple):
 
 
 class ChainTerms(NamedTuple):
-    """Every chain's energy and its parts (C,), summed over steps as in ``EnergyTerms``."""
+    """Every chain's energy and its parts, each (C,) summed over steps as in
+    ``EnergyTerms``, and the NNLS weights of every state."""
 
     energy: Array
     reach: Array
@@ -207,7 +208,7 @@ def _state_terms(
     T,
     b,
     object_obstacle,
-    u,
+    local,
     q,
     tip_x,
     tip_y,
@@ -217,7 +218,8 @@ def _state_terms(
     force_iterations,
     clearance_iterations,
 ) -> _StateTerms:
-    """Residuals of one state: object at ``T``, contacts at ``u`` (n, C), joints ``q``
+    """Residuals of one state: object at ``T``, contact points and normals ``local`` (object
+    frame, each (n, C)), joints ``q``
     (triple of (n, C)), targets ``tip_x, tip_y``; ``mode, slip`` (n, C) of the motion
     leaving the state."""
     relu = jax.nn.relu
@@ -250,12 +252,7 @@ def _state_terms(
     ends = [to_object(x1, y1), to_object(x2, y2), to_object(x3c, y3c)]
     ax, ay = jnp.stack([p[0] for p in starts]), jnp.stack([p[1] for p in starts])
     bx, by = jnp.stack([p[0] for p in ends]), jnp.stack([p[1] for p in ends])
-    link_object = (
-        (lambda *a: ax * 0 + 1.0)
-        if __import__("os").environ.get("NOOBJ")
-        else cg.segment_shape_distance
-    )
-    link_object = link_object(problem.shape, ax, ay, bx, by, clearance_iterations)
+    link_object = cg.segment_shape_distance(problem.shape, ax, ay, bx, by, clearance_iterations)
     object_clearance = jnp.min(link_object, axis=0) - problem.link_radius[:, None]  # (n, C)
 
     # Bodies: three link capsules and the fingertip disc, (4, n, C), radii (4, n, 1).
@@ -289,11 +286,9 @@ def _state_terms(
         penetration = penetration + jnp.sum(relu(-obstacle_clearance), axis=0)
         shortfall = shortfall + jnp.sum(relu(weights.clearance_margin - obstacle_clearance), 0)
 
-    n = u.shape[0]
+    n = q[0].shape[0]
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    import os
-
-    if pairs and not os.environ.get("NOPAIRS"):
+    if pairs:
         ia = [i for i, _ in pairs for _ in range(16)]
         ja = [j for _, j in pairs for _ in range(16)]
         ka = [k for _ in pairs for k in range(4) for _ in range(4)]
@@ -318,7 +313,7 @@ def _state_terms(
         shortfall = shortfall + jnp.sum(relu(weights.clearance_margin - agent_clearance), 0)
 
     # Force feasibility at the contacts.
-    px, py, nx, ny = cg.boundary(problem.shape, u)
+    px, py, nx, ny = local
     wpx, wpy = cg.rotate(c, s, px, py)
     wnx, wny = cg.rotate(c, s, nx, ny)
     W = _generator_matrix(problem, T, wpx + T[0], wpy + T[1], wnx, wny, mode, slip)
@@ -326,10 +321,11 @@ def _state_terms(
     return _StateTerms(reach, joint_limits, penetration, force, shortfall, joint_margin, lam, W)
 
 
-def _tip_targets(problem, T, u, phi):
-    """World fingertip centres and orientations for contacts ``u``, ``phi`` (n, C)."""
+def _tip_targets(problem, T, local, phi):
+    """World fingertip centres and orientations for contacts at object-frame boundary
+    points and normals ``local`` and relative orientations ``phi`` (n, C)."""
     c, s = jnp.cos(T[2]), jnp.sin(T[2])
-    px, py, nx, ny = cg.boundary(problem.shape, u)
+    px, py, nx, ny = local
     r = problem.tip_radius[:, None]
     x, y = cg.rotate(c, s, px + r * nx, py + r * ny)
     return x + T[0], y + T[1], T[2] + phi
@@ -363,14 +359,15 @@ def chain_energy(
     phi0 = jnp.broadcast_to(problem.phi_start[:, None], (n, C)).astype(dtype)
     q0 = tuple(jnp.broadcast_to(problem.q_start[:, j][:, None], (n, C)) for j in range(3))
     T0 = problem.poses[0]
-    tx, ty, _ = _tip_targets(problem, T0, u0, phi0)
+    local0 = cg.boundary(problem.shape, u0)
+    tx, ty, _ = _tip_targets(problem, T0, local0, phi0)
     first = _state_terms(
         problem,
         weights,
         T0,
         problem.targets[0],
         problem.object_obstacle[0],
-        u0,
+        local0,
         q0,
         tx,
         ty,
@@ -383,15 +380,16 @@ def chain_energy(
     r = problem.tip_radius[:, None]
 
     def step(carry, inputs):
-        u, phi, q = carry
+        u, psi, phi, q = carry
         T, b, clearance, ds, mode, mode_out, slip_out, lam = inputs
         moving = (mode != planar_contact.FIXED).astype(dtype)
         rolling = (mode == planar_contact.ROLL).astype(dtype)
         ds = moving * ds
         u_new = cg.advance(problem.shape, u, ds, substeps)
-        turned = cg.wrap(cg.normal_angle(problem.shape, u_new) - cg.normal_angle(problem.shape, u))
-        phi_new = phi + rolling * (ds / r + turned)
-        tx, ty, tphi = _tip_targets(problem, T, u_new, phi_new)
+        psi_new = cg.normal_angle(problem.shape, u_new)
+        phi_new = phi + rolling * (ds / r + cg.wrap(psi_new - psi))
+        local = cg.boundary(problem.shape, u_new)
+        tx, ty, tphi = _tip_targets(problem, T, local, phi_new)
         q_new = cg.inverse_kinematics_3r(base, links, tx, ty, tphi, q)
         terms = _state_terms(
             problem,
@@ -399,7 +397,7 @@ def chain_energy(
             T,
             b,
             clearance,
-            u_new,
+            local,
             q_new,
             tx,
             ty,
@@ -416,7 +414,7 @@ def chain_energy(
             terms.clearance_shortfall,
             terms.joint_margin_shortfall,
         )
-        return (u_new, phi_new, q_new), (per_step, terms.lam, terms.W)
+        return (u_new, psi_new, phi_new, q_new), (per_step, terms.lam, terms.W)
 
     inputs = (
         problem.poses[1:],
@@ -428,7 +426,8 @@ def chain_energy(
         leaving_slips[1:],
         lam_start[1:],
     )
-    _, (per_step, lams, Ws) = jax.lax.scan(step, (u0, phi0, q0), inputs)
+    psi0 = cg.normal_angle(problem.shape, u0)
+    _, (per_step, lams, Ws) = jax.lax.scan(step, (u0, psi0, phi0, q0), inputs)
     lam_end = lams[-1]
     reach, joint_limits, penetration, force, shortfall, joint_margin = (
         jnp.sum(v, axis=0) + v0

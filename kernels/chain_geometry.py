@@ -31,6 +31,28 @@ def wrap(angle: Array) -> Array:
     return angle - TWO_PI * jnp.floor((angle + math.pi) / TWO_PI)
 
 
+def atan2(y: Array, x: Array) -> Array:
+    """``arctan2(y, x)`` in (-pi, pi]. Float32: Cephes' ``atanf`` polynomial (about 1e-7
+    rad) after reduction to ``[0, tan(pi/8)]``, all elementwise so it vectorises; XLA's
+    own float32 atan2 is a scalar library call, 5x the cost of a sine here. Float64:
+    ``jnp.arctan2``."""
+    if jnp.result_type(y, x) == jnp.float64:
+        return jnp.arctan2(y, x)
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    big, small = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    a = small / jnp.where(big > 0.0, big, 1.0)  # [0, 1]
+    reduce = a > 0.41421356237309503  # tan(pi/8)
+    t = jnp.where(reduce, (a - 1.0) / (a + 1.0), a)
+    z = t * t
+    p = (
+        ((8.05374449538e-2 * z - 1.38776856032e-1) * z + 1.99777106478e-1) * z - 3.33329491539e-1
+    ) * z * t + t
+    r = jnp.where(reduce, 0.7853981633974483 + p, p)
+    r = jnp.where(ay > ax, 1.5707963267948966 - r, r)
+    r = jnp.where(x < 0.0, 3.141592653589793 - r, r)
+    return jnp.where(y < 0.0, -r, r)
+
+
 def rotate(c: Array, s: Array, x: Array, y: Array) -> tuple[Array, Array]:
     """``R(theta) (x, y)`` for ``c, s = cos theta, sin theta``."""
     return c * x - s * y, s * x + c * y
@@ -95,7 +117,7 @@ def normal_angle(shape: Shape, u: Array) -> Array:
     if isinstance(shape, Disc):
         return u
     if isinstance(shape, Ellipse):
-        return jnp.arctan2(shape.a * jnp.sin(u), shape.b * jnp.cos(u))
+        return atan2(shape.a * jnp.sin(u), shape.b * jnp.cos(u))
     if isinstance(shape, RoundedPolygon):
         local, on_arc, _, _, angle0, turn = _rounded_piece(shape, u)
         return angle0 + jnp.where(on_arc, local / shape.radius, turn)
@@ -273,11 +295,11 @@ def inverse_kinematics_3r(base, links, tx, ty, phi, q_reference):
     wx, wy = c * wx_world + s * wy_world, -s * wx_world + c * wy_world
     cos_q2 = jnp.clip((wx * wx + wy * wy - l1 * l1 - l2 * l2) / (2.0 * l1 * l2), -1.0, 1.0)
     sin_q2 = _sqrt_positive(1.0 - cos_q2 * cos_q2)
-    toward = jnp.arctan2(wy, wx)
+    toward = atan2(wy, wx)
 
     def branch(sin_elbow):
-        q2 = jnp.arctan2(sin_elbow, cos_q2)
-        q1 = toward - jnp.arctan2(l2 * sin_elbow, l1 + l2 * cos_q2)
+        q2 = atan2(sin_elbow, cos_q2)
+        q1 = toward - atan2(l2 * sin_elbow, l1 + l2 * cos_q2)
         q3 = phi - theta - q1 - q2
         near = [r + wrap(a - r) for a, r in zip((q1, q2, q3), q_reference, strict=True)]
         distance = sum((a - r) ** 2 for a, r in zip(near, q_reference, strict=True))
