@@ -28,6 +28,7 @@ from kernels import chain_annealer, chain_energy, planar_contact, planar_energy,
 from reconfig import geometry
 from reconfig import scene as sc
 from reconfig.errors import ReconfigError
+from reconfig.qp_backends import backend_names
 from reconfig.refinement import SegmentForces, refine_segment_forces, torque_maps_from
 from reconfig.settings import AnnealerSettings
 
@@ -37,6 +38,11 @@ JOINT_LIMIT_TOLERANCE = 1e-6  # rad beyond a limit
 PENETRATION_TOLERANCE = 1e-6  # m of overlap between any pair of bodies
 # The temperature that makes this fraction of the first uphill moves acceptable is T_0.
 INITIAL_ACCEPTANCE = 0.8
+# Re-evaluations of the start that converge its NNLS force checks before annealing.
+START_REFINEMENTS = 10
+# Proposals shrink with the temperature: scale * max((T / T_0)**exponent, fraction).
+SCALE_EXPONENT = 0.5
+MIN_SCALE_FRACTION = 0.05
 # Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
 TEMPERING_RUNGS = 8
 
@@ -174,6 +180,11 @@ class LocalPlanner:
                 f"the annealing kernel needs 3-link arms (closed-form IK); agents {bad} "
                 "have other link counts"
             )
+        if scene.forces.solver not in backend_names():
+            allowed = ", ".join(repr(n) for n in backend_names())
+            raise ReconfigError(
+                f"forces.solver: unknown QP backend {scene.forces.solver!r}; allowed: {allowed}"
+            )
         self.scene = scene
         self.settings = settings if settings is not None else scene.annealer
         self.dtype = jnp.dtype(dtype)
@@ -264,6 +275,11 @@ class LocalPlanner:
         timings["compile_s"] += compile_s
         t_anneal = time.perf_counter()
         chains = start_fn(*start_args)
+        # Converge the start's force checks (each evaluation runs only a few NNLS
+        # iterations from the last weights): a cold start's residual would make the first
+        # moves look downhill and spoil the automatic T_0.
+        for _ in range(START_REFINEMENTS):
+            chains = start_fn(problem, weights, X0, modes0, chains.lam)
 
         ones = jnp.ones((C,), self.dtype)
         T0 = float(s.initial_temperature)
@@ -271,7 +287,9 @@ class LocalPlanner:
             T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
         fraction = np.arange(iterations) / max(iterations - 1, 1)
         temperatures = T0 * s.final_temperature_ratio**fraction
-        scales = s.proposal_scale * np.maximum(np.sqrt(temperatures / T0), 0.05)
+        scales = s.proposal_scale * np.maximum(
+            (temperatures / T0) ** SCALE_EXPONENT, MIN_SCALE_FRACTION
+        )
         tempering = None
         ladder = ones
         if s.parallel_tempering:
@@ -333,7 +351,10 @@ class LocalPlanner:
     def _calibrate(self, problem, weights, chains, seed, ones, flip, timings) -> float:
         """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
         whose first iteration accepts everything (``T = inf``) and the rest nothing, run
-        from the start and thrown away; ``-mean(uphill dE) / ln(acceptance)``."""
+        from the start and thrown away; ``-median(uphill dE) / ln(acceptance)``. The
+        median, not the mean: a few proposals that break a hard constraint cost orders of
+        magnitude more than the typical one and would set a temperature at which the
+        chains never settle."""
         B = self.settings.block_iterations
         temperatures = np.zeros(B)
         temperatures[0] = np.inf
@@ -358,7 +379,7 @@ class LocalPlanner:
         uphill = dE[np.isfinite(dE) & (dE > 0)]
         if uphill.size == 0:
             return max(1e-6, 1e-3 * float(np.min(np.asarray(chains.energy))))
-        return float(np.mean(uphill) / -math.log(INITIAL_ACCEPTANCE))
+        return float(np.median(uphill) / -math.log(INITIAL_ACCEPTANCE))
 
     # ------------------------------------------------------------------ judgement
 
@@ -535,7 +556,7 @@ def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
         X,
         modes,
         jnp.zeros(2 * X.shape[0], X.dtype),
-        force_iterations=50,
+        force_iterations=300,
     )
     return rollout, terms
 

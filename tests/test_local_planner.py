@@ -138,3 +138,12 @@ def test_modes_are_canonical():
     }
     sliding = result.modes == planar_contact.SLIDE
     assert np.all(result.X[sliding] != 0.0)
+
+
+def test_unknown_force_solver_is_rejected_before_any_work():
+    import dataclasses
+
+    scene, _ = scene_and_state()
+    bad = dataclasses.replace(scene, forces=dataclasses.replace(scene.forces, solver="gurobo"))
+    with pytest.raises(ReconfigError, match="forces.solver.*allowed"):
+        LocalPlanner(bad, SETTINGS)
