@@ -8,9 +8,17 @@ import os
 import platform
 from pathlib import Path
 
-import jax
+# One XLA CPU device per core, so the sharded kernel can use every core. Set before
+# JAX is imported; a device count the caller already set is kept.
+if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", ""):
+    os.environ["XLA_FLAGS"] = (
+        os.environ.get("XLA_FLAGS", "")
+        + f" --xla_force_host_platform_device_count={os.cpu_count() or 1}"
+    ).strip()
 
-from benchmarks import kernel, qp
+import jax  # noqa: E402
+
+from benchmarks import kernel, qp  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 

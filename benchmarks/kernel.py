@@ -52,8 +52,21 @@ def _block(problem, weights, state, seed, first, temperatures, ladder, scales, f
     )
 
 
-def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3):
-    """``(step evaluations per second, compile seconds)`` of the chain kernel."""
+def _split(tree, devices: int):
+    """Chains (the last axis) split into a leading device axis."""
+
+    def one(x):
+        x = jnp.asarray(x)
+        moved = jnp.moveaxis(x, -1, 0).reshape(devices, -1, *x.shape[:-1])
+        return jnp.moveaxis(moved, 1, -1)
+
+    return jax.tree_util.tree_map(one, tree)
+
+
+def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices: int = 1):
+    """``(step evaluations per second, compile seconds)`` of the chain kernel; with
+    ``devices > 1`` the chains are split over that many (CPU) devices by ``pmap``, each
+    device with its own seed."""
     segment, model, contacts, q0, n = _segment()
     problem = _cast(chain_energy.chain_problem(segment, model, contacts, q0, STEPS), dtype)
     weights = planar_energy.default_weights(dtype)
@@ -74,8 +87,16 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3):
         jnp.full(BLOCK, 0.002, dtype),
         jnp.asarray(0.05, dtype),
     ]
-    t0 = time.perf_counter()
-    compiled = jax.jit(_block).lower(*args).compile()
+    if devices > 1:
+        args[2] = _split(args[2], devices)
+        args[3] = jnp.arange(1, devices + 1, dtype=jnp.uint32)
+        args[6] = _split(args[6], devices)
+        mapped = jax.pmap(_block, in_axes=(None, None, 0, 0, None, None, 0, None, None))
+        t0 = time.perf_counter()
+        compiled = mapped.lower(*args).compile()
+    else:
+        t0 = time.perf_counter()
+        compiled = jax.jit(_block).lower(*args).compile()
     compile_s = time.perf_counter() - t0
     state, _ = jax.block_until_ready(compiled(*args))  # warm-up
     times = []
@@ -131,22 +152,36 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
     """Rows ``(name, value, unit, notes)``."""
     rows = []
     rates = {}
+    devices = jax.device_count()
+    best = (0.0, None, None)  # rate, chains, devices
     for chains in chain_counts:
         rate, compile_s = chain_kernel_rate(chains, repeats=repeats)
         rates[chains] = rate
+        best = max(best, (rate, chains, 1), key=lambda b: b[0])
         note = (
             f"chain kernel, float32, {chains} chains, {STEPS} steps, {BLOCK} fused "
-            f"iterations per call, median of {repeats} warm calls"
+            f"iterations per call, median of {repeats} warm calls, one device"
         )
         rows.append((f"kernel.step_evals_per_s.{chains}", rate, "1/s", note))
         rows.append((f"kernel.compile_s.{chains}", compile_s, "s", "ahead-of-time lower+compile"))
-    fastest = max(rates, key=rates.get)
+        if devices > 1 and chains >= 512 * devices:
+            rate, _ = chain_kernel_rate(chains, repeats=repeats, devices=devices)
+            best = max(best, (rate, chains, devices), key=lambda b: b[0])
+            rows.append(
+                (
+                    f"kernel.step_evals_per_s.{chains}.sharded",
+                    rate,
+                    "1/s",
+                    f"the same, chains split over {devices} CPU devices (pmap), one per core",
+                )
+            )
+    fastest = best[1]
     rows.append(
         (
             "kernel.step_evals_per_s",
-            rates[fastest],
+            best[0],
             "1/s",
-            f"fastest measured chain count: {fastest} (float32); goal 5e6",
+            f"fastest measured: {best[1]} chains on {best[2]} device(s), float32; goal 5e6",
         )
     )
     rows.append(
@@ -154,7 +189,7 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
             "kernel.compile_s",
             dict(rows_by_name(rows))[f"kernel.compile_s.{fastest}"],
             "s",
-            f"compile time of the kernel at {fastest} chains",
+            f"compile time of the kernel at {fastest} chains (one device)",
         )
     )
     rate64, _ = chain_kernel_rate(fastest, jnp.float64, repeats)
@@ -180,14 +215,12 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
     rows.append(
         (
             "kernel.vs_numpy",
-            rates[fastest] / numpy_rates[best_numpy],
+            best[0] / numpy_rates[best_numpy],
             "x",
-            "chain kernel / NumPy, each at its fastest measured chain count; goal 10",
+            "chain kernel / NumPy, each at its fastest measured configuration; goal 10",
         )
     )
-    rows.append(
-        ("kernel.vs_python", rates[fastest] / python_rate, "x", "chain kernel / pure Python")
-    )
+    rows.append(("kernel.vs_python", best[0] / python_rate, "x", "chain kernel / pure Python"))
     if straightforward:
         chains = 1024 if 1024 in rates else fastest
         base = straightforward_rate(chains, repeats)
@@ -204,7 +237,7 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
                 "kernel.vs_straightforward",
                 rates[chains] / base,
                 "x",
-                f"chain kernel / straightforward kernel at {chains} chains",
+                f"chain kernel / straightforward kernel at {chains} chains, one device each",
             )
         )
     return rows
