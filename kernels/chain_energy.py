@@ -455,13 +455,17 @@ def chain_energy(
 
     sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0), axis=(0, 1))
     smoothness = jnp.sum(jnp.diff(X, axis=0) ** 2, axis=(0, 1))
-    energy = (
-        weights.hard * (reach + joint_limits + penetration + force)
-        + weights.sliding * sliding
-        + weights.smoothness * smoothness
-        + weights.clearance * shortfall
-        + weights.joint_margin * joint_margin
-        + weights.quality * quality
+    energy = planar_energy.weighted_energy(
+        weights,
+        reach,
+        joint_limits,
+        penetration,
+        force,
+        sliding,
+        smoothness,
+        shortfall,
+        joint_margin,
+        quality,
     )
     return ChainTerms(
         energy,

@@ -65,6 +65,30 @@ def default_weights(dtype=jnp.float32) -> EnergyWeights:
     return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
+def weighted_energy(
+    weights,
+    reach,
+    joint_limits,
+    penetration,
+    force,
+    sliding,
+    smoothness,
+    clearance_shortfall,
+    joint_margin_shortfall,
+    quality,
+):
+    """The energy from its parts (MODEL.md §7): every hard residual times ``hard``, each
+    soft term times its own weight. Shared by this module and ``chain_energy``."""
+    return (
+        weights.hard * (reach + joint_limits + penetration + force)
+        + weights.sliding * sliding
+        + weights.smoothness * smoothness
+        + weights.clearance * clearance_shortfall
+        + weights.joint_margin * joint_margin_shortfall
+        + weights.quality * quality
+    )
+
+
 def disturbance_targets(b: Array, disturbance: Array) -> Array:
     """(6, 3) NNLS targets: ``b`` plus and minus ``disturbance`` along each of its three
     (lever-scaled) axes."""
@@ -183,13 +207,17 @@ def candidate_energy(
     limits = segment.arms.joint_limits  # (n, L, 2)
     margins = jnp.minimum(out.q - limits[None, :, :, 0], limits[None, :, :, 1] - out.q)
     joint_margin = jnp.sum(relu(weights.joint_margin_threshold - jnp.min(margins, axis=2)))
-    energy = (
-        weights.hard * (reach + joint_limits + penetration + force)
-        + weights.sliding * sliding
-        + weights.smoothness * smoothness
-        + weights.clearance * margin_shortfall
-        + weights.joint_margin * joint_margin
-        + weights.quality * quality
+    energy = weighted_energy(
+        weights,
+        reach,
+        joint_limits,
+        penetration,
+        force,
+        sliding,
+        smoothness,
+        margin_shortfall,
+        joint_margin,
+        quality,
     )
     return EnergyTerms(
         energy,
