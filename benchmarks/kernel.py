@@ -31,10 +31,12 @@ BLOCK = 20
 OPTIONS = chain_annealer.EnergyOptions(force_iterations=10, clearance_iterations=12, substeps=1)
 
 
-def _cast(tree, dtype):
-    return jax.tree_util.tree_map(
-        lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x, tree
-    )
+def benchmark_problem(steps: int = STEPS):
+    """The benchmark segment as the chain kernel sees it: ``(ChainProblem, EnergyWeights)``
+    in float64 (the NumPy and pure-Python baselines convert it)."""
+    segment, model, contacts, q0, _ = _segment()
+    problem = chain_energy.chain_problem(segment, model, contacts, q0, steps)
+    return problem, planar_energy.default_weights(jnp.float64)
 
 
 def _segment():
@@ -67,9 +69,8 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices:
     """``(step evaluations per second, compile seconds)`` of the chain kernel; with
     ``devices > 1`` the chains are split over that many (CPU) devices by ``pmap``, each
     device with its own seed."""
-    segment, model, contacts, q0, n = _segment()
-    problem = _cast(chain_energy.chain_problem(segment, model, contacts, q0, STEPS), dtype)
-    weights = planar_energy.default_weights(dtype)
+    problem, weights = geometry.cast_floats(benchmark_problem(), dtype)
+    n = problem.base.shape[0]
     X = jnp.zeros((STEPS, n, chains), dtype)
     modes = jnp.full((STEPS, n, chains), planar_contact.ROLL, jnp.int32)
     lam = jnp.zeros((STEPS + 1, 2 * n, chains), dtype)
@@ -110,7 +111,8 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices:
 
 def straightforward_rate(chains: int, repeats: int = 3):
     """Step evaluations per second of the straightforward ``vmap`` kernel (float32)."""
-    segment, model, contacts, q0, n = _to32(_segment())
+    *tree, n = _segment()
+    segment, model, contacts, q0 = geometry.cast_floats(tuple(tree), jnp.float32)
     weights = planar_energy.default_weights(jnp.float32)
     energy = planar_energy.annealer_energy(
         segment, model, weights, contacts, q0, force_iterations=OPTIONS.force_iterations
@@ -143,20 +145,15 @@ def straightforward_rate(chains: int, repeats: int = 3):
     return chains * (BLOCK + 1) * STEPS / float(np.median(times))
 
 
-def _to32(values):
-    *trees, n = values
-    return (*_cast(tuple(trees), jnp.float32), n)
-
-
 def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3):
     """Rows ``(name, value, unit, notes)``."""
     rows = []
-    rates = {}
+    rates, compiles = {}, {}
     devices = jax.device_count()
     best = (0.0, None, None)  # rate, chains, devices
     for chains in chain_counts:
         rate, compile_s = chain_kernel_rate(chains, repeats=repeats)
-        rates[chains] = rate
+        rates[chains], compiles[chains] = rate, compile_s
         best = max(best, (rate, chains, 1), key=lambda b: b[0])
         note = (
             f"chain kernel, float32, {chains} chains, {STEPS} steps, {BLOCK} fused "
@@ -187,7 +184,7 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
     rows.append(
         (
             "kernel.compile_s",
-            dict(rows_by_name(rows))[f"kernel.compile_s.{fastest}"],
+            compiles[fastest],
             "s",
             f"compile time of the kernel at {fastest} chains (one device)",
         )
@@ -195,7 +192,7 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
     rate64, _ = chain_kernel_rate(fastest, jnp.float64, repeats)
     rows.append(("kernel.step_evals_per_s_f64", rate64, "1/s", f"float64, {fastest} chains"))
 
-    problem, weights = numpy_energy.ellipse_benchmark_problem(STEPS)
+    problem, weights = benchmark_problem()
     numpy_rates = {
         c: numpy_energy.measure_rate(problem, weights, c, repeats=repeats, dtype=np.float32)
         for c in numpy_chains
@@ -241,7 +238,3 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
             )
         )
     return rows
-
-
-def rows_by_name(rows):
-    return [(name, value) for name, value, _, _ in rows]

@@ -705,30 +705,10 @@ def measure_rate(
     return chains * K / float(np.median(times))
 
 
-def ellipse_benchmark_problem(steps=8):
-    """The three-arm ellipse scene's segment of the JAX benchmark (``benchmarks.kernel``):
-    ``(ChainProblem, EnergyWeights)`` in float64. Imports JAX (only here)."""
-    from pathlib import Path
-
-    import jax.numpy as jnp
-
-    import reconfig  # noqa: F401  (enables x64)
-    from kernels import chain_energy, planar_energy
-    from reconfig import geometry
-    from reconfig.placement import initial_state
-    from reconfig.scene import load_scene
-
-    scene = load_scene(Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml")
-    start = np.asarray(scene.object.start)
-    segment = geometry.segment(scene, start, start + np.array([0.01, 0.0, 0.1]))
-    model = geometry.force_model(scene, lever=0.05)
-    contacts, q0 = initial_state(scene)
-    problem = chain_energy.chain_problem(segment, model, contacts, q0, steps)
-    return problem, planar_energy.default_weights(jnp.float64)
-
-
 if __name__ == "__main__":
-    problem, weights = ellipse_benchmark_problem()
+    from benchmarks.kernel import benchmark_problem
+
+    problem, weights = benchmark_problem()
     for dtype in (np.float64, np.float32):
         for chains in (1024, 16384):
             rate = measure_rate(problem, weights, chains, dtype=dtype)

@@ -678,7 +678,7 @@ def measure_rate(
 
 
 if __name__ == "__main__":
-    from benchmarks.numpy_energy import ellipse_benchmark_problem
+    from benchmarks.kernel import benchmark_problem
 
-    problem, weights = ellipse_benchmark_problem()
+    problem, weights = benchmark_problem()
     print(f"pure Python, 20 candidates: {measure_rate(problem, weights):.4g} step evaluations/s")

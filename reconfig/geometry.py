@@ -32,6 +32,16 @@ def to_numpy(tree):
     return jax.tree_util.tree_map(np.asarray, tree)
 
 
+def cast_floats(tree, dtype):
+    """A pytree with every floating-point leaf as ``dtype`` (integers kept), as JAX arrays."""
+
+    def one(x):
+        x = jnp.asarray(x)
+        return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    return jax.tree_util.tree_map(one, tree)
+
+
 def evaluate(function, *args):
     """``function(*args)`` jitted once per function (and argument structure), as NumPy."""
     return to_numpy(_jitted(function)(*args))

@@ -24,10 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import chain_annealer, chain_energy, planar_contact, planar_energy, planar_rollout
+from kernels import chain_annealer, chain_energy, planar_contact, planar_energy, planar_rollout, se2
 from reconfig import geometry
 from reconfig import scene as sc
 from reconfig.errors import ReconfigError
+from reconfig.placement import initial_state
 from reconfig.qp_backends import backend_names
 from reconfig.refinement import SegmentForces, refine_segment_forces, torque_maps_from
 from reconfig.settings import AnnealerSettings
@@ -64,8 +65,6 @@ class LocalState:
     @staticmethod
     def initial(scene: sc.Scene) -> LocalState:
         """The scene's start: agents placed at their contacts (``placement``)."""
-        from reconfig.placement import initial_state
-
         contacts, q = initial_state(scene)
         return LocalState(
             np.asarray(scene.object.start, np.float64),
@@ -125,17 +124,6 @@ class LocalPlanResult:
     @property
     def admissible(self) -> bool:
         return self.status == "admissible"
-
-
-def _cast(tree, dtype):
-    return jax.tree_util.tree_map(
-        lambda x: (
-            jnp.asarray(x, dtype)
-            if jnp.issubdtype(jnp.asarray(x).dtype, jnp.floating)
-            else jnp.asarray(x)
-        ),
-        tree,
-    )
 
 
 class _Executables:
@@ -261,8 +249,8 @@ class LocalPlanner:
         timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
 
         segment, problem64 = self._problem(state, target)
-        problem = _cast(problem64, self.dtype)
-        weights = _cast(self.weights64, self.dtype)
+        problem = geometry.cast_floats(problem64, self.dtype)
+        weights = geometry.cast_floats(self.weights64, self.dtype)
         seed = jnp.uint32(s.seed)
         flip = jnp.asarray(s.mode_flip_probability, self.dtype)
         X0 = jnp.zeros((K, n, C), self.dtype)
@@ -273,7 +261,7 @@ class LocalPlanner:
             "start", _start_function(self.options), self.options, *start_args
         )
         timings["compile_s"] += compile_s
-        t_anneal = time.perf_counter()
+        t_anneal, compiled_before = time.perf_counter(), timings["compile_s"]
         chains = start_fn(*start_args)
         # Converge the start's force checks (each evaluation runs only a few NNLS
         # iterations from the last weights): a cold start's residual would make the first
@@ -314,7 +302,8 @@ class LocalPlanner:
             timings,
         )
         traces = np.asarray(jax.block_until_ready(traces))
-        timings["anneal_s"] = time.perf_counter() - t_anneal - (timings["compile_s"] - compile_s)
+        compiled_while_annealing = timings["compile_s"] - compiled_before
+        timings["anneal_s"] = time.perf_counter() - t_anneal - compiled_while_annealing
 
         best = int(np.argmin(np.asarray(final.best_energy)))
         X = np.asarray(final.best_X[:, :, best], np.float64).T  # (n, K)
@@ -326,7 +315,9 @@ class LocalPlanner:
         result_baselines = None
         if baselines:
             t0 = time.perf_counter()
-            result_baselines = self._baselines(problem, weights, seed, iterations, flip, timings)
+            result_baselines = self._baselines(
+                problem, weights, chains, seed, iterations, flip, timings
+            )
             timings["baselines_s"] = time.perf_counter() - t0
         timings["total_s"] = time.perf_counter() - total_start
         return LocalPlanResult(
@@ -456,9 +447,10 @@ class LocalPlanner:
 
     # ------------------------------------------------------------------ baselines
 
-    def _baselines(self, problem, weights, seed, iterations, flip, timings) -> Baselines:
+    def _baselines(self, problem, weights, start, seed, iterations, flip, timings) -> Baselines:
         """Random selection (``chains`` random candidates per iteration, best so far) and
-        greedy descent (``T = 0``) on the same energy and budget."""
+        greedy descent (``T = 0``) from the annealer's ``start`` chains, on the same energy
+        and budget."""
         s = self.settings
         K, n, C = s.steps_per_segment, self.n, s.chains
         t0 = time.perf_counter()
@@ -476,18 +468,12 @@ class LocalPlanner:
         random_energies = np.where(np.isfinite(random_energies), random_energies, np.inf)
         random_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        X0 = jnp.zeros((K, n, C), self.dtype)
-        modes0 = jnp.full((K, n, C), planar_contact.ROLL, jnp.int32)
-        start_fn, _ = _EXECUTABLES.get(
-            "start", _start_function(self.options), self.options, problem, weights, X0, modes0, lam0
-        )
-        chains = start_fn(problem, weights, X0, modes0, lam0)
         zeros = np.zeros(iterations)
         scales = np.full(iterations, s.proposal_scale)
         _, greedy = self._run_blocks(
             problem,
             weights,
-            chains,
+            start,
             jnp.uint32(int(seed) ^ 0x0F0F0F0F),
             zeros,
             jnp.ones((C,), self.dtype),
@@ -507,7 +493,7 @@ def _start_function(options):
     def start(problem, weights, X, modes, lam):
         return chain_annealer.start(problem, weights, X, modes, lam, options)
 
-    return _named(start, ("start", options))
+    return start
 
 
 def _block_function(options):
@@ -526,7 +512,7 @@ def _block_function(options):
             options=options,
         )
 
-    return _named(block, ("block", options))
+    return block
 
 
 def _random_function(options, shape):
@@ -534,15 +520,7 @@ def _random_function(options, shape):
         X, modes = chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
         return chain_annealer.evaluate(problem, weights, X, modes, lam, options).energy
 
-    return _named(random_energies, ("random", options, shape))
-
-
-_FUNCTIONS: dict = {}
-
-
-def _named(function, key):
-    """One function object per key, so jit caches and AOT keys stay stable."""
-    return _FUNCTIONS.setdefault(key, function)
+    return random_energies
 
 
 def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
@@ -564,11 +542,7 @@ def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
 def _grasp_matrices(poses, shape, u, com_object):
     def one(T, u_step):
         points, normals, _ = jax.vmap(lambda ui: planar_contact.contact_frame(T, shape, ui))(u_step)
-        com = (
-            T[:2]
-            + jnp.array([[jnp.cos(T[2]), -jnp.sin(T[2])], [jnp.sin(T[2]), jnp.cos(T[2])]])
-            @ com_object
-        )
+        com = T[:2] + se2.rotation(T[2]) @ com_object
         return planar_contact.grasp_matrix(points - com, normals), points, normals
 
     return jax.vmap(one)(poses, u)
