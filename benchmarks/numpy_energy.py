@@ -111,6 +111,7 @@ class Weights(NamedTuple):
     joint_margin_threshold: np.ndarray
     quality: np.ndarray
     disturbance: np.ndarray
+    joint_step: np.ndarray
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -608,7 +609,9 @@ def energy_terms(
         phi = phi + np.where(mode == ROLL, rolling_turn(ds, problem.tip_radius, turned), 0.0)
         u = u_new
         tx, ty, tphi = tip_targets(problem, T, u, phi)
+        q_previous = q
         q = inverse_kinematics_3r(problem.base, problem.links, tx, ty, tphi, q)
+        jumps = np.max(_relu(np.abs(q - q_previous) - weights.joint_step), axis=-1)
         terms, lam, W = state_terms(
             problem,
             weights,
@@ -625,6 +628,7 @@ def energy_terms(
             **kwargs,
         )
         lams.append(lam)
+        terms["joint_limits"] = terms["joint_limits"] + np.sum(jumps, axis=1)
         for name, value in terms.items():
             totals[name] = totals[name] + value
 

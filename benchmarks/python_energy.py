@@ -81,6 +81,7 @@ class Weights(NamedTuple):
     joint_margin_threshold: float
     quality: float
     disturbance: float
+    joint_step: float
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -558,7 +559,7 @@ def energy_terms(
     lams = [lam]
     for k in range(K):
         T = problem.poses[k + 1]
-        tips = []
+        tips, jumps = [], 0.0
         for i in range(n):
             mode = modes[i][k]
             ds = X[i][k] if mode != FIXED else 0.0
@@ -568,7 +569,11 @@ def energy_terms(
                 phi[i] = phi[i] + (ds / problem.tip_radius[i] + turned)
             u[i] = u_new
             tx, ty, tphi = tip_target(problem, T, i, u[i], phi[i])
-            q[i] = inverse_kinematics_3r(problem.base[i], problem.links[i], tx, ty, tphi, q[i])
+            q_new = inverse_kinematics_3r(problem.base[i], problem.links[i], tx, ty, tphi, q[i])
+            jumps += max(
+                relu(abs(a - b) - weights.joint_step) for a, b in zip(q_new, q[i], strict=True)
+            )
+            q[i] = q_new
             tips.append((tx, ty))
         mode_out, slip_out = column(k + 1)
         terms, lam, W = state_terms(
@@ -586,6 +591,7 @@ def energy_terms(
             **kwargs,
         )
         lams.append(lam)
+        terms["joint_limits"] += jumps
         for name, value in terms.items():
             totals[name] += value
 

@@ -391,6 +391,10 @@ def chain_energy(
         local = cg.boundary(problem.shape, u_new)
         tx, ty, tphi = _tip_targets(problem, T, local, phi_new)
         q_new = cg.inverse_kinematics_3r(base, links, tx, ty, tphi, q)
+        step_excess = None  # each agent's worst joint turning more than joint_step
+        for j in range(3):
+            e = jax.nn.relu(jnp.abs(q_new[j] - q[j]) - weights.joint_step)
+            step_excess = e if step_excess is None else jnp.maximum(step_excess, e)
         terms = _state_terms(
             problem,
             weights,
@@ -408,7 +412,7 @@ def chain_energy(
         )
         per_step = (
             terms.reach,
-            terms.joint_limits,
+            terms.joint_limits + jnp.sum(step_excess, axis=0),
             terms.penetration,
             terms.force,
             terms.clearance_shortfall,

@@ -57,11 +57,12 @@ class EnergyWeights(NamedTuple):
     joint_margin_threshold: Array  # rad
     quality: Array  # per N of end-of-segment disturbance residual
     disturbance: Array  # N, size of the end-of-segment test disturbances
+    joint_step: Array  # rad: a joint turning more than this in one step is a hard violation
 
 
 def default_weights(dtype=jnp.float32) -> EnergyWeights:
     """Weights that rank any hard violation far above any soft cost."""
-    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0)
+    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5)
     return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -200,7 +201,10 @@ def candidate_energy(
         + 0.5 * jnp.sum(relu(weights.clearance_margin - out.agent_clearance))
     )
     reach = jnp.sum(out.reach_error)
-    joint_limits = jnp.sum(out.joint_limit_excess)
+    # Joint limits, and continuity: a joint turning more than ``joint_step`` in one step
+    # (each agent's worst joint per step, like the limits) would be a jump, not a motion.
+    step_excess = jnp.max(relu(jnp.abs(jnp.diff(out.q, axis=0)) - weights.joint_step), axis=2)
+    joint_limits = jnp.sum(out.joint_limit_excess) + jnp.sum(step_excess)
     force = jnp.sum(force_residual)
     sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0))
     smoothness = jnp.sum(jnp.diff(X, axis=1) ** 2)

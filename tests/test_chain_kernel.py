@@ -15,6 +15,7 @@ from kernels import (
     chain_geometry,
     counter_rng,
     planar_energy,
+    planar_rollout,
     planar_shapes,
 )
 from reconfig import geometry
@@ -115,6 +116,29 @@ def test_chain_energy_equals_the_readable_energy_in_float64(name):
         np.asarray(fast.lam).transpose(2, 0, 1), np.asarray(ref.weights_lambda), atol=1e-9
     )
     assert np.ptp(np.asarray(ref.energy)) > 1.0  # the candidates differ: not a vacuous match
+
+
+def test_joint_step_excess_is_counted_alike_in_both_energies():
+    """With a small ``joint_step`` every candidate's joints jump: both energies add each
+    agent's worst per-step excess to ``joint_limits``, equal to a NumPy sum over the
+    readable rollout's joint angles."""
+    scene, segment, model, contacts, q0, problem = setup("three-arms-ellipse")
+    n = len(scene.agents)
+    weights = planar_energy.default_weights(jnp.float64)._replace(joint_step=jnp.asarray(0.02))
+    X, modes, lam = random_candidates(n, seed=5)
+    ref = readable_energy()(segment, model, weights, contacts, q0, X, modes, lam)
+    fast = fast_energy(40, 4)(
+        problem, weights, X.transpose(2, 1, 0), modes.transpose(2, 1, 0), lam.transpose(1, 2, 0)
+    )
+    np.testing.assert_allclose(fast.joint_limits, ref.joint_limits, rtol=1e-9, atol=1e-9)
+    rollouts = jax.vmap(lambda x, m: planar_rollout.rollout(segment, contacts, q0, x, m))(
+        jnp.asarray(X), jnp.asarray(modes)
+    )
+    q = np.asarray(rollouts.q)  # (C, K+1, n, L)
+    jumps = np.maximum(np.abs(np.diff(q, axis=1)) - 0.02, 0.0).max(axis=3).sum(axis=(1, 2))
+    limits = np.asarray(rollouts.joint_limit_excess).sum(axis=(1, 2))
+    np.testing.assert_allclose(np.asarray(ref.joint_limits), jumps + limits, rtol=1e-9, atol=1e-12)
+    assert np.all(jumps > 0)  # the term is exercised, not vacuously zero
 
 
 def test_default_accuracy_stays_close_to_the_exact_energy():
