@@ -140,14 +140,25 @@ def stacked_arms(agents) -> planar_arm.PlanarArm:
     return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *models)
 
 
+def pad_polygon(vertices: np.ndarray, count: int) -> np.ndarray:
+    """(count, 2) the convex CCW polygon ``vertices`` with points added evenly along its
+    closing edge (last vertex to first): the same polygon, with more vertices. Repeated
+    vertices would make zero-length edges, whose normals are undefined (NaN distances)."""
+    vertices = np.asarray(vertices, np.float64)
+    extra = count - len(vertices)
+    if extra <= 0:
+        return vertices
+    fractions = np.arange(1, extra + 1)[:, None] / (extra + 1)
+    inserted = vertices[-1] + fractions * (vertices[0] - vertices[-1])
+    return np.concatenate([vertices, inserted])
+
+
 def segment(scene: sc.Scene, T_start, T_end) -> planar_rollout.Segment:
     """The rollout's fixed data for the object moving from ``T_start`` to ``T_end``."""
     polygons = obstacle_polygons(scene.environment)
     if polygons:
         most = max(len(v) for v in polygons)
-        # Pad each polygon to a common vertex count by repeating its last vertex (a
-        # zero-length edge changes no distance).
-        padded = [np.concatenate([v, np.repeat(v[-1:], most - len(v), axis=0)]) for v in polygons]
+        padded = [pad_polygon(v, most) for v in polygons]
         obstacles = jnp.asarray(np.stack(padded))
     else:
         obstacles = jnp.zeros((0, 3, 2))

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kernels import planar_contact, planar_rollout, se2
+from kernels import planar_collision, planar_contact, planar_rollout, se2
 from reconfig import geometry
 from reconfig.errors import ReconfigError
 from reconfig.placement import initial_state, place_agents
@@ -187,3 +187,27 @@ def test_mixed_link_counts_are_a_clear_error():
     scene = parse_scene(data)
     with pytest.raises(ReconfigError, match="different numbers of links"):
         geometry.segment(scene, scene.object.start, scene.object.goal)
+
+
+def test_padded_obstacles_keep_overlaps_finite():
+    """Obstacles with fewer vertices than the most are padded; an overlap with a padded
+    one must read as a negative clearance, never NaN (which compares as no collision)."""
+    from tests.scenes import disc_scene
+
+    data = disc_scene()
+    data["environment"]["obstacles"] = [
+        {"polygon": [[0.5, 0.5], [0.6, 0.5], [0.6, 0.6], [0.5, 0.6]]},
+        {"polygon": [[-0.01, 0.29], [0.01, 0.29], [0.0, 0.31]]},  # inside the disc
+    ]
+    scene = parse_scene(data)
+    seg = geometry.segment(scene, scene.object.start, scene.object.start)
+    assert seg.obstacles.shape == (2, 4, 2)
+    padded = np.asarray(seg.obstacles[1])
+    assert np.all(np.linalg.norm(np.diff(padded, axis=0, append=padded[:1]), axis=1) > 1e-6)
+    distance = geometry.evaluate(
+        planar_collision.shape_polygon_distance,
+        seg.shape,
+        jnp.asarray(scene.object.start),
+        seg.obstacles[1],
+    )
+    assert np.isfinite(float(distance)) and float(distance) < -0.01
