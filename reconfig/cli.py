@@ -45,6 +45,79 @@ def _show(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _plan(args: argparse.Namespace) -> int:
+    from reconfig.pipeline import plan_scene
+    from reconfig.plan_outputs import write_plan_outputs
+    from reconfig.plan_progress import TerminalProgress
+
+    folder = Path(args.output)
+    if not folder.parent.is_dir():
+        raise ReconfigError(f"output folder's parent {str(folder.parent)!r} does not exist")
+    if folder.exists() and not folder.is_dir():
+        raise ReconfigError(f"output {args.output!r} exists and is not a folder")
+    scene = _scene_with_overrides(args)
+    with TerminalProgress(enabled=not args.quiet) as progress:
+        result = plan_scene(scene, progress)
+    written = write_plan_outputs(result, scene, folder)
+    print(_plan_summary(scene, result, written[-1]))
+    return EXIT_OK if result.solved else EXIT_INVALID
+
+
+def _scene_with_overrides(args: argparse.Namespace):
+    from reconfig.scene import load_scene, override_settings
+    from reconfig.settings import parse_override
+
+    overrides = {}
+    for text in args.set or ():
+        table, key, value = parse_override(text)
+        overrides[f"{table}.{key}"] = value
+    if args.seed is not None:
+        overrides["annealer.seed"] = args.seed
+    if args.chains is not None:
+        overrides["annealer.chains"] = args.chains
+    if args.iterations is not None:
+        overrides["annealer.iterations"] = args.iterations
+    scene = load_scene(args.scene)
+    return override_settings(scene, overrides) if overrides else scene
+
+
+def _plan_summary(scene, result, plan_path: Path) -> str:
+    stats = result.document["stats"]
+    t = result.timings
+    steps = len(result.document["steps"])
+    head = f"{result.status} {scene.name!r}: {steps} steps, {stats['segments']} segments"
+    figures = (
+        f"{len(stats['attempts'])} local attempts, {stats['replans']} replans, "
+        f"A* {stats['astar_expansions']} expansions; {t['total_s']:.1f} s "
+        f"(compile {t['compile_s']:.1f} s); wrote {plan_path}"
+    )
+    line = f"{head} ({figures})"
+    if not result.solved:
+        line += f"\n  why: {result.message}"
+    return line
+
+
+def _verify(args: argparse.Namespace) -> int:
+    from reconfig.verify import format_report, verify_file
+
+    report = verify_file(args.plan, args.scene)
+    print(format_report(report))
+    return EXIT_OK if report.ok else EXIT_INVALID
+
+
+def _animate(args: argparse.Namespace) -> int:
+    from reconfig.animation import save_plan_animation
+    from reconfig.plan_file import read_plan
+    from reconfig.verify import scene_for_plan
+
+    output = _output_file(args.output, ".gif")
+    plan = read_plan(args.plan)
+    scene = scene_for_plan(args.plan, plan, args.scene)
+    save_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
+    print(f"wrote {output} ({len(plan['steps'])} plan steps)")
+    return EXIT_OK
+
+
 def _output_file(path: str, suffix: str) -> Path:
     """``path`` as an output file, checked before any work: right suffix, existing folder."""
     output = Path(path)
@@ -91,6 +164,56 @@ def build_parser() -> argparse.ArgumentParser:
         "-o", "--output", default="scene.png", help="PNG to write (default scene.png)"
     )
     show.set_defaults(run=_show)
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan a scene: A* subgoals, annealed contact motions, refined forces",
+        description="Plan SCENE from its start to its goal and write OUTDIR/plan.json "
+        "(FORMATS.md), the energy traces (traces.npz), figures (path.png, "
+        "convergence.png, forces.png), timings.json and a copy of the scene. Exit status "
+        "0 when solved, 1 when the plan failed (plan.json says why), 2 for bad input.",
+    )
+    plan.add_argument("scene", help="scene file (TOML)")
+    plan.add_argument("-o", "--output", required=True, help="output folder (created)")
+    plan.add_argument("--seed", type=int, help="annealer seed (overrides annealer.seed)")
+    plan.add_argument("--chains", type=int, help="annealing chains (annealer.chains)")
+    plan.add_argument("--iterations", type=int, help="iterations per segment")
+    plan.add_argument(
+        "--set",
+        action="append",
+        metavar="TABLE.KEY=VALUE",
+        help="override a scene setting, e.g. --set planner.position_step=0.02 (repeatable)",
+    )
+    plan.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    plan.set_defaults(run=_plan)
+
+    verify = commands.add_parser(
+        "verify",
+        help="re-check every constraint of a plan from the plan and its scene alone",
+        description="Re-check every constraint of MODEL.md §2 at every step of PLAN: contact "
+        "on both surfaces, equilibrium, friction per mode (with the slip direction of "
+        "sliding contacts), joint and torque limits, collisions, continuity, start and "
+        "goal. Prints the worst residual per constraint. Exit status 0 when every "
+        "residual is within its tolerance, 1 otherwise, 2 for an unreadable plan.",
+    )
+    verify.add_argument("plan", help="plan file (JSON, FORMATS.md)")
+    verify.add_argument(
+        "--scene", help="scene file (default: the plan's scene_file, beside the plan)"
+    )
+    verify.set_defaults(run=_verify)
+
+    animate = commands.add_parser(
+        "animate",
+        help="animate a plan as a GIF: object, arms, contact forces, obstacles",
+        description="Draw PLAN as an animated GIF: the object, the arms, the contact forces "
+        "as arrows and the obstacles at every step (subsampled to --max-frames).",
+    )
+    animate.add_argument("plan", help="plan file (JSON)")
+    animate.add_argument("-o", "--output", default="plan.gif", help="GIF to write")
+    animate.add_argument("--scene", help="scene file (default: the plan's scene_file)")
+    animate.add_argument("--fps", type=int, default=15, help="frames per second (15)")
+    animate.add_argument("--max-frames", type=int, default=120, help="most frames (120)")
+    animate.set_defaults(run=_animate)
     return parser
 
 
@@ -107,7 +230,18 @@ def enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.05)
 
 
+def use_every_core() -> None:
+    """One XLA CPU device per core, so the annealer's chains are split over every core
+    (``reconfig.local_planner.chain_mesh``). Takes effect only before JAX starts its CPU
+    backend; a device count already in ``XLA_FLAGS`` is kept."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    use_every_core()
     parser = build_parser()
     args = parser.parse_args(argv)
     enable_compilation_cache()

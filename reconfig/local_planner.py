@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from kernels import chain_annealer, chain_energy, planar_contact, planar_energy, planar_rollout, se2
 from reconfig import geometry
@@ -32,6 +33,7 @@ from reconfig.placement import initial_state
 from reconfig.qp_backends import backend_names
 from reconfig.refinement import SegmentForces, refine_segment_forces, torque_maps_from
 from reconfig.settings import AnnealerSettings
+from reconfig.start_candidates import world_still_rolling
 
 # Admissibility tolerances of the float64 re-rollout (per step and agent).
 REACH_TOLERANCE = 1e-4  # m of fingertip miss
@@ -75,6 +77,29 @@ class LocalState:
 
 
 @dataclass(frozen=True)
+class BaselineResult:
+    """A baseline's best candidate, judged like the annealer's (float64 rollout,
+    geometry, refined forces)."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    """"" when admissible; else the first violated constraint."""
+    X: np.ndarray
+    """(n, K) contact advances per step, m."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE."""
+    energy: float
+    """Float64 energy of the candidate."""
+    kernel_energy: float
+    """Its energy as the kernel saw it when the baseline chose it."""
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"
+
+
+@dataclass(frozen=True)
 class Baselines:
     """The same energy searched by the prior art and by greedy descent."""
 
@@ -84,7 +109,13 @@ class Baselines:
     greedy_traces: np.ndarray
     """(iterations, chains) energies of greedy descent (``T = 0``) from the same start."""
     random_s: float
+    """Seconds of random selection's search (its judgement excluded)."""
     greedy_s: float
+    """Seconds of greedy descent's search (its judgement excluded)."""
+    random_result: BaselineResult | None = None
+    """Random selection's best draw, judged."""
+    greedy_result: BaselineResult | None = None
+    """Greedy descent's best candidate over all its chains, judged."""
 
 
 @dataclass(frozen=True)
@@ -180,10 +211,33 @@ class LocalPlanner:
             raise ReconfigError(f"dtype must be float32 or float64, got {self.dtype}")
         self.weights64 = (
             weights if weights is not None else planar_energy.default_weights(jnp.float64)
-        )
+        )._replace(joint_step=jnp.asarray(scene.planner.max_joint_step, jnp.float64))
         self.options = options if options is not None else chain_annealer.EnergyOptions()
         self.model = geometry.force_model(scene, lever)
         self.n = len(scene.agents)
+        self._mesh = chain_mesh(self.settings.chains)
+
+    # ------------------------------------------------------------------ devices
+
+    def _by_chain(self, tree):
+        """``tree``'s arrays split along their last (chain) axis over every device (no-op
+        on one device). Applied to every chain-state argument before each compiled call,
+        so the executables always see the layout they were compiled for."""
+        if self._mesh is None:
+            return tree
+
+        def put(x):
+            spec = PartitionSpec(*([None] * (x.ndim - 1)), "chains")
+            return jax.device_put(x, NamedSharding(self._mesh, spec))
+
+        return jax.tree_util.tree_map(put, tree)
+
+    def _replicated(self, tree):
+        """``tree`` copied to every device (no-op on one)."""
+        if self._mesh is None:
+            return tree
+        sharding = NamedSharding(self._mesh, PartitionSpec())
+        return jax.tree_util.tree_map(lambda x: jax.device_put(jnp.asarray(x), sharding), tree)
 
     # ------------------------------------------------------------------ annealing
 
@@ -196,23 +250,42 @@ class LocalPlanner:
         return segment, problem
 
     def _run_blocks(
-        self, problem, weights, state, seed, temperatures, ladder, scales, flip, tempering, timings
+        self,
+        problem,
+        weights,
+        state,
+        seed,
+        temperatures,
+        ladder,
+        scales,
+        flip,
+        tempering,
+        timings,
+        stop=None,
+        on_block=None,
     ):
+        """Anneal block after block; ``stop(state, bests)`` (bests: the best energy after
+        each block so far) ends the run early when it returns True.
+        ``on_block(block, blocks, best_energy)`` is called after each block."""
         s = self.settings
         B = s.block_iterations
-        traces = []
-        for block in range(len(temperatures) // B):
+        blocks = len(temperatures) // B
+        traces, bests = [], []
+        for block in range(blocks):
             window = slice(block * B, (block + 1) * B)
             args = (
                 problem,
                 weights,
-                state,
-                seed,
-                jnp.int32(block * B),
-                jnp.asarray(temperatures[window], self.dtype),
+                self._by_chain(state),
+                *self._replicated(
+                    (
+                        seed,
+                        jnp.int32(block * B),
+                        jnp.asarray(temperatures[window], self.dtype),
+                    )
+                ),
                 ladder,
-                jnp.asarray(scales[window], self.dtype),
-                flip,
+                *self._replicated((jnp.asarray(scales[window], self.dtype), flip)),
             )
             run, compile_s = _EXECUTABLES.get(
                 "block", _block_function(self.options), self.options, *args
@@ -224,17 +297,32 @@ class LocalPlanner:
                 partners, rung_of = tempering
                 partner = partners[block % 2]
                 current = jnp.asarray(temperatures[window][-1] * rung_of, self.dtype)
-                swap_args = (state, current, partner, seed, jnp.int32(block))
+                swap_args = (
+                    self._by_chain(state),
+                    self._by_chain(current),
+                    partner,
+                    *self._replicated((seed, jnp.int32(block))),
+                )
                 swap, compile_s = _EXECUTABLES.get(
                     "exchange", chain_annealer.replica_exchange, None, *swap_args
                 )
                 timings["compile_s"] += compile_s
                 state = swap(*swap_args)
+            if stop is not None or on_block is not None:
+                bests.append(float(jnp.min(state.best_energy)))
+                if on_block is not None:
+                    on_block(block + 1, blocks, bests[-1])
+                if stop is not None and block + 1 < blocks and stop(state, bests):
+                    break
         return state, jnp.concatenate(traces, axis=0)
 
-    def plan(self, state: LocalState, target, baselines: bool = False) -> LocalPlanResult:
+    def plan(
+        self, state: LocalState, target, baselines: bool = False, on_block=None
+    ) -> LocalPlanResult:
         """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
-        rotation is taken as given (not wrapped)."""
+        rotation is taken as given (not wrapped). Annealing may stop early (settings
+        ``stop_energy``, ``patience_blocks``); ``on_block(block, blocks, best_energy)``
+        reports progress after each block."""
         total_start = time.perf_counter()
         target = np.asarray(target, np.float64)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
@@ -249,27 +337,27 @@ class LocalPlanner:
         timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
 
         segment, problem64 = self._problem(state, target)
-        problem = geometry.cast_floats(problem64, self.dtype)
-        weights = geometry.cast_floats(self.weights64, self.dtype)
+        problem = self._replicated(geometry.cast_floats(problem64, self.dtype))
+        weights = self._replicated(geometry.cast_floats(self.weights64, self.dtype))
         seed = jnp.uint32(s.seed)
         flip = jnp.asarray(s.mode_flip_probability, self.dtype)
-        X0 = jnp.zeros((K, n, C), self.dtype)
-        modes0 = jnp.full((K, n, C), planar_contact.ROLL, jnp.int32)
-        lam0 = jnp.zeros((K + 1, 2 * n, C), self.dtype)
+        X0 = self._by_chain(jnp.asarray(self._start_candidates(segment, state, K, C), self.dtype))
+        modes0 = self._by_chain(jnp.full((K, n, C), planar_contact.ROLL, jnp.int32))
+        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
         start_args = (problem, weights, X0, modes0, lam0)
         start_fn, compile_s = _EXECUTABLES.get(
             "start", _start_function(self.options), self.options, *start_args
         )
         timings["compile_s"] += compile_s
         t_anneal, compiled_before = time.perf_counter(), timings["compile_s"]
-        chains = start_fn(*start_args)
+        chains = self._by_chain(start_fn(*start_args))
         # Converge the start's force checks (each evaluation runs only a few NNLS
         # iterations from the last weights): a cold start's residual would make the first
         # moves look downhill and spoil the automatic T_0.
         for _ in range(START_REFINEMENTS):
-            chains = start_fn(problem, weights, X0, modes0, chains.lam)
+            chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
 
-        ones = jnp.ones((C,), self.dtype)
+        ones = self._by_chain(jnp.ones((C,), self.dtype))
         T0 = float(s.initial_temperature)
         if T0 <= 0.0:
             T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
@@ -280,15 +368,16 @@ class LocalPlanner:
         )
         tempering = None
         ladder = ones
+        judged: dict = {}
         if s.parallel_tempering:
             rungs = min(TEMPERING_RUNGS, C)
             rung_values = (1.0 / s.final_temperature_ratio) ** (
                 np.arange(rungs) / max(rungs - 1, 1)
             )
             rung_of = np.resize(rung_values, C)
-            ladder = jnp.asarray(rung_of, self.dtype)
+            ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
             partners = [chain_annealer.exchange_partners(C, rungs, offset) for offset in (0, 1)]
-            tempering = ([jnp.asarray(p) for p in partners], rung_of)
+            tempering = ([self._replicated(jnp.asarray(p)) for p in partners], rung_of)
         final, traces = self._run_blocks(
             problem,
             weights,
@@ -300,23 +389,33 @@ class LocalPlanner:
             flip,
             tempering,
             timings,
+            stop=lambda chains_now, bests: self._done(
+                segment, state, target, chains_now, bests, judged, timings
+            ),
+            on_block=on_block,
         )
         traces = np.asarray(jax.block_until_ready(traces))
+        temperatures = temperatures[: traces.shape[0]]
+        iterations = traces.shape[0]
         compiled_while_annealing = timings["compile_s"] - compiled_before
         timings["anneal_s"] = time.perf_counter() - t_anneal - compiled_while_annealing
 
-        best = int(np.argmin(np.asarray(final.best_energy)))
-        X = np.asarray(final.best_X[:, :, best], np.float64).T  # (n, K)
-        modes = np.asarray(final.best_modes[:, :, best]).T
-        # Sliding without moving is no slide: call it fixed.
-        modes = np.where((modes == planar_contact.SLIDE) & (X == 0.0), planar_contact.FIXED, modes)
-        result = self._judge(segment, state, target, X, modes, timings)
+        best, X, modes = _best_candidate(final)
+        key = (X.tobytes(), modes.tobytes())
+        result = judged.get(key) or self._judge(segment, state, target, X, modes, timings)
         acceptance = float(np.sum(np.asarray(final.accepted))) / (C * iterations)
         result_baselines = None
         if baselines:
             t0 = time.perf_counter()
             result_baselines = self._baselines(
-                problem, weights, chains, seed, iterations, flip, timings
+                problem,
+                weights,
+                chains,
+                seed,
+                iterations,
+                flip,
+                timings,
+                judge=lambda X, modes: self._judge(segment, state, target, X, modes, {}),
             )
             timings["baselines_s"] = time.perf_counter() - t0
         timings["total_s"] = time.perf_counter() - total_start
@@ -339,6 +438,35 @@ class LocalPlanner:
             baselines=result_baselines,
         )
 
+    def _start_candidates(self, segment, state, K: int, C: int) -> np.ndarray:
+        """(K, n, C) where the chains start: the first half with every contact fixed on
+        the object (zero advance), the rest rolling so that every fingertip stays where it
+        is in the world (``reconfig.start_candidates``)."""
+        fractions = np.arange(K + 1) / K
+        poses = np.stack(
+            [np.asarray(se2.interpolate(segment.T_start, segment.T_end, f)) for f in fractions]
+        )
+        still = world_still_rolling(segment.shape, poses, state.u)  # (n, K)
+        X0 = np.zeros((K, self.n, C))
+        X0[:, :, C // 2 :] = still.T[:, :, None]
+        return X0
+
+    def _done(self, segment, state, target, chains, bests, judged, timings) -> bool:
+        """Early stop: the best energy is down to ``stop_energy``, or it has improved by
+        less than 1% over ``patience_blocks`` blocks and the best candidate is admissible
+        in the float64 judgement (kept in ``judged``, so it is not judged twice)."""
+        s = self.settings
+        if bests[-1] <= s.stop_energy:
+            return True
+        patience = s.patience_blocks
+        if not patience or len(bests) <= patience or bests[-1] < 0.99 * bests[-1 - patience]:
+            return False
+        _, X, modes = _best_candidate(chains)
+        key = (X.tobytes(), modes.tobytes())
+        if key not in judged:
+            judged[key] = self._judge(segment, state, target, X, modes, dict(timings))
+        return judged[key]["status"] == "admissible"
+
     def _calibrate(self, problem, weights, chains, seed, ones, flip, timings) -> float:
         """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
         whose first iteration accepts everything (``T = inf``) and the rest nothing, run
@@ -353,13 +481,16 @@ class LocalPlanner:
         args = (
             problem,
             weights,
-            chains,
-            jnp.uint32(int(seed) ^ 0x5A5A5A5A),
-            jnp.int32(0),
-            jnp.asarray(temperatures, self.dtype),
+            self._by_chain(chains),
+            *self._replicated(
+                (
+                    jnp.uint32(int(seed) ^ 0x5A5A5A5A),
+                    jnp.int32(0),
+                    jnp.asarray(temperatures, self.dtype),
+                )
+            ),
             ones,
-            jnp.asarray(scales, self.dtype),
-            flip,
+            *self._replicated((jnp.asarray(scales, self.dtype), flip)),
         )
         run, compile_s = _EXECUTABLES.get(
             "block", _block_function(self.options), self.options, *args
@@ -390,7 +521,7 @@ class LocalPlanner:
         )
         timings["rollout_s"] = time.perf_counter() - t0
         names = [a.name for a in self.scene.agents]
-        reason = _geometric_violation(rollout, names)
+        reason = _geometric_violation(rollout, names, self.scene.planner.max_joint_step)
         term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
         end_state = LocalState(
             np.asarray(target), rollout.contacts.u[-1], rollout.contacts.phi_rel[-1], rollout.q[-1]
@@ -413,13 +544,27 @@ class LocalPlanner:
         )
 
     def _refine(self, segment, rollout, X, modes) -> SegmentForces:
-        f = self.scene.forces
-        G, points, normals = geometry.evaluate(
-            _grasp_matrices, rollout.poses, segment.shape, rollout.contacts.u, self.model.com_object
-        )
+        """The segment's forces: each step's wrench from the motion it starts (the last
+        keeps the previous motion), each contact's slip sign from its advance."""
         w_ext = np.asarray(planar_energy.external_wrenches(jnp.asarray(rollout.poses), self.model))
         leaving_modes = np.concatenate([modes, modes[:, -1:]], axis=1).T
-        slips = np.sign(np.concatenate([X, X[:, -1:]], axis=1)).T
+        slips = np.concatenate([X, X[:, -1:]], axis=1).T
+        return self.refine_forces(
+            rollout.poses, rollout.contacts.u, rollout.q, leaving_modes, slips, w_ext
+        )
+
+    def refine_forces(self, poses, u, q, modes, advances, w_ext) -> SegmentForces:
+        """Minimum-norm contact forces at N states: object ``poses`` (N, 3), contact
+        parameters ``u`` (N, n), joint angles ``q`` (N, n, L), the ``modes`` (N, n) of the
+        motion each state starts, the contacts' ``advances`` (N, n) along the boundary in
+        that motion (m; their sign is a sliding contact's slip direction) and external
+        wrenches ``w_ext`` (N, 3), world, about the COM."""
+        f = self.scene.forces
+        shape = geometry.object_shape(self.scene.object.shape)
+        G, points, normals = geometry.evaluate(
+            _grasp_matrices, jnp.asarray(poses), shape, jnp.asarray(u), self.model.com_object
+        )
+        slips = np.sign(np.asarray(advances, np.float64))
         slips = np.where(slips == 0.0, 1.0, slips)
         torque_limits = torque_maps = None
         limited = [a.max_torque is not None for a in self.scene.agents]
@@ -431,12 +576,13 @@ class LocalPlanner:
                 ],
                 np.float64,
             )
-            torque_maps = torque_maps_from(segment.arms, rollout.q, points, normals)
+            arms = geometry.stacked_arms(self.scene.agents)
+            torque_maps = torque_maps_from(arms, np.asarray(q), points, normals)
         return refine_segment_forces(
             G,
-            w_ext,
+            np.asarray(w_ext),
             np.asarray(self.model.friction),
-            leaving_modes,
+            np.asarray(modes),
             slips,
             f.min_normal_force,
             f.max_normal_force,
@@ -447,18 +593,21 @@ class LocalPlanner:
 
     # ------------------------------------------------------------------ baselines
 
-    def _baselines(self, problem, weights, start, seed, iterations, flip, timings) -> Baselines:
+    def _baselines(
+        self, problem, weights, start, seed, iterations, flip, timings, judge
+    ) -> Baselines:
         """Random selection (``chains`` random candidates per iteration, best so far) and
         greedy descent (``T = 0``) from the annealer's ``start`` chains, on the same energy
-        and budget."""
+        and budget. Each one's best candidate goes through ``judge(X, modes)`` (the
+        annealer's float64 judgement), outside its timing."""
         s = self.settings
         K, n, C = s.steps_per_segment, self.n, s.chains
         t0 = time.perf_counter()
         random_energies = []
-        lam0 = jnp.zeros((K + 1, 2 * n, C), self.dtype)
+        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
         scale = jnp.asarray(s.proposal_scale, self.dtype)
         for draw in range(iterations):
-            args = (problem, weights, seed, jnp.int32(draw), scale, lam0)
+            args = (problem, weights, *self._replicated((seed, jnp.int32(draw), scale)), lam0)
             run, compile_s = _EXECUTABLES.get(
                 "random", _random_function(self.options, (K, n, C)), self.options, *args
             )
@@ -470,20 +619,43 @@ class LocalPlanner:
         t0 = time.perf_counter()
         zeros = np.zeros(iterations)
         scales = np.full(iterations, s.proposal_scale)
-        _, greedy = self._run_blocks(
+        greedy_final, greedy = self._run_blocks(
             problem,
             weights,
             start,
             jnp.uint32(int(seed) ^ 0x0F0F0F0F),
             zeros,
-            jnp.ones((C,), self.dtype),
+            self._by_chain(jnp.ones((C,), self.dtype)),
             scales,
             flip,
             None,
             timings,
         )
+        greedy = np.asarray(jax.block_until_ready(greedy))
         greedy_s = time.perf_counter() - t0
-        return Baselines(random_energies, np.asarray(greedy), random_s, greedy_s)
+
+        # Random selection's best draw, drawn again from its (seed, draw) counter.
+        index = int(np.argmin(random_energies))
+        draw, chain = divmod(index, C)
+        args = (seed, jnp.int32(draw), scale)
+        regenerate, compile_s = _EXECUTABLES.get(
+            "random_candidates", _random_candidates_function((K, n, C)), None, *args
+        )
+        timings["compile_s"] += compile_s
+        X, modes = regenerate(*args)
+        X = np.asarray(X[:, :, chain], np.float64).T
+        modes = np.where(X == 0.0, planar_contact.FIXED, np.asarray(modes[:, :, chain]).T)
+        random_result = _baseline_result(judge(X, modes), X, modes, random_energies[index])
+        best, X, modes = _best_candidate(greedy_final)
+        kernel_energy = float(np.asarray(greedy_final.best_energy)[best])
+        greedy_result = _baseline_result(judge(X, modes), X, modes, kernel_energy)
+        return Baselines(random_energies, greedy, random_s, greedy_s, random_result, greedy_result)
+
+
+def _baseline_result(judged: dict, X, modes, kernel_energy) -> BaselineResult:
+    return BaselineResult(
+        judged["status"], judged["reason"], X, modes, judged["energy"], float(kernel_energy)
+    )
 
 
 # ---------------------------------------------------------------------- kernels
@@ -523,6 +695,13 @@ def _random_function(options, shape):
     return random_energies
 
 
+def _random_candidates_function(shape):
+    def candidates(seed, draw, scale):
+        return chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+
+    return candidates
+
+
 def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
     rollout = planar_rollout.rollout(segment, contacts, q, X, modes)
     terms = planar_energy.candidate_energy(
@@ -548,11 +727,42 @@ def _grasp_matrices(poses, shape, u, com_object):
     return jax.vmap(one)(poses, u)
 
 
-def _geometric_violation(rollout, names) -> str:
+def chain_mesh(chains: int):
+    """A one-axis device mesh ("chains") over every JAX device when the chains split
+    evenly over them, else None (one device). Each chain's arithmetic is independent of
+    the others', so a chain gives the same numbers on any device: the same seed gives the
+    same plan whatever the device count. On a CPU, JAX shows one device unless
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before it starts
+    (``reconfig`` commands set it to the core count)."""
+    devices = jax.devices()
+    if len(devices) == 1 or chains % len(devices):
+        return None
+    return Mesh(np.array(devices), ("chains",))
+
+
+def _best_candidate(chains: chain_annealer.ChainState):
+    """(chain index, X (n, K) float64, modes (n, K)) of the lowest best energy."""
+    best = int(np.argmin(np.asarray(chains.best_energy)))
+    X = np.asarray(chains.best_X[:, :, best], np.float64).T
+    modes = np.asarray(chains.best_modes[:, :, best]).T
+    # Rolling or sliding without moving is no relative motion: call it fixed.
+    modes = np.where(X == 0.0, planar_contact.FIXED, modes)
+    return best, X, modes
+
+
+def _geometric_violation(rollout, names, max_joint_step: float) -> str:
     """The first violated geometric constraint of a float64 rollout, or ""."""
+    jumps = np.max(np.abs(np.diff(np.asarray(rollout.q), axis=0)), axis=2) - max_joint_step
+    jumps = np.concatenate([np.zeros_like(jumps[:1]), jumps])  # indexed by the step reached
     checks = [
         ("cannot reach its fingertip pose (miss {v:.2e} m)", rollout.reach_error, REACH_TOLERANCE),
         ("exceeds a joint limit by {v:.2e} rad", rollout.joint_limit_excess, JOINT_LIMIT_TOLERANCE),
+        (
+            f"turns a joint by {{v:.2e}} rad more than max_joint_step ({max_joint_step} rad) "
+            "in one step",
+            jumps,
+            JOINT_LIMIT_TOLERANCE,
+        ),
         ("penetrates the object by {v:.2e} m", -rollout.object_clearance, PENETRATION_TOLERANCE),
         ("penetrates an obstacle by {v:.2e} m", -rollout.obstacle_clearance, PENETRATION_TOLERANCE),
     ]

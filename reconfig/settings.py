@@ -324,17 +324,21 @@ class PlannerSettings:
     """m. Largest object translation between consecutive plan steps; > 0. Default 0.005."""
     max_step_rotation: float = _setting(0.05, Number(gt=0, unit="rad"))
     """rad. Largest object rotation between consecutive plan steps; > 0. Default 0.05."""
+    max_joint_step: float = _setting(0.5, Number(gt=0, unit="rad"))
+    """rad. Largest change of any joint angle between consecutive plan steps (more would
+    be a jump, such as an elbow flipping, not a motion); > 0. Default 0.5."""
 
 
 @dataclass(frozen=True)
 class AnnealerSettings:
     """The local planner: simulated annealing over relative velocity matrices."""
 
-    chains: int = _setting(256, Integer(ge=1))
+    chains: int = _setting(128, Integer(ge=1))
     """Count. Annealing chains run in parallel (one vmapped batch); integer > 0.
-    Default 256."""
-    iterations: int = _setting(2000, Integer(ge=1))
-    """Count. Annealing iterations per segment; integer > 0. Default 2000."""
+    Default 128."""
+    iterations: int = _setting(400, Integer(ge=1))
+    """Count. Most annealing iterations per segment (it may stop earlier, see
+    ``stop_energy`` and ``patience_blocks``); integer > 0. Default 400."""
     block_iterations: int = _setting(50, Integer(ge=1))
     """Count. Iterations run per compiled block between host checks; integer > 0.
     Default 50."""
@@ -351,6 +355,14 @@ class AnnealerSettings:
     proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))
     """m. Scale of the random proposal steps (shrinks with temperature); > 0.
     Default 0.005."""
+    stop_energy: float = _setting(0.01, Number(ge=0, unit="energy units"))
+    """Energy units. A segment's annealing stops after the block in which its best energy
+    falls to this or below (nothing left worth searching for); >= 0, and 0 never stops
+    early. Default 0.01."""
+    patience_blocks: int = _setting(2, Integer(ge=0))
+    """Count. A segment's annealing stops when its best energy has improved by less than
+    1% over this many blocks and the best candidate is admissible; integer >= 0, and 0
+    runs every iteration. Default 2."""
     parallel_tempering: bool = _setting(False, Boolean())
     """Boolean. Run the chains at a ladder of temperatures with replica exchange instead
     of one schedule. Default false."""

@@ -15,7 +15,15 @@ from reconfig.scene import load_scene
 from reconfig.settings import AnnealerSettings
 
 EXAMPLE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
-SETTINGS = AnnealerSettings(chains=64, iterations=150, block_iterations=50, steps_per_segment=6)
+# Early stopping off: these tests check what a fixed budget of iterations gives.
+SETTINGS = AnnealerSettings(
+    chains=64,
+    iterations=150,
+    block_iterations=50,
+    steps_per_segment=6,
+    stop_energy=0.0,
+    patience_blocks=0,
+)
 STEP = np.array([0.01, 0.0, 0.1])
 
 
@@ -147,3 +155,28 @@ def test_unknown_force_solver_is_rejected_before_any_work():
     bad = dataclasses.replace(scene, forces=dataclasses.replace(scene.forces, solver="gurobo"))
     with pytest.raises(ReconfigError, match="forces.solver.*allowed"):
         LocalPlanner(bad, SETTINGS)
+
+
+def test_baselines_return_their_judged_best_candidates():
+    b = planned(baselines=True).baselines
+    for found, best in ((b.random_result, b.random_energies.min()), (b.greedy_result, None)):
+        assert found.status in ("admissible", "inadmissible")
+        assert (found.reason == "") == found.admissible
+        assert found.X.shape == found.modes.shape == (3, SETTINGS.steps_per_segment)
+        assert np.isfinite(found.energy)
+        if best is not None:
+            assert found.kernel_energy == best
+    np.testing.assert_allclose(b.greedy_result.kernel_energy, b.greedy_traces.min(), rtol=1e-6)
+
+
+def test_annealing_stops_early_once_nothing_is_left_to_find():
+    """Holding still (target = start) is solved by the start itself: with the default
+    ``stop_energy`` the run ends after its first block, admissible; with early stopping
+    off it runs every iteration."""
+    scene, state = scene_and_state()
+    eager = AnnealerSettings(**{**SETTINGS.__dict__, "stop_energy": 0.01, "patience_blocks": 2})
+    result = LocalPlanner(scene, eager).plan(state, state.pose)
+    assert result.admissible, result.reason
+    assert result.traces.shape == (50, 64) and result.temperatures.shape == (50,)
+    full = LocalPlanner(scene, SETTINGS).plan(state, state.pose)
+    assert full.traces.shape == (150, 64)

@@ -1,0 +1,80 @@
+"""What ``reconfig plan`` leaves in its output folder, each file written atomically.
+
+- ``scene.toml``: a byte copy of the scene (the plan's ``scene_file``), so the folder
+  is self-contained for ``reconfig verify`` and ``reconfig animate``;
+- ``traces.npz``: every local-planner attempt's energy traces and temperatures;
+- ``convergence.png``, ``path.png``, ``forces.png``: the figures;
+- ``timings.json``: wall times (kept out of ``plan.json``, so the same seed gives the
+  same plan file);
+- ``plan.json``: written last, so a folder with a plan has everything else too.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+
+from reconfig import scene as sc
+from reconfig.atomic_files import atomic_path, atomic_write_text
+from reconfig.figures.plan_convergence import save_plan_convergence_figure
+from reconfig.figures.plan_forces import save_plan_forces_figure
+from reconfig.figures.plan_path import save_plan_path_figure
+from reconfig.pipeline import PlanResult
+from reconfig.plan_file import write_plan
+
+SCENE_COPY = "scene.toml"
+
+
+def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) -> list[Path]:
+    """Write every output of ``result`` into ``folder`` (created if missing; its parent
+    must exist). Returns the paths written, ``plan.json`` last."""
+    folder = Path(folder)
+    folder.mkdir(exist_ok=True)
+    written = []
+    copy = folder / SCENE_COPY
+    if scene.source is not None and Path(scene.source).resolve() != copy.resolve():
+        with atomic_path(copy) as temporary:
+            shutil.copyfile(scene.source, temporary)
+        written.append(copy)
+    document = dict(result.document)
+    document["scene_file"] = SCENE_COPY
+    written.append(_write_traces(folder / "traces.npz", result))
+    labels = [_label(i, a) for i, a in enumerate(result.attempts)]
+    attempts = [
+        (label, a.result.traces, a.accepted)
+        for label, a in zip(labels, result.attempts, strict=True)
+    ]
+    title = f"{scene.name}: energy of every local-planner attempt ({result.status})"
+    written.append(save_plan_convergence_figure(folder / "convergence.png", attempts, title))
+    written.append(save_plan_path_figure(folder / "path.png", scene, document))
+    written.append(save_plan_forces_figure(folder / "forces.png", scene, document))
+    timings = {k: round(float(v), 4) for k, v in result.timings.items()}
+    atomic_write_text(folder / "timings.json", json.dumps(timings, indent=1) + "\n")
+    written.append(folder / "timings.json")
+    write_plan(folder / "plan.json", document)
+    written.append(folder / "plan.json")
+    return written
+
+
+def _label(index: int, attempt) -> str:
+    half = "/2" * attempt.depth
+    return f"{index + 1}{half}"
+
+
+def _write_traces(path: Path, result: PlanResult) -> Path:
+    arrays = {}
+    for i, a in enumerate(result.attempts):
+        arrays[f"attempt{i}_traces"] = np.asarray(a.result.traces, np.float32)
+        arrays[f"attempt{i}_temperatures"] = np.asarray(a.result.temperatures, np.float64)
+    if result.attempts:
+        arrays["start"] = np.stack([a.start for a in result.attempts])
+        arrays["target"] = np.stack([a.target for a in result.attempts])
+        arrays["accepted"] = np.array([a.accepted for a in result.attempts])
+        arrays["depth"] = np.array([a.depth for a in result.attempts])
+        arrays["energy"] = np.array([a.result.energy for a in result.attempts])
+    with atomic_path(path) as temporary, open(temporary, "wb") as handle:
+        np.savez_compressed(handle, **arrays)
+    return path
