@@ -18,7 +18,7 @@ if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "")
 
 import jax  # noqa: E402
 
-from benchmarks import kernel, qp  # noqa: E402
+from benchmarks import astar, kernel, plan, qp  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -43,6 +43,11 @@ def main(argv=None) -> int:
     else:
         rows = kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384))
     rows += qp.measure(repeats=3 if args.quick else 5)
+    rows += astar.measure(repeats=3)
+    if args.quick:
+        rows += plan.measure(("three-arms-ellipse",), repeats=1)
+    else:
+        rows += plan.measure()
     where = machine()
     results = [
         {"name": n, "value": v, "unit": u, "machine": where, "notes": notes}

@@ -30,8 +30,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.local_convergence")
     parser.add_argument("scene", nargs="?", default=str(EXAMPLE))
     parser.add_argument("-o", "--output", default="results", help="output folder")
-    parser.add_argument("--chains", type=int, default=None)
-    parser.add_argument("--iterations", type=int, default=None)
+    parser.add_argument("--chains", type=int, default=256)
+    parser.add_argument("--iterations", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=None)
     parser.add_argument("--tempering", action="store_true", help="parallel tempering")
     parser.add_argument(
@@ -55,6 +55,8 @@ def main(argv=None) -> int:
         )
         if v is not None
     }
+    # The whole budget is spent (no early stop): the figure compares equal budgets.
+    changes.update({"annealer.stop_energy": 0.0, "annealer.patience_blocks": 0})
     scene = override_settings(load_scene(args.scene), changes)
     settings = scene.annealer
     state = LocalState.initial(scene)
