@@ -73,13 +73,12 @@ def _child(scene_name: str, repeats: int, cache: str) -> dict:
     return json.loads(line[len("RESULT ") :])
 
 
-def measure(scenes=SCENES, repeats: int = 2) -> list[tuple]:
+def measure(scenes=SCENES, repeats: int = 1, cached=("three-arms-ellipse",)) -> list[tuple]:
+    """Rows ``(name, value, unit, notes)``; ``cached_s`` only for the scenes in
+    ``cached`` (two more fresh processes each)."""
     rows = []
     for name in scenes:
         cold = _child(name, repeats, "off")
-        with tempfile.TemporaryDirectory() as cache:
-            _child(name, 0, cache)  # fill the persistent cache
-            cached = _child(name, 0, cache)
         solved = all(s == "solved" for s in cold["statuses"])
         notes = (
             f"{cold['steps']} steps, {cold['attempts']} local attempts, "
@@ -89,8 +88,14 @@ def measure(scenes=SCENES, repeats: int = 2) -> list[tuple]:
         rows += [
             (f"plan.{name}.wall_s", cold["first_s"], "s", "fresh process, no disk cache; " + notes),
             (f"plan.{name}.warm_s", cold["warm_s"], "s", f"best of {repeats} in-process repeats"),
-            (f"plan.{name}.cached_s", cached["first_s"], "s", "fresh process, disk cache filled"),
         ]
+        if name in cached:
+            with tempfile.TemporaryDirectory() as cache:
+                _child(name, 0, cache)  # fill the persistent cache
+                again = _child(name, 0, cache)
+            rows.append(
+                (f"plan.{name}.cached_s", again["first_s"], "s", "fresh process, disk cache filled")
+            )
         rows.append(("plan.import_s", cold["import_s"], "s", "import reconfig.pipeline"))
     # One import row is enough.
     seen, unique = set(), []

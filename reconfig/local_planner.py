@@ -639,7 +639,7 @@ class LocalPlanner:
         draw, chain = divmod(index, C)
         args = (seed, jnp.int32(draw), scale)
         regenerate, compile_s = _EXECUTABLES.get(
-            "random_candidates", _random_candidates_function((K, n, C)), None, *args
+            "random_candidates", _random_candidates_function((K, n, C)), (K, n, C), *args
         )
         timings["compile_s"] += compile_s
         X, modes = regenerate(*args)
