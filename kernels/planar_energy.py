@@ -113,13 +113,15 @@ class EnergyTerms(NamedTuple):
     weights_lambda: Array  # (K+1, 2n) NNLS weights at every step (to warm-start)
 
 
-def external_wrenches(poses: Array, model: ForceModel) -> Array:
+def external_wrenches(poses: Array, model: ForceModel, last_at_rest: bool = False) -> Array:
     """(K+1, 3) external wrench at each step: gravity plus the table's friction for the
-    motion from that step to the next (the last step keeps the previous motion)."""
+    motion from that step to the next. The last step keeps the previous motion (inside a
+    segment), or with ``last_at_rest`` is at rest, gravity only (a plan's goal)."""
     R = jax.vmap(se2.rotation)(poses[:, 2])
     coms = poses[:, :2] + jnp.einsum("kij,j->ki", R, model.com_object)
     twists = jnp.concatenate([coms[1:] - coms[:-1], (poses[1:, 2] - poses[:-1, 2])[:, None]], 1)
-    twists = jnp.concatenate([twists, twists[-1:]], axis=0)
+    last = jnp.zeros((1, 3), poses.dtype) if last_at_rest else twists[-1:]
+    twists = jnp.concatenate([twists, last], axis=0)
     table = jax.vmap(
         lambda t: planar_contact.support_friction_wrench(
             t, model.mass, model.support_friction, model.mean_distance

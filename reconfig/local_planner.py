@@ -341,7 +341,9 @@ class LocalPlanner:
         weights = self._replicated(geometry.cast_floats(self.weights64, self.dtype))
         seed = jnp.uint32(s.seed)
         flip = jnp.asarray(s.mode_flip_probability, self.dtype)
-        X0 = self._by_chain(jnp.asarray(self._start_candidates(segment, state, K, C), self.dtype))
+        X0 = self._by_chain(
+            jnp.asarray(self._start_candidates(segment, problem64.poses, state, C), self.dtype)
+        )
         modes0 = self._by_chain(jnp.full((K, n, C), planar_contact.ROLL, jnp.int32))
         lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
         start_args = (problem, weights, X0, modes0, lam0)
@@ -438,15 +440,13 @@ class LocalPlanner:
             baselines=result_baselines,
         )
 
-    def _start_candidates(self, segment, state, K: int, C: int) -> np.ndarray:
+    def _start_candidates(self, segment, poses, state, C: int) -> np.ndarray:
         """(K, n, C) where the chains start: the first half with every contact fixed on
         the object (zero advance), the rest rolling so that every fingertip stays where it
-        is in the world (``reconfig.start_candidates``)."""
-        fractions = np.arange(K + 1) / K
-        poses = np.stack(
-            [np.asarray(se2.interpolate(segment.T_start, segment.T_end, f)) for f in fractions]
-        )
-        still = world_still_rolling(segment.shape, poses, state.u)  # (n, K)
+        is in the world (``reconfig.start_candidates``); ``poses`` (K+1, 3) the segment's
+        object poses (the chain problem's)."""
+        still = world_still_rolling(segment.shape, np.asarray(poses), state.u)  # (n, K)
+        K = still.shape[1]
         X0 = np.zeros((K, self.n, C))
         X0[:, :, C // 2 :] = still.T[:, :, None]
         return X0

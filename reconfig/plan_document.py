@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import planar_contact
+from kernels import planar_contact, planar_energy
 from reconfig import geometry
 from reconfig import scene as sc
 from reconfig.plan_file import FORMAT
@@ -28,28 +28,17 @@ MODE_NAMES = {
 
 def plan_external_wrenches(poses: np.ndarray, scene: sc.Scene) -> np.ndarray:
     """(N, 3) external wrench at each plan step, world frame about the COM, N and N m:
-    gravity plus the table's friction for the motion from this step to the next (its
-    direction: the COM displacement and rotation between the two poses); the last step
-    is at rest, so gravity only."""
-    mass = geometry.mass_properties(scene.object)
-    poses = np.asarray(poses, np.float64)
-    coms = np.stack([geometry.com_world(p, mass.com_object) for p in poses])
-    twists = np.zeros((len(poses), 3))
-    twists[:-1, :2] = coms[1:] - coms[:-1]
-    twists[:-1, 2] = poses[1:, 2] - poses[:-1, 2]
-    gravity = np.asarray(
-        planar_contact.gravity_wrench(
-            jnp.asarray(mass.mass), jnp.asarray(scene.environment.gravity, jnp.float64)
+    gravity plus the table's friction for the motion from this step to the next; the
+    last step is at rest, so gravity only (``planar_energy.external_wrenches``)."""
+    return np.asarray(
+        geometry.evaluate(
+            _at_rest_end, jnp.asarray(poses, jnp.float64), geometry.force_model(scene)
         )
     )
-    table = geometry.evaluate(
-        jax.vmap(planar_contact.support_friction_wrench, in_axes=(0, None, None, None)),
-        jnp.asarray(twists),
-        jnp.asarray(mass.mass),
-        jnp.asarray(scene.environment.support_friction, jnp.float64),
-        jnp.asarray(mass.mean_distance),
-    )
-    return gravity[None] + np.asarray(table)
+
+
+def _at_rest_end(poses, model):
+    return planar_energy.external_wrenches(poses, model, last_at_rest=True)
 
 
 def contact_frames(scene: sc.Scene, poses: np.ndarray, u: np.ndarray):

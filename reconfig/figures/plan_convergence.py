@@ -23,7 +23,7 @@ def draw_plan_convergence(ax, attempts, title: str = "") -> None:
     values = np.concatenate([np.ravel(t) for _, t, _ in attempts]) if attempts else np.ones(1)
     positive = values[np.isfinite(values) & (values > 0)]
     floor = float(positive.min() * 0.5) if positive.size else 1e-12
-    for index, (label, traces, accepted) in enumerate(attempts):
+    for label, traces, accepted in attempts:
         traces = np.asarray(traces, np.float64)
         traces = np.where(np.isfinite(traces), traces, np.nan)
         x = offset + np.arange(1, traces.shape[0] + 1)
@@ -44,7 +44,6 @@ def draw_plan_convergence(ax, attempts, title: str = "") -> None:
             rotation=90 if len(attempts) > 6 else 0,
         )
         offset += traces.shape[0]
-        del index
     ax.plot([], [], color="tab:blue", linewidth=1.8, label="best energy, accepted segment")
     ax.plot([], [], color="tab:red", linewidth=1.8, label="best energy, failed attempt")
     ax.fill_between([], [], [], color="0.5", alpha=0.2, label="chains: 10-90 percentile, median")
