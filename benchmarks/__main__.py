@@ -18,7 +18,7 @@ if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "")
 
 import jax  # noqa: E402
 
-from benchmarks import astar, kernel, plan, qp  # noqa: E402
+from benchmarks import astar, kernel, plan, qp, scaling, sweep_throughput  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -46,8 +46,11 @@ def main(argv=None) -> int:
     rows += astar.measure(repeats=3)
     if args.quick:
         rows += plan.measure(("three-arms-ellipse",), repeats=1)
+        rows += scaling.measure((64, 1024), (1, 2), repeats=1)
     else:
         rows += plan.measure()
+        rows += scaling.measure()
+        rows += sweep_throughput.measure()
     where = machine()
     results = [
         {"name": n, "value": v, "unit": u, "machine": where, "notes": notes}

@@ -45,6 +45,7 @@ class ChainState(NamedTuple):
     best_modes: Array
     best_energy: Array
     accepted: Array  # int32, accepted proposals
+    nonfinite: Array  # int32, proposals whose energy was NaN or infinite (never accepted)
 
 
 class EnergyOptions(NamedTuple):
@@ -64,7 +65,7 @@ def start(problem, weights, X, modes, lam, options: EnergyOptions) -> ChainState
     terms = evaluate(problem, weights, X, modes, lam, options)
     energy = jnp.where(jnp.isfinite(terms.energy), terms.energy, jnp.inf)
     zero = jnp.zeros(energy.shape, jnp.int32)
-    return ChainState(X, modes, energy, terms.lam, X, modes, energy, zero)
+    return ChainState(X, modes, energy, terms.lam, X, modes, energy, zero, zero)
 
 
 def _stream(seed: Array, iteration: Array, stream: int) -> Array:
@@ -149,6 +150,7 @@ def anneal_block(
             jnp.where(better[None, None], modes, state.best_modes),
             jnp.where(better, energy, state.best_energy),
             state.accepted + accept.astype(jnp.int32),
+            state.nonfinite + (~jnp.isfinite(e_new)).astype(jnp.int32),
         )
         return state, energy
 

@@ -94,6 +94,12 @@ def _plan_summary(scene, result, plan_path: Path) -> str:
     line = f"{head} ({figures})"
     if not result.solved:
         line += f"\n  why: {result.message}"
+    nonfinite = stats.get("nonfinite_proposals", 0)
+    if nonfinite:
+        line += (
+            f"\n  note: {nonfinite} candidate motions had a NaN or infinite energy and were "
+            "rejected (stats.attempts[].nonfinite_proposals in plan.json)"
+        )
     return line
 
 
@@ -115,6 +121,41 @@ def _animate(args: argparse.Namespace) -> int:
     scene = scene_for_plan(args.plan, plan, args.scene)
     save_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
     print(f"wrote {output} ({len(plan['steps'])} plan steps)")
+    return EXIT_OK
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from reconfig.sweep import format_summary, run_sweep
+    from reconfig.sweep_file import load_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise ReconfigError(f"--workers: got {args.workers}; allowed: an integer >= 1")
+    sweep = load_sweep(args.sweep)
+    folder = Path(args.output)
+    summary = run_sweep(
+        sweep,
+        folder,
+        workers=args.workers,
+        ray_address=args.ray,
+        show_progress=not args.quiet,
+        retry_errors=args.retry_errors,
+    )
+    print(format_summary(sweep, summary, folder))
+    if summary.interrupted == "interrupted":
+        return 130
+    if not summary.complete or summary.statuses.get("error"):
+        return EXIT_INVALID
+    return EXIT_OK
+
+
+def _report(args: argparse.Namespace) -> int:
+    from reconfig.sweep_report import write_report
+
+    text, paths, warnings = write_report(args.folder, args.output)
+    for warning in warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    print(text)
+    print("wrote " + ", ".join(str(p) for p in paths))
     return EXIT_OK
 
 
@@ -214,6 +255,47 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=15, help="frames per second (15)")
     animate.add_argument("--max-frames", type=int, default=120, help="most frames (120)")
     animate.set_defaults(run=_animate)
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a benchmark sweep: scenes x seeds x methods x settings, resumably",
+        description="Plan every run of SWEEP (a TOML file: scenes, seeds, methods, a grid "
+        "or list of settings; see reconfig/sweep_file.py) in parallel worker processes, "
+        "or as Ray tasks with --ray. Each finished run appends one line to "
+        "OUTDIR/results.jsonl and writes OUTDIR/runs/<run>/plan.json; a sweep started "
+        "again skips every run already recorded. Exit status 0 when every run is "
+        "recorded, 1 when a run raised an error or the sweep stopped early, 2 for bad "
+        "input, 130 when interrupted.",
+    )
+    sweep.add_argument("sweep", help="sweep file (TOML)")
+    sweep.add_argument("-o", "--output", required=True, help="output folder (created)")
+    sweep.add_argument(
+        "--workers",
+        type=int,
+        help="local worker processes (default: the sweep's, else one per core)",
+    )
+    sweep.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run the runs as tasks on the Ray cluster at ADDRESS; 'local' starts one here",
+    )
+    sweep.add_argument(
+        "--retry-errors", action="store_true", help="run again the runs recorded as errors"
+    )
+    sweep.add_argument("-q", "--quiet", action="store_true", help="no progress display")
+    sweep.set_defaults(run=_sweep)
+
+    report = commands.add_parser(
+        "report",
+        help="summarise a sweep: markdown table and figures",
+        description="Read FOLDER/results.jsonl (from `reconfig sweep`) and write "
+        "report.md (per scene, method and setting: success rate, median final energy, "
+        "median wall time), chains.png (success rate and wall time against chains) and "
+        "energy.png (first segment's energy against iteration, spread across seeds).",
+    )
+    report.add_argument("folder", help="the sweep's output folder")
+    report.add_argument("-o", "--output", help="folder for the report (default: FOLDER)")
+    report.set_defaults(run=_report)
     return parser
 
 

@@ -151,6 +151,10 @@ class LocalPlanResult:
     timings: dict = field(default_factory=dict)
     """Seconds: compile_s, anneal_s, rollout_s, refine_s, baselines_s, total_s."""
     baselines: Baselines | None = None
+    nonfinite_proposals: int = 0
+    """Candidates whose kernel energy was NaN or infinite: never accepted, never chosen."""
+    nonfinite_chains: int = 0
+    """Chains (random selection: draw columns) that met at least one of them."""
 
     @property
     def admissible(self) -> bool:
@@ -359,15 +363,23 @@ class LocalPlanner:
         for _ in range(START_REFINEMENTS):
             chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
 
+        if s.method == "random":
+            return self._plan_random(
+                segment, state, target, problem, weights, seed, iterations, timings, total_start
+            )
         ones = self._by_chain(jnp.ones((C,), self.dtype))
-        T0 = float(s.initial_temperature)
-        if T0 <= 0.0:
-            T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
-        fraction = np.arange(iterations) / max(iterations - 1, 1)
-        temperatures = T0 * s.final_temperature_ratio**fraction
-        scales = s.proposal_scale * np.maximum(
-            (temperatures / T0) ** SCALE_EXPONENT, MIN_SCALE_FRACTION
-        )
+        if s.method == "greedy":
+            temperatures = np.zeros(iterations)
+            scales = np.full(iterations, s.proposal_scale)
+        else:
+            T0 = float(s.initial_temperature)
+            if T0 <= 0.0:
+                T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
+            fraction = np.arange(iterations) / max(iterations - 1, 1)
+            temperatures = T0 * s.final_temperature_ratio**fraction
+            scales = s.proposal_scale * np.maximum(
+                (temperatures / T0) ** SCALE_EXPONENT, MIN_SCALE_FRACTION
+            )
         tempering = None
         ladder = ones
         judged: dict = {}
@@ -438,6 +450,40 @@ class LocalPlanner:
             acceptance=acceptance,
             timings=timings,
             baselines=result_baselines,
+            nonfinite_proposals=int(np.sum(np.asarray(final.nonfinite))),
+            nonfinite_chains=int(np.count_nonzero(np.asarray(final.nonfinite))),
+        )
+
+    def _plan_random(
+        self, segment, state, target, problem, weights, seed, iterations, timings, total_start
+    ) -> LocalPlanResult:
+        """``method = "random"``: the best of ``iterations x chains`` random candidates,
+        judged like the annealer's best. Its traces are the draws' energies, (iterations,
+        chains), non-finite ones as inf; the schedule is zero."""
+        t0 = time.perf_counter()
+        compiled_before = timings["compile_s"]
+        search = self._random_search(problem, weights, seed, iterations, timings)
+        timings["anneal_s"] = time.perf_counter() - t0 - (timings["compile_s"] - compiled_before)
+        result = self._judge(segment, state, target, search.X, search.modes, timings)
+        timings["total_s"] = time.perf_counter() - total_start
+        return LocalPlanResult(
+            status=result["status"],
+            reason=result["reason"],
+            X=search.X,
+            modes=search.modes,
+            energy=result["energy"],
+            kernel_energy=search.kernel_energy,
+            terms=result["terms"],
+            rollout=result["rollout"],
+            forces=result["forces"],
+            end_state=result["end_state"],
+            traces=search.energies.reshape(iterations, -1),
+            temperatures=np.zeros(iterations),
+            best_chain=search.chain,
+            acceptance=0.0,
+            timings=timings,
+            nonfinite_proposals=search.nonfinite,
+            nonfinite_chains=search.nonfinite_chains,
         )
 
     def _start_candidates(self, segment, poses, state, C: int) -> np.ndarray:
@@ -497,7 +543,8 @@ class LocalPlanner:
         )
         timings["compile_s"] += compile_s
         _, trace = run(*args)
-        dE = np.asarray(trace[0], np.float64) - np.asarray(chains.energy, np.float64)
+        with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
+            dE = np.asarray(trace[0], np.float64) - np.asarray(chains.energy, np.float64)
         uphill = dE[np.isfinite(dE) & (dE > 0)]
         if uphill.size == 0:
             return max(1e-6, 1e-3 * float(np.min(np.asarray(chains.energy))))
@@ -523,6 +570,8 @@ class LocalPlanner:
         names = [a.name for a in self.scene.agents]
         reason = _geometric_violation(rollout, names, self.scene.planner.max_joint_step)
         term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
+        if not reason and not math.isfinite(term_values["energy"]):
+            reason = f"the candidate's float64 energy is {term_values['energy']} (not finite)"
         end_state = LocalState(
             np.asarray(target), rollout.contacts.u[-1], rollout.contacts.phi_rel[-1], rollout.q[-1]
         )
@@ -601,20 +650,9 @@ class LocalPlanner:
         and budget. Each one's best candidate goes through ``judge(X, modes)`` (the
         annealer's float64 judgement), outside its timing."""
         s = self.settings
-        K, n, C = s.steps_per_segment, self.n, s.chains
+        C = s.chains
         t0 = time.perf_counter()
-        random_energies = []
-        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
-        scale = jnp.asarray(s.proposal_scale, self.dtype)
-        for draw in range(iterations):
-            args = (problem, weights, *self._replicated((seed, jnp.int32(draw), scale)), lam0)
-            run, compile_s = _EXECUTABLES.get(
-                "random", _random_function(self.options, (K, n, C)), self.options, *args
-            )
-            timings["compile_s"] += compile_s
-            random_energies.append(run(*args))
-        random_energies = np.asarray(jnp.concatenate(random_energies), np.float64)
-        random_energies = np.where(np.isfinite(random_energies), random_energies, np.inf)
+        search = self._random_search(problem, weights, seed, iterations, timings)
         random_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         zeros = np.zeros(iterations)
@@ -634,8 +672,33 @@ class LocalPlanner:
         greedy = np.asarray(jax.block_until_ready(greedy))
         greedy_s = time.perf_counter() - t0
 
-        # Random selection's best draw, drawn again from its (seed, draw) counter.
-        index = int(np.argmin(random_energies))
+        random_result = _baseline_result(
+            judge(search.X, search.modes), search.X, search.modes, search.kernel_energy
+        )
+        best, X, modes = _best_candidate(greedy_final)
+        kernel_energy = float(np.asarray(greedy_final.best_energy)[best])
+        greedy_result = _baseline_result(judge(X, modes), X, modes, kernel_energy)
+        return Baselines(search.energies, greedy, random_s, greedy_s, random_result, greedy_result)
+
+    def _random_search(self, problem, weights, seed, iterations, timings) -> _RandomSearch:
+        """Random selection: ``chains`` random candidates per draw, ``iterations`` draws;
+        the best one drawn again from its (seed, draw) counter."""
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        energies = []
+        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
+        scale = jnp.asarray(s.proposal_scale, self.dtype)
+        for draw in range(iterations):
+            args = (problem, weights, *self._replicated((seed, jnp.int32(draw), scale)), lam0)
+            run, compile_s = _EXECUTABLES.get(
+                "random", _random_function(self.options, (K, n, C)), self.options, *args
+            )
+            timings["compile_s"] += compile_s
+            energies.append(run(*args))
+        energies = np.asarray(jnp.concatenate(energies), np.float64)
+        finite = np.isfinite(energies)
+        energies = np.where(finite, energies, np.inf)
+        index = int(np.argmin(energies))
         draw, chain = divmod(index, C)
         args = (seed, jnp.int32(draw), scale)
         regenerate, compile_s = _EXECUTABLES.get(
@@ -645,11 +708,27 @@ class LocalPlanner:
         X, modes = regenerate(*args)
         X = np.asarray(X[:, :, chain], np.float64).T
         modes = np.where(X == 0.0, planar_contact.FIXED, np.asarray(modes[:, :, chain]).T)
-        random_result = _baseline_result(judge(X, modes), X, modes, random_energies[index])
-        best, X, modes = _best_candidate(greedy_final)
-        kernel_energy = float(np.asarray(greedy_final.best_energy)[best])
-        greedy_result = _baseline_result(judge(X, modes), X, modes, kernel_energy)
-        return Baselines(random_energies, greedy, random_s, greedy_s, random_result, greedy_result)
+        return _RandomSearch(
+            energies=energies,
+            X=X,
+            modes=modes,
+            chain=chain,
+            kernel_energy=float(energies[index]),
+            nonfinite=int(np.count_nonzero(~finite)),
+            nonfinite_chains=int(np.count_nonzero(~finite.reshape(iterations, C).all(axis=0))),
+        )
+
+
+@dataclass(frozen=True)
+class _RandomSearch:
+    energies: np.ndarray
+    """(iterations * chains,) every draw's energy in draw order; non-finite as inf."""
+    X: np.ndarray
+    modes: np.ndarray
+    chain: int
+    kernel_energy: float
+    nonfinite: int
+    nonfinite_chains: int
 
 
 def _baseline_result(judged: dict, X, modes, kernel_energy) -> BaselineResult:
@@ -766,17 +845,18 @@ def _geometric_violation(rollout, names, max_joint_step: float) -> str:
         ("penetrates the object by {v:.2e} m", -rollout.object_clearance, PENETRATION_TOLERANCE),
         ("penetrates an obstacle by {v:.2e} m", -rollout.obstacle_clearance, PENETRATION_TOLERANCE),
     ]
+    # Written as "not within tolerance", so a NaN residual is a violation too.
     for message, values, tolerance in checks:
-        bad = np.argwhere(values > tolerance)
+        bad = np.argwhere(~(np.asarray(values) <= tolerance))
         if bad.size:
             k, i = bad[0]
             return f"step {k}: agent {names[i]!r} " + message.format(v=values[k, i])
-    pairs = np.argwhere(-rollout.agent_clearance > PENETRATION_TOLERANCE)
+    pairs = np.argwhere(~(-np.asarray(rollout.agent_clearance) <= PENETRATION_TOLERANCE))
     if pairs.size:
         k, i, j = pairs[0]
         depth = -rollout.agent_clearance[k, i, j]
         return f"step {k}: agents {names[i]!r} and {names[j]!r} overlap by {depth:.2e} m"
-    bad = np.argwhere(-rollout.object_obstacle_clearance > PENETRATION_TOLERANCE)
+    bad = np.argwhere(~(-np.asarray(rollout.object_obstacle_clearance) <= PENETRATION_TOLERANCE))
     if bad.size:
         k = bad[0][0]
         depth = -rollout.object_obstacle_clearance[k]

@@ -299,9 +299,11 @@ def _stats(searches, attempts, accepted, forces) -> dict[str, Any]:
                 "reason": a.result.reason,
                 "energy": _finite(a.result.energy),
                 "iterations": int(a.result.traces.shape[0]),
+                "nonfinite_proposals": a.result.nonfinite_proposals,
             }
             for a in attempts
         ],
+        "nonfinite_proposals": int(sum(a.result.nonfinite_proposals for a in attempts)),
         "force_status": forces.status,
         "energy_traces": "traces.npz",
     }

@@ -365,9 +365,26 @@ class AnnealerSettings:
     runs every iteration. Default 2."""
     parallel_tempering: bool = _setting(False, Boolean())
     """Boolean. Run the chains at a ladder of temperatures with replica exchange instead
-    of one schedule. Default false."""
+    of one schedule (``method = "annealing"`` only). Default false."""
+    method: str = _setting("annealing", Text(choices=("annealing", "greedy", "random")))
+    """How each segment's candidates are searched, on the same budget of ``chains x
+    iterations`` energy evaluations: ``"annealing"`` (the schedule above), ``"greedy"``
+    (Metropolis at ``T = 0`` from the same start: descent only) or ``"random"`` (the best
+    of ``chains x iterations`` independent random candidates, the prior art's random
+    selection; it runs every draw, no early stop). Default "annealing"."""
     seed: int = _setting(0, Integer(ge=0, le=2**32 - 1))
     """Integer in [0, 2**32 - 1]. Seed of the random number generator. Default 0."""
+
+    def _relation_problems(self) -> list[tuple[str, str]]:
+        if self.parallel_tempering and self.method != "annealing":
+            return [
+                (
+                    "parallel_tempering",
+                    f"got true with method {self.method!r}; allowed: true only with "
+                    'method "annealing"',
+                )
+            ]
+        return []
 
 
 @dataclass(frozen=True)

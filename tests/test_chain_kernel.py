@@ -248,6 +248,7 @@ def test_replica_exchange_permutes_states():
         jnp.zeros((K, n, C), jnp.int32),
         energy,
         jnp.zeros(C, jnp.int32),
+        jnp.zeros(C, jnp.int32),
     )
     partner = chain_annealer.exchange_partners(C, 4, 0)
     assert np.all(partner[partner] == np.arange(C))  # an involution

@@ -1,5 +1,5 @@
-"""The same seed gives the same local plan on one CPU device and on two (chains split
-across devices by ``reconfig.local_planner.chain_mesh``). Each count needs its own
+"""The same seed gives the same plan on one CPU device and on two (chains split across
+devices by ``reconfig.local_planner.chain_mesh``). Each count needs its own
 process: XLA fixes the CPU device count when it starts."""
 
 import json
@@ -12,17 +12,16 @@ ROOT = Path(__file__).parent.parent
 PROGRAM = """
 import json, jax, numpy as np
 from reconfig.scene import load_scene, override_settings
-from reconfig.local_planner import LocalPlanner, LocalState
-scene = override_settings(load_scene("examples/three-arms-ellipse.toml"), {
-    "annealer.chains": 32, "annealer.iterations": 100, "annealer.block_iterations": 50,
-    "annealer.stop_energy": 0.0, "annealer.patience_blocks": 0, "annealer.seed": 3})
-state = LocalState.initial(scene)
-planner = LocalPlanner(scene)
-result = planner.plan(state, state.pose + np.array([0.01, 0.0, 0.3]))
+from reconfig.pipeline import plan_scene
+from reconfig.plan_file import dumps
+from reconfig.local_planner import chain_mesh
+scene = override_settings(load_scene("examples/disc-vertical.toml"), {
+    "annealer.chains": 32, "annealer.iterations": 100, "annealer.seed": 3})
+result = plan_scene(scene)
 print("RESULT " + json.dumps({
-    "devices": len(jax.devices()), "sharded": planner._mesh is not None,
-    "X": result.X.tolist(), "modes": result.modes.tolist(),
-    "traces": np.asarray(result.traces, np.float64).tolist(), "status": result.status}))
+    "devices": len(jax.devices()), "sharded": chain_mesh(32) is not None,
+    "plan": dumps(result.document), "status": result.status,
+    "traces": [np.asarray(a.result.traces, np.float64).tolist() for a in result.attempts]}))
 """
 
 
@@ -37,8 +36,11 @@ def run_with(devices: int) -> dict:
 
 
 def test_one_and_two_devices_give_the_same_plan():
+    """The whole plan of the disc example: the plan file byte for byte, and every
+    attempt's every chain's energy after every iteration, bit for bit."""
     one, two = run_with(1), run_with(2)
     assert (one["devices"], one["sharded"]) == (1, False)
     assert (two["devices"], two["sharded"]) == (2, True)
-    assert one["X"] == two["X"] and one["modes"] == two["modes"]
-    assert one["traces"] == two["traces"]  # every chain's every energy, bit for bit
+    assert one["status"] == "solved"
+    assert one["plan"] == two["plan"]
+    assert one["traces"] == two["traces"]

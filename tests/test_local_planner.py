@@ -180,3 +180,83 @@ def test_annealing_stops_early_once_nothing_is_left_to_find():
     assert result.traces.shape == (50, 64) and result.temperatures.shape == (50,)
     full = LocalPlanner(scene, SETTINGS).plan(state, state.pose)
     assert full.traces.shape == (150, 64)
+
+
+def _with(**changes) -> AnnealerSettings:
+    return AnnealerSettings(**{**SETTINGS.__dict__, **changes})
+
+
+def test_greedy_method_only_ever_descends():
+    scene, state = scene_and_state()
+    result = LocalPlanner(scene, _with(method="greedy")).plan(state, state.pose + STEP)
+    assert np.all(result.temperatures == 0.0)
+    traces = np.asarray(result.traces, np.float64)
+    assert traces.shape == (150, 64)
+    assert np.all(np.diff(traces, axis=0) <= 0.0)  # T = 0: an uphill move is never taken
+    annealed = planned()
+    assert np.any(np.diff(np.asarray(annealed.traces, np.float64), axis=0) > 0.0)
+
+
+def test_random_method_is_the_random_selection_baseline():
+    """``method = "random"`` picks the same draw as the baseline random selection (same
+    seed, same counters) and reports every draw's energy as its traces."""
+    scene, state = scene_and_state()
+    result = LocalPlanner(scene, _with(method="random")).plan(state, state.pose + STEP)
+    baseline = planned(baselines=True).baselines
+    assert result.traces.shape == (150, 64)
+    np.testing.assert_array_equal(np.ravel(result.traces), baseline.random_energies)
+    assert result.kernel_energy == np.min(baseline.random_energies)
+    np.testing.assert_array_equal(result.X, baseline.random_result.X)
+    np.testing.assert_array_equal(result.modes, baseline.random_result.modes)
+    assert result.status == baseline.random_result.status
+    assert result.acceptance == 0.0 and np.all(result.temperatures == 0.0)
+
+
+def test_chains_with_nan_energies_are_never_accepted_and_are_reported(monkeypatch):
+    """Four chains start from NaN advances: every proposal of theirs has a NaN energy.
+    None is ever accepted, none is chosen, and the result counts them."""
+    scene, state = scene_and_state()
+    start_candidates = LocalPlanner._start_candidates
+
+    def poisoned(self, segment, poses, state, C):
+        X0 = start_candidates(self, segment, poses, state, C)
+        X0[:, :, :4] = np.nan
+        return X0
+
+    monkeypatch.setattr(LocalPlanner, "_start_candidates", poisoned)
+    result = LocalPlanner(scene, SETTINGS).plan(state, state.pose + STEP)
+    traces = np.asarray(result.traces, np.float64)
+    assert np.all(np.isinf(traces[:, :4]))  # their energy stays "never accepted"
+    assert np.all(np.isfinite(traces[:, 4:]))
+    assert result.best_chain >= 4 and np.all(np.isfinite(result.X))
+    assert result.nonfinite_chains == 4
+    assert result.nonfinite_proposals == 4 * traces.shape[0]
+    assert np.isfinite(result.energy)
+
+
+def test_a_nan_residual_in_the_judgement_is_a_violation():
+    from types import SimpleNamespace
+
+    K, n = 4, 3
+    clean = SimpleNamespace(
+        q=np.zeros((K + 1, n, 3)),
+        reach_error=np.zeros((K + 1, n)),
+        joint_limit_excess=np.zeros((K + 1, n)),
+        object_clearance=np.ones((K + 1, n)),
+        obstacle_clearance=np.ones((K + 1, n)),
+        agent_clearance=np.where(np.eye(n, dtype=bool), np.inf, 1.0)[None].repeat(K + 1, 0),
+        object_obstacle_clearance=np.ones(K + 1),
+    )
+    names = ["a", "b", "c"]
+    assert local_planner._geometric_violation(clean, names, 0.5) == ""
+    for field, index in [
+        ("reach_error", (2, 1)),
+        ("q", (3, 0, 1)),
+        ("object_clearance", (1, 2)),
+        ("agent_clearance", (2, 0, 1)),
+        ("object_obstacle_clearance", (4,)),
+    ]:
+        values = getattr(clean, field).copy()
+        values[index] = np.nan
+        broken = SimpleNamespace(**{**clean.__dict__, field: values})
+        assert local_planner._geometric_violation(broken, names, 0.5), field

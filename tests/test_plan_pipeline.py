@@ -157,3 +157,62 @@ def test_unsolvable_scene_writes_a_failed_plan_naming_segment_and_constraint(tmp
     assert verify_file(out / "plan.json").ok
     assert "why:" in capsys.readouterr().out
     assert math.isfinite(json.loads((out / "timings.json").read_text())["total_s"])
+
+
+def test_the_same_seed_gives_a_byte_identical_plan_file(planned, tmp_path):
+    _, out, scene_path = planned
+    again = tmp_path / "again"
+    assert main(["plan", str(scene_path), "-o", str(again), "-q", *SMALL]) == 0
+    assert (again / "plan.json").read_bytes() == (out / "plan.json").read_bytes()
+    other = tmp_path / "other"
+    assert main(["plan", str(scene_path), "-o", str(other), "-q", *SMALL, "--seed", "9"]) == 0
+    assert (other / "plan.json").read_bytes() != (out / "plan.json").read_bytes()
+
+
+def test_an_interrupt_while_writing_leaves_no_partial_file(planned, tmp_path, monkeypatch):
+    """Ctrl-C in the middle of writing the outputs: the command exits 130, no plan.json
+    (it is written last), no temporary file, and every file there is complete."""
+    from reconfig import plan_outputs
+
+    _, _, scene_path = planned
+
+    def interrupted(path, *args, **kwargs):
+        with plan_outputs.atomic_path(path) as temporary:
+            temporary.write_bytes(b"\x89PNG half a figure")
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(plan_outputs, "save_plan_forces_figure", interrupted)
+    out = tmp_path / "out"
+    assert main(["plan", str(scene_path), "-o", str(out), "-q", *SMALL]) == 130
+    names = sorted(p.name for p in out.iterdir())
+    assert "plan.json" not in names and "forces.png" not in names
+    assert not [n for n in names if n.endswith(".tmp")]
+    with np.load(out / "traces.npz") as traces:  # what was written is whole
+        assert traces["energy"].shape == traces["accepted"].shape == traces["depth"].shape
+    for name in ("path.png", "convergence.png"):
+        with Image.open(out / name) as image:
+            image.verify()
+
+
+def test_ctrl_c_during_planning_writes_nothing(tmp_path):
+    """A real SIGINT to ``reconfig plan`` while it compiles: exit 130, no output."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scene_path = tmp_path / "disc.toml"
+    scene_path.write_text(toml_text(_small_disc()))
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "reconfig", "plan", str(scene_path), "-o", str(out), "-q"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(6.0)  # past start-up, into the grasp check and compilation
+    process.send_signal(signal.SIGINT)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130, err[-2000:]
+    assert "interrupted" in err and "Traceback" not in err
+    assert not out.exists() or not list(out.iterdir())

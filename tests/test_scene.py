@@ -657,3 +657,50 @@ def test_mutated_toml_text_raises_only_scene_error(name, data):
     cut = data.draw(st.integers(0, 5))
     insert = data.draw(st.lists(st.sampled_from(TOKENS), max_size=4).map("".join))
     _only_scene_errors(lambda: parse_scene_text(text[:at] + insert + text[at + cut :]))
+
+
+EXAMPLE_BYTES = {p.stem: p.read_bytes() for p in EXAMPLES}
+
+
+@FUZZ
+@given(st.sampled_from(sorted(EXAMPLE_BYTES)), st.data())
+def test_truncated_or_corrupted_example_files_raise_only_scene_error(tmp_path_factory, name, data):
+    """A shipped scene cut short anywhere, or with some bytes replaced by arbitrary ones
+    (non-UTF-8 among them), loads or fails with a SceneError, nothing else."""
+    raw = bytearray(EXAMPLE_BYTES[name])
+    if data.draw(st.booleans()):
+        raw = raw[: data.draw(st.integers(0, len(raw)))]
+    else:
+        for _ in range(data.draw(st.integers(1, 4))):
+            at = data.draw(st.integers(0, len(raw) - 1))
+            raw[at] = data.draw(st.integers(0, 255))
+    path = tmp_path_factory.getbasetemp() / "corrupt.toml"
+    path.write_bytes(bytes(raw))
+    _only_scene_errors(lambda: load_scene(path))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(sorted(EXAMPLE_BYTES)), st.integers(0, 10_000), st.binary(max_size=3))
+def test_the_commands_print_an_error_not_a_traceback_for_broken_scenes(
+    tmp_path_factory, name, cut, junk
+):
+    """``reconfig check`` and ``plan`` on a cut or corrupted scene: exit 2 with one error
+    message, or (when what is left is still a valid scene) get past validation."""
+    import contextlib
+    import io
+
+    from reconfig.cli import main
+
+    raw = EXAMPLE_BYTES[name]
+    cut = cut % (len(raw) + 1)
+    path = tmp_path_factory.getbasetemp() / "broken.toml"
+    path.write_bytes(raw[:cut] + junk)
+    try:
+        load_scene(path)
+    except SceneError:
+        out = str(tmp_path_factory.getbasetemp() / "plan-out")
+        for command in (["check", str(path)], ["plan", str(path), "-o", out, "-q"]):
+            err = io.StringIO()
+            with contextlib.redirect_stderr(err):
+                assert main(command) == 2
+            assert err.getvalue().startswith("error: ") and "Traceback" not in err.getvalue()

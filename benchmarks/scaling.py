@@ -1,0 +1,170 @@
+"""Scaling curves of the annealing kernel: step evaluations per second against chains
+(64 to 65536) and against devices.
+
+Each device count runs in its own process (XLA fixes the CPU device count when it
+starts). The kernel is the one the local planner runs: ``BLOCK`` fused Metropolis
+iterations (``benchmarks.kernel``'s block and benchmark segment), jitted with the chains
+split over a one-axis device mesh by ``NamedSharding``, exactly as
+``reconfig.local_planner`` places them (``chain_mesh``). Compile time (ahead-of-time
+``lower().compile()``) is reported apart from run time (the median of warm calls).
+
+``python -m benchmarks.scaling [--devices 1 2] [--chains 64 256 ...]`` prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+CHAINS = (64, 256, 1024, 4096, 16384, 65536)
+DEVICES = (1, 2)
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _measure_here(chain_counts, repeats: int) -> list[dict]:
+    """In this process: the rate at every chain count over every device JAX shows."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+    from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+    import reconfig  # noqa: F401  (x64 on the host; the kernel runs float32)
+    from benchmarks.kernel import BLOCK, OPTIONS, STEPS, _block, benchmark_problem
+    from kernels import chain_annealer, planar_contact
+    from reconfig import geometry
+
+    devices = jax.devices()
+    mesh = Mesh(np.array(devices), ("chains",))
+    by_chain = lambda x: NamedSharding(mesh, PartitionSpec(*([None] * (x.ndim - 1)), "chains"))  # noqa: E731
+    replicated = NamedSharding(mesh, PartitionSpec())
+    problem, weights = geometry.cast_floats(benchmark_problem(), jnp.float32)
+    n = problem.base.shape[0]
+    rows = []
+    for chains in chain_counts:
+        if chains % len(devices):
+            continue
+        X = jnp.zeros((STEPS, n, chains), jnp.float32)
+        modes = jnp.full((STEPS, n, chains), planar_contact.ROLL, jnp.int32)
+        lam = jnp.zeros((STEPS + 1, 2 * n, chains), jnp.float32)
+        state = jax.jit(lambda p, w, X, m, lam: chain_annealer.start(p, w, X, m, lam, OPTIONS))(
+            problem, weights, X, modes, lam
+        )
+        place = lambda tree, sharding: jax.tree_util.tree_map(  # noqa: E731
+            lambda x: jax.device_put(
+                jnp.asarray(x), sharding(x) if callable(sharding) else sharding
+            ),
+            tree,
+        )
+        args = [
+            place(problem, replicated),
+            place(weights, replicated),
+            place(state, by_chain),
+            *place(
+                (
+                    jnp.uint32(1),
+                    jnp.int32(0),
+                    jnp.full(BLOCK, 1.0, jnp.float32),
+                ),
+                replicated,
+            ),
+            place(jnp.ones((chains,), jnp.float32), by_chain),
+            *place(
+                (jnp.full(BLOCK, 0.002, jnp.float32), jnp.asarray(0.05, jnp.float32)), replicated
+            ),
+        ]
+        t0 = time.perf_counter()
+        compiled = jax.jit(_block).lower(*args).compile()
+        compile_s = time.perf_counter() - t0
+        state, _ = jax.block_until_ready(compiled(*args))  # warm-up
+        times = []
+        for r in range(repeats):
+            args[2], args[4] = state, place(jnp.int32(BLOCK * (r + 1)), replicated)
+            t0 = time.perf_counter()
+            state, _ = jax.block_until_ready(compiled(*args))
+            times.append(time.perf_counter() - t0)
+        rows.append(
+            dict(
+                devices=len(devices),
+                chains=chains,
+                rate=chains * BLOCK * STEPS / float(np.median(times)),
+                compile_s=compile_s,
+                call_s=float(np.median(times)),
+            )
+        )
+    return rows
+
+
+def _in_child(devices: int, chain_counts, repeats: int) -> list[dict]:
+    env = {
+        **os.environ,
+        "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}",
+        "RECONFIG_CACHE_DIR": "off",
+    }
+    code = (
+        "import json, sys\n"
+        "from benchmarks.scaling import _measure_here\n"
+        f"print('ROWS ' + json.dumps(_measure_here({list(chain_counts)!r}, {repeats})))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True
+    )
+    if out.returncode:
+        raise RuntimeError(f"scaling child ({devices} devices) failed:\n{out.stderr[-3000:]}")
+    line = [x for x in out.stdout.splitlines() if x.startswith("ROWS ")][-1]
+    return json.loads(line[5:])
+
+
+def measure(chain_counts=CHAINS, device_counts=DEVICES, repeats: int = 2):
+    """Rows ``(name, value, unit, notes)``: ``kernel.scaling.<devices>dev.<chains>`` (rate
+    and compile time) and the speed-up of the most devices over one at each chain count."""
+    rows, rates = [], {}
+    for devices in device_counts:
+        for r in _in_child(devices, chain_counts, repeats):
+            rates[(devices, r["chains"])] = r["rate"]
+            note = (
+                f"chain kernel, float32, {r['chains']} chains over {devices} CPU device(s) "
+                f"(NamedSharding, as the local planner), 8 steps, 20 fused iterations; median "
+                f"of {repeats} warm calls ({r['call_s']:.3g} s each)"
+            )
+            rows.append((f"kernel.scaling.{devices}dev.{r['chains']}", r["rate"], "1/s", note))
+            rows.append(
+                (
+                    f"kernel.scaling.{devices}dev.{r['chains']}.compile_s",
+                    r["compile_s"],
+                    "s",
+                    "ahead-of-time lower+compile, apart from the run time",
+                )
+            )
+    most = max(device_counts)
+    if most > 1:
+        for chains in chain_counts:
+            if (1, chains) in rates and (most, chains) in rates:
+                rows.append(
+                    (
+                        f"kernel.scaling.speedup_{most}dev.{chains}",
+                        rates[(most, chains)] / rates[(1, chains)],
+                        "x",
+                        f"{most} devices / 1 device at {chains} chains, same run",
+                    )
+                )
+    return rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.scaling")
+    parser.add_argument("--chains", type=int, nargs="+", default=list(CHAINS))
+    parser.add_argument("--devices", type=int, nargs="+", default=list(DEVICES))
+    parser.add_argument("--repeats", type=int, default=2)
+    args = parser.parse_args(argv)
+    for name, value, unit, _ in measure(args.chains, args.devices, args.repeats):
+        print(f"  {name:<44} {value:>12.4g} {unit}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
