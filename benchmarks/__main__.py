@@ -37,25 +37,48 @@ def main(argv=None) -> int:
         action="store_true",
         help="two chain counts, no straightforward baseline (about a minute)",
     )
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        choices=sorted(GROUPS),
+        help="measure only these groups and replace their rows in latest.json (the other "
+        "rows are kept as they were measured)",
+    )
     args = parser.parse_args(argv)
-    if args.quick:
-        rows = kernel.measure((64, 1024), numpy_chains=(1024,), straightforward=False, repeats=2)
-    else:
-        rows = kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384))
-    rows += qp.measure(repeats=3 if args.quick else 5)
+    if args.only:
+        rows = [row for group in args.only for row in GROUPS[group]()]
+        return _write(rows, keep_others=True)
+    if not args.quick:
+        return _write([row for group in GROUPS.values() for row in group()])
+    rows = kernel.measure((64, 1024), numpy_chains=(1024,), straightforward=False, repeats=2)
+    rows += qp.measure(repeats=3)
     rows += astar.measure(repeats=3)
-    if args.quick:
-        rows += plan.measure(("three-arms-ellipse",), repeats=1)
-        rows += scaling.measure((64, 1024), (1, 2), repeats=1)
-    else:
-        rows += plan.measure()
-        rows += scaling.measure()
-        rows += sweep_throughput.measure()
+    rows += plan.measure(("three-arms-ellipse",), repeats=1)
+    rows += scaling.measure((64, 1024), (1, 2), repeats=1)
+    return _write(rows)
+
+
+GROUPS = {
+    "kernel": lambda: kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384)),
+    "qp": lambda: qp.measure(repeats=5),
+    "astar": lambda: astar.measure(repeats=3),
+    "plan": lambda: plan.measure(),
+    "scaling": lambda: scaling.measure(),
+    "sweep": lambda: sweep_throughput.measure(),
+}
+"""What ``--only`` can measure alone."""
+
+
+def _write(rows, keep_others: bool = False) -> int:
     where = machine()
     results = [
         {"name": n, "value": v, "unit": u, "machine": where, "notes": notes}
         for n, v, u, notes in rows
     ]
+    if keep_others and (RESULTS / "latest.json").exists():
+        fresh = {r["name"] for r in results}
+        kept = json.loads((RESULTS / "latest.json").read_text())
+        results = [r for r in kept if r["name"] not in fresh] + results
     RESULTS.mkdir(exist_ok=True)
     temporary = RESULTS / ".latest.json.tmp"
     temporary.write_text(json.dumps(results, indent=2) + "\n")

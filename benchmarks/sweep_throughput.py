@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
-RUNS = 8
+RUNS = 16
 SWEEP = """
 name = "throughput"
 scenes = ["{scene}"]

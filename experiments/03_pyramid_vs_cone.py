@@ -589,7 +589,9 @@ def resolve_scene(name: str) -> Path:
     example = EXAMPLES / f"{name.removesuffix('.toml')}.toml"
     if example.is_file():
         return example
-    names = ", ".join(sorted(p.stem for p in EXAMPLES.glob("*.toml")))
+    names = ", ".join(
+        sorted(p.stem for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep-"))
+    )
     raise SystemExit(f"unknown scene {name!r}; allowed: a TOML path or one of {names}")
 
 
@@ -613,7 +615,9 @@ def main(argv=None) -> int:
     if not os.access(output, os.W_OK):
         parser.error(f"cannot write to {output}")
     paths = (
-        [resolve_scene(s) for s in args.scenes] if args.scenes else sorted(EXAMPLES.glob("*.toml"))
+        [resolve_scene(s) for s in args.scenes]
+        if args.scenes
+        else sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep-"))
     )
     scenes = [override_settings(load_scene(p), {"annealer.seed": 0}) for p in paths]
     given = {}

@@ -1,11 +1,19 @@
 """Test-session set-up shared by every test module."""
 
+import atexit
 import os
+import shutil
+import tempfile
 
 from hypothesis import settings
 
-# Tests must not write JAX's persistent compilation cache into the user's home.
-os.environ.setdefault("RECONFIG_CACHE_DIR", "off")
+# JAX's persistent compilation cache: one temporary folder per test session, never the
+# user's home. The test process writes what it compiles there, so the worker processes
+# that the sweep and command tests start load the kernels the test process compiled
+# for the same shapes instead of compiling them again.
+if "RECONFIG_CACHE_DIR" not in os.environ:
+    os.environ["RECONFIG_CACHE_DIR"] = tempfile.mkdtemp(prefix="reconfig-test-jax-cache-")
+    atexit.register(shutil.rmtree, os.environ["RECONFIG_CACHE_DIR"], ignore_errors=True)
 # One CPU device unless the caller asks for more, whatever a command run in-process
 # (which asks for one per core) does first: tests that need several devices start a
 # subprocess with their own XLA_FLAGS.
@@ -19,3 +27,8 @@ if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "")
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
+
+# The test process itself uses that cache (as the reconfig commands do).
+from reconfig.cli import enable_compilation_cache  # noqa: E402
+
+enable_compilation_cache()

@@ -137,7 +137,7 @@ def test_anneals_the_planar_energy_of_a_shipped_scene():
         temperatures = annealer.geometric_temperatures(jnp.asarray(1.0), 1e-3, 30)
         return annealer.anneal(energy, chain, key, temperatures, jnp.full(30, 0.002), 0.05)
 
-    start = float(energy(jnp.zeros((n, K)), jnp.ones((n, K), int), jnp.zeros(2 * n))[0])
+    start = float(jax.jit(energy)(jnp.zeros((n, K)), jnp.ones((n, K), int), jnp.zeros(2 * n))[0])
     finals, traces = jax.jit(jax.vmap(one))(jax.random.split(jax.random.key(0), 4))
     assert np.all(np.isfinite(np.asarray(traces)))
     assert np.all(np.asarray(finals.best_energy) <= start + 1e-12)

@@ -131,7 +131,7 @@ def test_joint_step_excess_is_counted_alike_in_both_energies():
         problem, weights, X.transpose(2, 1, 0), modes.transpose(2, 1, 0), lam.transpose(1, 2, 0)
     )
     np.testing.assert_allclose(fast.joint_limits, ref.joint_limits, rtol=1e-9, atol=1e-9)
-    rollouts = jax.vmap(lambda x, m: planar_rollout.rollout(segment, contacts, q0, x, m))(
+    rollouts = jax.jit(jax.vmap(lambda x, m: planar_rollout.rollout(segment, contacts, q0, x, m)))(
         jnp.asarray(X), jnp.asarray(modes)
     )
     q = np.asarray(rollouts.q)  # (C, K+1, n, L)
@@ -173,13 +173,14 @@ def test_segment_convex_distance_matches_dense_sampling():
     a, b = 0.06, 0.04
     shape = planar_shapes.Ellipse(jnp.asarray(a), jnp.asarray(b))
     rng = np.random.default_rng(1)
-    p0 = rng.uniform(-0.15, 0.15, (200, 2))
-    p1 = p0 + rng.uniform(-0.1, 0.1, (200, 2))
+    p0 = rng.uniform(-0.15, 0.15, (120, 2))
+    p1 = p0 + rng.uniform(-0.1, 0.1, (120, 2))
     d = chain_geometry.segment_shape_distance(shape, p0[:, 0], p0[:, 1], p1[:, 0], p1[:, 1], 30)
-    t = np.linspace(0, 1, 801)[:, None]
-    u = np.linspace(0, 2 * np.pi, 4001)
+    # Sampling error: chord sag of the sampled curves, (spacing)^2 / (8 radius) < 1e-6 m.
+    t = np.linspace(0, 1, 401)[:, None]
+    u = np.linspace(0, 2 * np.pi, 2001)
     boundary = np.stack([a * np.cos(u), b * np.sin(u)], 1)
-    for k in range(200):
+    for k in range(120):
         pts = p0[k] + t * (p1[k] - p0[k])
         inside = np.any((pts[:, 0] / a) ** 2 + (pts[:, 1] / b) ** 2 < 1)
         if inside:

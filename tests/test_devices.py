@@ -1,6 +1,9 @@
 """The same seed gives the same plan on one CPU device and on two (chains split across
-devices by ``reconfig.local_planner.chain_mesh``). Each count needs its own
-process: XLA fixes the CPU device count when it starts."""
+devices by ``reconfig.local_planner.chain_mesh``). XLA fixes the CPU device count when it
+starts: the test process has one device (``tests/conftest.py``), a subprocess two.
+
+The scene and budget are ``tests.test_plan_pipeline``'s, so the one-device plan reuses
+that module's compiled kernels."""
 
 import json
 import os
@@ -8,37 +11,65 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jax
+import numpy as np
+
+from reconfig.local_planner import chain_mesh
+from reconfig.pipeline import plan_scene
+from reconfig.plan_file import dumps
+from reconfig.scene import load_scene, override_settings
+from tests.scenes import disc_scene, toml_text
+
 ROOT = Path(__file__).parent.parent
+SETTINGS = {"annealer.chains": 32, "annealer.iterations": 150, "annealer.seed": 3}
 PROGRAM = """
-import json, jax, numpy as np
+import json, sys, jax, numpy as np
 from reconfig.scene import load_scene, override_settings
 from reconfig.pipeline import plan_scene
 from reconfig.plan_file import dumps
 from reconfig.local_planner import chain_mesh
-scene = override_settings(load_scene("examples/disc-vertical.toml"), {
-    "annealer.chains": 32, "annealer.iterations": 100, "annealer.seed": 3})
-result = plan_scene(scene)
+settings = json.loads(sys.argv[2])
+result = plan_scene(override_settings(load_scene(sys.argv[1]), settings))
 print("RESULT " + json.dumps({
-    "devices": len(jax.devices()), "sharded": chain_mesh(32) is not None,
+    "devices": len(jax.devices()), "sharded": chain_mesh(settings["annealer.chains"]) is not None,
     "plan": dumps(result.document), "status": result.status,
     "traces": [np.asarray(a.result.traces, np.float64).tolist() for a in result.attempts]}))
 """
 
 
-def run_with(devices: int) -> dict:
-    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+def _plan_here(scene_path: Path) -> dict:
+    result = plan_scene(override_settings(load_scene(scene_path), SETTINGS))
+    return {
+        "devices": len(jax.devices()),
+        "sharded": chain_mesh(SETTINGS["annealer.chains"]) is not None,
+        "plan": dumps(result.document),
+        "status": result.status,
+        "traces": [np.asarray(a.result.traces, np.float64).tolist() for a in result.attempts],
+    }
+
+
+def _plan_on_two_devices(scene_path: Path) -> dict:
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     out = subprocess.run(
-        [sys.executable, "-c", PROGRAM], cwd=ROOT, env=env, capture_output=True, text=True
+        [sys.executable, "-c", PROGRAM, str(scene_path), json.dumps(SETTINGS)],
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
     )
     assert out.returncode == 0, out.stderr[-2000:]
     line = [x for x in out.stdout.splitlines() if x.startswith("RESULT ")][-1]
     return json.loads(line[len("RESULT ") :])
 
 
-def test_one_and_two_devices_give_the_same_plan():
-    """The whole plan of the disc example: the plan file byte for byte, and every
-    attempt's every chain's energy after every iteration, bit for bit."""
-    one, two = run_with(1), run_with(2)
+def test_one_and_two_devices_give_the_same_plan(tmp_path):
+    """The whole plan: the plan file byte for byte, and every attempt's every chain's
+    energy after every iteration, bit for bit."""
+    data = disc_scene()
+    data["object"]["goal"] = [0.015, 0.305, 0.3]
+    scene_path = tmp_path / "disc.toml"
+    scene_path.write_text(toml_text(data))
+    one, two = _plan_here(scene_path), _plan_on_two_devices(scene_path)
     assert (one["devices"], one["sharded"]) == (1, False)
     assert (two["devices"], two["sharded"]) == (2, True)
     assert one["status"] == "solved"

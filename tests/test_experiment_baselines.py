@@ -19,7 +19,8 @@ def test_writes_runs_table_and_figure(tmp_path):
     scene_path.parent.mkdir()
     scene_path.write_text(toml_text(data))
     output = tmp_path / "out"
-    tiny = ["annealer.chains=16", "annealer.iterations=100"]  # the pipeline that picks it
+    # The pipeline that picks the segment runs test_plan_pipeline's shapes (compiled).
+    tiny = ["annealer.chains=32", "annealer.iterations=150"]
     code = experiment.main(
         [
             "-o",
@@ -29,7 +30,7 @@ def test_writes_runs_table_and_figure(tmp_path):
             "--seeds",
             "2",
             "--chains",
-            "16",
+            "32",
             "--iterations",
             "50",
             "-q",
@@ -43,7 +44,7 @@ def test_writes_runs_table_and_figure(tmp_path):
         "table.md",
     ]
     document = json.loads((output / "results.json").read_text())
-    assert document["settings"]["evaluations_per_run"] == 16 * 50
+    assert document["settings"]["evaluations_per_run"] == 32 * 50
     (segment,) = document["segments"]
     assert segment["scene"] == "small-disc" and len(segment["target"]) == 3
     assert np.asarray(segment["start"]["q"]).shape == (3, 3)

@@ -12,7 +12,11 @@ from reconfig.grasp_check import check_grasp, format_report, validate_grasp
 from reconfig.scene import load_scene, parse_scene
 from tests.scenes import disc_scene, ellipse_scene, with_key
 
-EXAMPLES = sorted(Path(__file__).parent.parent.joinpath("examples").glob("*.toml"))
+EXAMPLES = sorted(
+    p
+    for p in Path(__file__).parent.parent.joinpath("examples").glob("*.toml")
+    if not p.name.startswith("sweep-")
+)
 
 
 @pytest.fixture(scope="module")

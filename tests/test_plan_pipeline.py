@@ -196,6 +196,7 @@ def test_an_interrupt_while_writing_leaves_no_partial_file(planned, tmp_path, mo
 
 def test_ctrl_c_during_planning_writes_nothing(tmp_path):
     """A real SIGINT to ``reconfig plan`` while it compiles: exit 130, no output."""
+    import os
     import signal
     import subprocess
     import sys
@@ -209,6 +210,7 @@ def test_ctrl_c_during_planning_writes_nothing(tmp_path):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        env={**os.environ, "RECONFIG_CACHE_DIR": "off"},  # it compiles: still busy at 6 s
     )
     time.sleep(6.0)  # past start-up, into the grasp check and compilation
     process.send_signal(signal.SIGINT)

@@ -47,7 +47,11 @@ from tests.scenes import (
     without_key,
 )
 
-EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.toml"))
+EXAMPLES = sorted(
+    p
+    for p in (Path(__file__).resolve().parents[1] / "examples").glob("*.toml")
+    if not p.name.startswith("sweep-")
+)
 
 
 def problems_of(scene: dict) -> list[str]:

@@ -23,7 +23,11 @@ from reconfig.figures import draw_scene, save_scene_figure
 from reconfig.placement import place_agents
 from reconfig.scene import load_scene
 
-EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.toml"))
+EXAMPLES = sorted(
+    p
+    for p in (Path(__file__).resolve().parents[1] / "examples").glob("*.toml")
+    if not p.name.startswith("sweep-")
+)
 
 
 @cache

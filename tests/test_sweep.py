@@ -1,8 +1,8 @@
 """``reconfig sweep`` and ``reconfig report``: validation, results file, resumption, Ray.
 
-The end-to-end tests plan the small disc of ``tests.test_plan_pipeline`` with tiny
-annealer budgets. Worker processes share one JAX compilation cache in a temporary
-folder (the tests' own, never the user's), so only the first one compiles.
+The end-to-end tests plan the small disc of ``tests.test_plan_pipeline`` with its
+annealer budget. Worker processes load what is compiled from the test session's JAX
+compilation cache (``tests/conftest.py``).
 """
 
 from __future__ import annotations
@@ -63,19 +63,6 @@ planner.max_replans = 0
 greedy = { annealer.method = "greedy" }
 random = { annealer.method = "random" }
 """
-
-
-@pytest.fixture(scope="module")
-def compile_cache(tmp_path_factory):
-    """One JAX compilation cache for this module's worker processes."""
-    folder = tmp_path_factory.mktemp("jax-cache")
-    old = os.environ.get("RECONFIG_CACHE_DIR")
-    os.environ["RECONFIG_CACHE_DIR"] = str(folder)
-    yield folder
-    if old is None:
-        del os.environ["RECONFIG_CACHE_DIR"]
-    else:
-        os.environ["RECONFIG_CACHE_DIR"] = old
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -209,11 +196,12 @@ def test_lines_that_are_not_records_are_skipped_with_their_line_number(tmp_path)
 
 
 @pytest.fixture(scope="module")
-def swept(tmp_path_factory, compile_cache):
-    """The small sweep run with two local workers, then reported."""
+def swept(tmp_path_factory):
+    """The small sweep, run by one local worker process (it fills the compilation
+    cache that the later sweeps load)."""
     folder = tmp_path_factory.mktemp("sweep")
     path = _sweep_file(folder, SMALL_SWEEP)
-    summary = run_sweep(load_sweep(path), folder / "out", workers=2, show_progress=False)
+    summary = run_sweep(load_sweep(path), folder / "out", workers=1, show_progress=False)
     return path, folder / "out", summary
 
 
@@ -258,7 +246,7 @@ def test_a_sweep_run_is_the_plan_that_reconfig_plan_makes(swept):
 def test_a_finished_sweep_started_again_runs_nothing(swept):
     path, out, _ = swept
     before = (out / RESULTS).read_bytes()
-    summary = run_sweep(load_sweep(path), out, workers=2, show_progress=False)
+    summary = run_sweep(load_sweep(path), out, workers=1, show_progress=False)
     assert summary.ran == 0 and summary.finished_before == 4 and summary.complete
     assert (out / RESULTS).read_bytes() == before
 
@@ -284,8 +272,8 @@ def test_report_of_a_folder_without_results_is_a_clear_error(tmp_path, capsys):
     assert "no results.jsonl" in capsys.readouterr().err
 
 
-def test_a_killed_sweep_resumes_and_loses_no_finished_run(tmp_path, compile_cache):
-    body = SMALL_SWEEP.replace("seeds = [0, 1]", "seeds = [0, 1, 2]\nworkers = 1")
+def test_a_killed_sweep_resumes_and_loses_no_finished_run(tmp_path):
+    body = SMALL_SWEEP.replace("seeds = [0, 1]", "seeds = [0, 1, 2]\nworkers = 2")
     path = _sweep_file(tmp_path, body)
     out = tmp_path / "out"
     command = [sys.executable, "-m", "reconfig", "sweep", str(path), "-o", str(out), "-q"]
@@ -316,7 +304,7 @@ def test_a_killed_sweep_resumes_and_loses_no_finished_run(tmp_path, compile_cach
     assert sorted(ids) == sorted(r.run_id for r in load_sweep(path).runs)  # each once
 
 
-def test_a_sweep_runs_on_a_local_ray_cluster(tmp_path, compile_cache):
+def test_a_sweep_runs_on_a_local_ray_cluster(tmp_path):
     import ray  # noqa: F401  (the test extra installs it: a missing Ray fails here)
 
     path = _sweep_file(tmp_path, SMALL_SWEEP.replace("seeds = [0, 1]", "seeds = [5]"))
@@ -330,9 +318,9 @@ def test_a_sweep_runs_on_a_local_ray_cluster(tmp_path, compile_cache):
         assert read_plan(out / r["plan"])["seed"] == 5
 
 
-@pytest.mark.parametrize("name", ["small.toml", "methods.toml"])
+@pytest.mark.parametrize("name", ["sweep-small.toml", "sweep-methods.toml"])
 def test_shipped_sweeps_are_valid(name):
-    sweep = load_sweep(ROOT / "examples" / "sweeps" / name)
+    sweep = load_sweep(ROOT / "examples" / name)
     scenes = {r.scene_name for r in sweep.runs}
     methods = {r.method for r in sweep.runs}
     seeds = {r.seed for r in sweep.runs}
