@@ -1,0 +1,188 @@
+"""Spatial surfaces: charts, Gauss frames, metric, curvature and torsion (MODEL.md §3.2).
+
+Each surface is a pytree of its dimensions with a chart ``f(u, v)`` in its own frame
+(the object's or the fingertip's), m; every chart here has ``f_u x f_v`` along the
+outward normal. From the chart alone, by forward-mode differentiation:
+
+- the Gauss frame ``x = f_u / |f_u|``, ``z`` the outward normal, ``y = z x x``;
+- the metric ``M = [[x.f_u, x.f_v], [0, y.f_v]]`` (m; the general form: the ellipsoid's
+  chart is not orthogonal);
+- the curvature ``K = [[x.z_u, x.z_v], [y.z_u, y.z_v]] M^-1`` (1/m);
+- the torsion ``T = [y.x_u, y.x_v] M^-1`` (1/m, a row).
+
+Charts are singular where ``f_u x f_v = 0`` (the sphere's and the ellipsoid's poles
+``cos u = 0``). Every closed surface has a second chart, ``chart = 1``, whose poles lie
+on the first one's equator, and :func:`recharted` moves a contact coordinate to the
+other chart when ``|cos u|`` falls below a threshold. ``u`` is a (2,) array ``(u, v)``,
+rad for angles and m for lengths (the plane's and the cylinder's axial coordinate).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+
+class Sphere(NamedTuple):
+    radius: Array
+
+
+class Ellipsoid(NamedTuple):
+    semi_axes: Array  # (3,) a, b, c along the frame's x, y, z
+
+
+class Cylinder(NamedTuple):
+    """The lateral surface of a cylinder about the frame's z axis."""
+
+    radius: Array
+
+
+class Plane(NamedTuple):
+    """The plane z = 0 of the frame, outward normal +z; ``scale`` carries the dtype."""
+
+    scale: Array
+
+
+Surface = Sphere | Ellipsoid | Cylinder | Plane
+
+
+def _axes(surface) -> Array:
+    if isinstance(surface, Sphere):
+        return jnp.stack([surface.radius] * 3)
+    return jnp.asarray(surface.semi_axes)
+
+
+def chart_point(surface, uv: Array, chart: int = 0) -> Array:
+    """The surface point ``f(u, v)`` (3,), m, in the surface's frame. ``chart`` 0 is
+    MODEL.md's chart; chart 1 (spheres and ellipsoids only) has its poles on chart 0's
+    equator, at ``+-x``."""
+    u, v = uv[0], uv[1]
+    if isinstance(surface, (Sphere, Ellipsoid)):
+        a, b, c = _axes(surface)
+        if chart == 0:
+            return jnp.stack(
+                [a * jnp.cos(u) * jnp.cos(v), -b * jnp.cos(u) * jnp.sin(v), c * jnp.sin(u)]
+            )
+        # (x, y, z) = (a sin u, b cos u cos v, -c cos u sin v): f_u x f_v is outward.
+        return jnp.stack(
+            [a * jnp.sin(u), b * jnp.cos(u) * jnp.cos(v), -c * jnp.cos(u) * jnp.sin(v)]
+        )
+    if isinstance(surface, Cylinder):
+        r = surface.radius
+        return jnp.stack([r * jnp.cos(u), r * jnp.sin(u), v])
+    if isinstance(surface, Plane):
+        return jnp.stack([u, v, jnp.zeros_like(u)]) * jnp.ones_like(surface.scale)
+    raise TypeError(f"not a spatial surface: {type(surface).__name__}")
+
+
+def _frame_from_derivatives(f_u: Array, f_v: Array) -> Array:
+    x = f_u / jnp.linalg.norm(f_u)
+    n = jnp.cross(f_u, f_v)
+    z = n / jnp.linalg.norm(n)
+    y = jnp.cross(z, x)
+    return jnp.stack([x, y, z], axis=1)
+
+
+def gauss_frame(surface, uv: Array, chart: int = 0) -> tuple[Array, Array]:
+    """``(point (3,), R (3, 3))``: the surface point and its Gauss frame, columns
+    ``x, y, z`` in the surface's frame."""
+    f = lambda q: chart_point(surface, q, chart)  # noqa: E731
+    J = jax.jacfwd(f)(uv)  # (3, 2): f_u, f_v
+    return f(uv), _frame_from_derivatives(J[:, 0], J[:, 1])
+
+
+class Geometry(NamedTuple):
+    """Local geometry of a surface at one point (MODEL.md §3.2)."""
+
+    point: Array  # (3,) m
+    frame: Array  # (3, 3) Gauss frame, columns x, y, z
+    metric: Array  # (2, 2) M, m
+    curvature: Array  # (2, 2) K, 1/m
+    torsion: Array  # (2,) T, 1/m
+
+
+def local_geometry(surface, uv: Array, chart: int = 0) -> Geometry:
+    """Point, Gauss frame, metric, curvature and torsion at ``uv`` of ``chart``."""
+    f = lambda q: chart_point(surface, q, chart)  # noqa: E731
+    frame = lambda q: gauss_frame(surface, q, chart)[1]  # noqa: E731
+    J = jax.jacfwd(f)(uv)  # (3, 2)
+    R = frame(uv)
+    dR = jax.jacfwd(frame)(uv)  # (3, 3, 2): d(frame columns)/d(u, v)
+    x, y = R[:, 0], R[:, 1]
+    M = jnp.array([[x @ J[:, 0], x @ J[:, 1]], [0.0, y @ J[:, 1]]], dtype=J.dtype)
+    M_inv = jnp.linalg.inv(M)
+    z_u, z_v = dR[:, 2, 0], dR[:, 2, 1]
+    K = jnp.array([[x @ z_u, x @ z_v], [y @ z_u, y @ z_v]], dtype=J.dtype) @ M_inv
+    x_u, x_v = dR[:, 0, 0], dR[:, 0, 1]
+    T = jnp.array([y @ x_u, y @ x_v], dtype=J.dtype) @ M_inv
+    return Geometry(f(uv), R, M, K, T)
+
+
+def chart_coordinates(surface, point: Array, chart: int) -> Array:
+    """The ``(u, v)`` of ``chart`` at a surface ``point`` (3,) (the chart's inverse)."""
+    if isinstance(surface, (Sphere, Ellipsoid)):
+        a, b, c = _axes(surface)
+        px, py, pz = point[0] / a, point[1] / b, point[2] / c
+        if chart == 0:
+            return jnp.stack([jnp.arcsin(jnp.clip(pz, -1.0, 1.0)), jnp.arctan2(-py, px)])
+        return jnp.stack([jnp.arcsin(jnp.clip(px, -1.0, 1.0)), jnp.arctan2(-pz, py)])
+    if isinstance(surface, Cylinder):
+        return jnp.stack([jnp.arctan2(point[1], point[0]), point[2]])
+    if isinstance(surface, Plane):
+        return point[:2]
+    raise TypeError(f"not a spatial surface: {type(surface).__name__}")
+
+
+def has_two_charts(surface) -> bool:
+    return isinstance(surface, (Sphere, Ellipsoid))
+
+
+def recharted(surface, uv: Array, chart: Array, psi: Array, threshold: float = 0.5):
+    """Move a contact coordinate to the other chart when ``|cos u| < threshold`` (near
+    this chart's pole). Returns ``(uv, chart, psi)``: the same point in the new chart,
+    and the contact angle grown by the angle ``delta`` from the old Gauss frame's x axis
+    to the new one about this surface's own outward normal. (With ``C_f = C_o Q(psi)``
+    and ``Q(psi) = Rz(-psi) diag(1, -1, -1)``: ``C_o Rz(delta)`` gives ``Q(psi + delta)``,
+    and so does ``C_f Rz(delta)``; the rule is the same on object and finger.) Surfaces
+    with one chart are returned as they are. ``chart`` is a traced int (0 or 1)."""
+    if not has_two_charts(surface):
+        return uv, chart, psi
+    near_pole = jnp.abs(jnp.cos(uv[0])) < threshold
+
+    def other(uv, chart):
+        point = jax.lax.cond(
+            chart == 0,
+            lambda q: chart_point(surface, q, 0),
+            lambda q: chart_point(surface, q, 1),
+            uv,
+        )
+        new_chart = 1 - chart
+        new_uv = jax.lax.cond(
+            new_chart == 0,
+            lambda p: chart_coordinates(surface, p, 0),
+            lambda p: chart_coordinates(surface, p, 1),
+            point,
+        )
+        return new_uv, new_chart
+
+    new_uv, new_chart = other(uv, chart)
+    old_R = _frame_in_chart(surface, uv, chart)
+    new_R = _frame_in_chart(surface, new_uv, new_chart)
+    # Both frames share z; the new x axis at angle delta from the old one about z.
+    delta = jnp.arctan2(new_R[:, 0] @ old_R[:, 1], new_R[:, 0] @ old_R[:, 0])
+    uv = jnp.where(near_pole, new_uv, uv)
+    chart = jnp.where(near_pole, new_chart, chart)
+    psi = jnp.where(near_pole, psi + delta, psi)
+    return uv, chart, psi
+
+
+def _frame_in_chart(surface, uv, chart):
+    return jax.lax.cond(
+        chart == 0,
+        lambda q: gauss_frame(surface, q, 0)[1],
+        lambda q: gauss_frame(surface, q, 1)[1],
+        uv,
+    )
