@@ -91,6 +91,9 @@ def summary_rows(groups: dict[Group, list[dict]]) -> list[dict]:
                 "solved": sum(r["status"] == "solved" for r in records),
                 "errors": sum(r["status"] == "error" for r in records),
                 "success_rate": sum(r["status"] == "solved" for r in records) / len(records),
+                "unverified": sum(
+                    r["status"] == "solved" and r.get("verified") is False for r in records
+                ),
                 "median_final_energy": float(np.median(energies)) if energies else math.nan,
                 "median_wall_s": float(np.median(walls)) if walls else math.nan,
             }
@@ -109,8 +112,8 @@ def markdown_table(rows: list[dict], shared: dict, title: str) -> str:
         lines.append("")
     lines += [
         "| scene | method | settings | runs | success | median final energy "
-        "| median wall time (s) | errors |",
-        "|---|---|---|---|---|---|---|---|",
+        "| median wall time (s) | errors | solved, failing verify |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         energy = "-" if math.isnan(r["median_final_energy"]) else f"{r['median_final_energy']:.3g}"
@@ -118,11 +121,13 @@ def markdown_table(rows: list[dict], shared: dict, title: str) -> str:
         lines.append(
             f"| {r['scene']} | {r['method']} | {r['settings'] or '-'} | {r['runs']} | "
             f"{100 * r['success_rate']:.0f}% ({r['solved']}/{r['runs']}) | {energy} | {wall} | "
-            f"{r['errors']} |"
+            f"{r['errors']} | {r['unverified']} |"
         )
     lines += [
         "",
-        "Success: the plan is solved (a run that raised, `errors`, counts as a failure). "
+        "Success: the plan is solved (a run that raised, `errors`, counts as a failure); "
+        "every run's plan is re-checked as `reconfig verify` does, and a solved plan that "
+        "fails a check is counted in the last column (a planner bug). "
         "Final energy: the highest float64 energy among a "
         "plan's accepted segments (a failed plan: its failing segment's). Wall time: one "
         "run in its worker, compilation included.",

@@ -73,6 +73,7 @@ def _plan(spec: dict[str, Any]) -> tuple[dict[str, Any], dict]:
     from reconfig.errors import ReconfigError
     from reconfig.pipeline import plan_scene
     from reconfig.scene import load_scene, override_settings
+    from reconfig.verify import verify_plan
 
     scene = load_scene(spec["scene_path"])
     if scene.sha256 != spec["scene_sha256"]:
@@ -84,12 +85,17 @@ def _plan(spec: dict[str, Any]) -> tuple[dict[str, Any], dict]:
     import jax
 
     result = plan_scene(scene)
+    # Every plan is re-checked from its document and scene alone, as `reconfig verify`
+    # would: a solved plan that fails a check is a planner bug, and the report says so.
+    verified = verify_plan(result.document, scene)
     stats = result.document["stats"]
     energies = [a.result.energy for a in result.attempts]
     return (
         {
             "status": result.status,
             "message": result.message,
+            "verified": verified.ok,
+            "verify_failures": [c.name for c in verified.failures],
             "steps": len(result.document["steps"]),
             "segments": stats["segments"],
             "attempts": len(result.attempts),

@@ -221,10 +221,13 @@ def test_every_run_is_recorded_once_with_its_plan(swept):
         assert len(plan["steps"]) == r["steps"]
         trace = r["first_segment"]
         assert np.all(np.diff(trace["best_energy"]) <= 0)  # best so far never rises
+        # The worker's re-check agrees with `reconfig verify` on the written plan.
+        report = verify_file(out / r["plan"])
+        assert r["verified"] == report.ok
+        assert r["verify_failures"] == [c.name for c in report.failures]
     solved = [r for r in records if r["status"] == "solved"]
     assert solved, "the tiny sweep solved nothing: the test scene is too hard"
-    report = verify_file(out / solved[0]["plan"])
-    assert report.ok
+    assert all(r["verified"] for r in solved)
 
 
 def test_a_sweep_run_is_the_plan_that_reconfig_plan_makes(swept):
@@ -261,6 +264,8 @@ def test_report_counts_every_group_and_draws_both_figures(swept, tmp_path):
         energy = np.median([r["final_energy"] for r in mine])
         row = next(line for line in text.splitlines() if f"| {method} |" in line)
         assert f"({solved}/{len(mine)})" in row and f"{energy:.3g}" in row
+        unverified = sum(r["status"] == "solved" and not r["verified"] for r in mine)
+        assert row.endswith(f"| {unverified} |")
     assert "annealer.chains=32" in text  # a shared setting, listed once
     for p in paths[1:]:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
