@@ -46,14 +46,7 @@ def Q(psi: Array) -> Array:
 
 def geometry(surface, uv: Array, chart: Array) -> ss.Geometry:
     """:func:`spatial_surfaces.local_geometry` in a traced ``chart`` (0 or 1)."""
-    if not ss.has_two_charts(surface):
-        return ss.local_geometry(surface, uv, 0)
-    return jax.lax.cond(
-        chart == 0,
-        lambda q: ss.local_geometry(surface, q, 0),
-        lambda q: ss.local_geometry(surface, q, 1),
-        uv,
-    )
+    return ss.in_chart(ss.local_geometry, surface, uv, chart)
 
 
 def contact_rates(
@@ -73,9 +66,9 @@ def contact_rates(
 
 
 def contact_frame(surface, uv: Array, chart: Array) -> tuple[Array, Array]:
-    """``(point (3,), frame (3, 3))`` of a surface in its own frame, in ``chart``."""
-    g = geometry(surface, uv, chart)
-    return g.point, g.frame
+    """``(point (3,), frame (3, 3))`` of a surface in its own frame, in ``chart`` (no
+    curvature: only the chart's first derivatives)."""
+    return ss.in_chart(ss.gauss_frame, surface, uv, chart)
 
 
 def step(finger_surface, object_surface, state: ContactState, omega, v, dt, substeps: int = 1):

@@ -152,23 +152,9 @@ def recharted(surface, uv: Array, chart: Array, psi: Array, threshold: float = 0
         return uv, chart, psi
     near_pole = jnp.abs(jnp.cos(uv[0])) < threshold
 
-    def other(uv, chart):
-        point = jax.lax.cond(
-            chart == 0,
-            lambda q: chart_point(surface, q, 0),
-            lambda q: chart_point(surface, q, 1),
-            uv,
-        )
-        new_chart = 1 - chart
-        new_uv = jax.lax.cond(
-            new_chart == 0,
-            lambda p: chart_coordinates(surface, p, 0),
-            lambda p: chart_coordinates(surface, p, 1),
-            point,
-        )
-        return new_uv, new_chart
-
-    new_uv, new_chart = other(uv, chart)
+    new_chart = 1 - chart
+    point = in_chart(chart_point, surface, uv, chart)
+    new_uv = in_chart(lambda sf, p, c: chart_coordinates(sf, p, c), surface, point, new_chart)
     old_R = _frame_in_chart(surface, uv, chart)
     new_R = _frame_in_chart(surface, new_uv, new_chart)
     # Both frames share z; the new x axis at angle delta from the old one about z.
@@ -179,10 +165,18 @@ def recharted(surface, uv: Array, chart: Array, psi: Array, threshold: float = 0
     return uv, chart, psi
 
 
-def _frame_in_chart(surface, uv, chart):
+def in_chart(function, surface, uv: Array, chart):
+    """``function(surface, uv, chart)`` for a traced ``chart`` (0 or 1); surfaces with
+    one chart always use chart 0."""
+    if not has_two_charts(surface):
+        return function(surface, uv, 0)
     return jax.lax.cond(
         chart == 0,
-        lambda q: gauss_frame(surface, q, 0)[1],
-        lambda q: gauss_frame(surface, q, 1)[1],
+        lambda q: function(surface, q, 0),
+        lambda q: function(surface, q, 1),
         uv,
     )
+
+
+def _frame_in_chart(surface, uv, chart):
+    return in_chart(gauss_frame, surface, uv, chart)[1]

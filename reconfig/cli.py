@@ -128,8 +128,6 @@ def _sweep(args: argparse.Namespace) -> int:
     from reconfig.sweep import format_summary, run_sweep
     from reconfig.sweep_file import load_sweep
 
-    if args.workers is not None and args.workers < 1:
-        raise ReconfigError(f"--workers: got {args.workers}; allowed: an integer >= 1")
     sweep = load_sweep(args.sweep)
     folder = Path(args.output)
     summary = run_sweep(

@@ -72,7 +72,8 @@ def run_sweep(
         raise ReconfigError(f"output folder's parent {str(folder.parent)!r} does not exist")
     if folder.exists() and not folder.is_dir():
         raise ReconfigError(f"output {str(folder)!r} exists and is not a folder")
-    workers = workers or sweep.workers or default_workers()
+    if workers is None:
+        workers = sweep.workers if sweep.workers is not None else default_workers()
     if workers < 1:
         raise ReconfigError(f"workers: got {workers}; allowed: an integer >= 1")
     (folder / "runs").mkdir(parents=True, exist_ok=True)

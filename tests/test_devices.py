@@ -22,18 +22,12 @@ from tests.scenes import disc_scene, toml_text
 
 ROOT = Path(__file__).parent.parent
 SETTINGS = {"annealer.chains": 32, "annealer.iterations": 150, "annealer.seed": 3}
+# The two-device process runs the same function as the test process.
 PROGRAM = """
-import json, sys, jax, numpy as np
-from reconfig.scene import load_scene, override_settings
-from reconfig.pipeline import plan_scene
-from reconfig.plan_file import dumps
-from reconfig.local_planner import chain_mesh
-settings = json.loads(sys.argv[2])
-result = plan_scene(override_settings(load_scene(sys.argv[1]), settings))
-print("RESULT " + json.dumps({
-    "devices": len(jax.devices()), "sharded": chain_mesh(settings["annealer.chains"]) is not None,
-    "plan": dumps(result.document), "status": result.status,
-    "traces": [np.asarray(a.result.traces, np.float64).tolist() for a in result.attempts]}))
+import json, sys
+from pathlib import Path
+from tests.test_devices import _plan_here
+print("RESULT " + json.dumps(_plan_here(Path(sys.argv[1]))))
 """
 
 
@@ -51,7 +45,7 @@ def _plan_here(scene_path: Path) -> dict:
 def _plan_on_two_devices(scene_path: Path) -> dict:
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
     out = subprocess.run(
-        [sys.executable, "-c", PROGRAM, str(scene_path), json.dumps(SETTINGS)],
+        [sys.executable, "-c", PROGRAM, str(scene_path)],
         cwd=ROOT,
         env=env,
         capture_output=True,

@@ -365,3 +365,11 @@ def test_random_sweep_data_raises_only_the_projects_errors(tmp_path_factory, dat
     except ReconfigError:
         return
     assert all(r.run_id for r in sweep.runs)
+
+
+def test_zero_workers_on_the_command_line_is_an_error_before_any_run(tmp_path, capsys):
+    path = _sweep_file(tmp_path, SMALL_SWEEP)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "-o", str(out), "--workers", "0", "-q"]) == 2
+    assert "workers: got 0" in capsys.readouterr().err
+    assert not out.exists()
