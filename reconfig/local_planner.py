@@ -434,16 +434,10 @@ class LocalPlanner:
             timings["baselines_s"] = time.perf_counter() - t0
         timings["total_s"] = time.perf_counter() - total_start
         return LocalPlanResult(
-            status=result["status"],
-            reason=result["reason"],
+            **result,  # the judgement: status, reason, energy, terms, rollout, forces, end_state
             X=X,
             modes=modes,
-            energy=result["energy"],
             kernel_energy=float(np.asarray(final.best_energy)[best]),
-            terms=result["terms"],
-            rollout=result["rollout"],
-            forces=result["forces"],
-            end_state=result["end_state"],
             traces=traces,
             temperatures=temperatures,
             best_chain=best,
@@ -467,16 +461,10 @@ class LocalPlanner:
         result = self._judge(segment, state, target, search.X, search.modes, timings)
         timings["total_s"] = time.perf_counter() - total_start
         return LocalPlanResult(
-            status=result["status"],
-            reason=result["reason"],
+            **result,  # the judgement, as in plan()
             X=search.X,
             modes=search.modes,
-            energy=result["energy"],
             kernel_energy=search.kernel_energy,
-            terms=result["terms"],
-            rollout=result["rollout"],
-            forces=result["forces"],
-            end_state=result["end_state"],
             traces=search.energies.reshape(iterations, -1),
             temperatures=np.zeros(iterations),
             best_chain=search.chain,
@@ -553,7 +541,9 @@ class LocalPlanner:
     # ------------------------------------------------------------------ judgement
 
     def _judge(self, segment, state, target, X, modes, timings) -> dict:
-        """Float64 rollout, energy, admissibility and refined forces of one candidate."""
+        """Float64 rollout, energy, admissibility and refined forces of one candidate, as
+        the :class:`LocalPlanResult` fields status, reason, energy, terms, rollout,
+        forces and end_state."""
         t0 = time.perf_counter()
         contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
         rollout, terms = geometry.evaluate(
