@@ -99,14 +99,22 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices:
         t0 = time.perf_counter()
         compiled = jax.jit(_block).lower(*args).compile()
     compile_s = time.perf_counter() - t0
+    seconds = warm_block_seconds(compiled, args, repeats)
+    return chains * BLOCK * STEPS / seconds, compile_s
+
+
+def warm_block_seconds(compiled, args: list, repeats: int, place=lambda x: x) -> float:
+    """Median seconds of ``repeats`` warm calls of a compiled annealing block, after one
+    warm-up call; each call continues from the last state (``args[2]``) at the next
+    iteration (``args[4]``, put where ``place`` says)."""
     state, _ = jax.block_until_ready(compiled(*args))  # warm-up
     times = []
     for r in range(repeats):
-        args[2], args[4] = state, jnp.int32(BLOCK * (r + 1))
+        args[2], args[4] = state, place(jnp.int32(BLOCK * (r + 1)))
         t0 = time.perf_counter()
         state, _ = jax.block_until_ready(compiled(*args))
         times.append(time.perf_counter() - t0)
-    return chains * BLOCK * STEPS / float(np.median(times)), compile_s
+    return float(np.median(times))
 
 
 def straightforward_rate(chains: int, repeats: int = 3):

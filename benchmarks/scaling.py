@@ -34,7 +34,14 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     import reconfig  # noqa: F401  (x64 on the host; the kernel runs float32)
-    from benchmarks.kernel import BLOCK, OPTIONS, STEPS, _block, benchmark_problem
+    from benchmarks.kernel import (
+        BLOCK,
+        OPTIONS,
+        STEPS,
+        _block,
+        benchmark_problem,
+        warm_block_seconds,
+    )
     from kernels import chain_annealer, planar_contact
     from reconfig import geometry
 
@@ -44,6 +51,10 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
     replicated = NamedSharding(mesh, PartitionSpec())
     problem, weights = geometry.cast_floats(benchmark_problem(), jnp.float32)
     n = problem.base.shape[0]
+    place = lambda tree, sharding: jax.tree_util.tree_map(  # noqa: E731
+        lambda x: jax.device_put(jnp.asarray(x), sharding(x) if callable(sharding) else sharding),
+        tree,
+    )
     rows = []
     for chains in chain_counts:
         if chains % len(devices):
@@ -53,12 +64,6 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
         lam = jnp.zeros((STEPS + 1, 2 * n, chains), jnp.float32)
         state = jax.jit(lambda p, w, X, m, lam: chain_annealer.start(p, w, X, m, lam, OPTIONS))(
             problem, weights, X, modes, lam
-        )
-        place = lambda tree, sharding: jax.tree_util.tree_map(  # noqa: E731
-            lambda x: jax.device_put(
-                jnp.asarray(x), sharding(x) if callable(sharding) else sharding
-            ),
-            tree,
         )
         args = [
             place(problem, replicated),
@@ -80,20 +85,14 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
         t0 = time.perf_counter()
         compiled = jax.jit(_block).lower(*args).compile()
         compile_s = time.perf_counter() - t0
-        state, _ = jax.block_until_ready(compiled(*args))  # warm-up
-        times = []
-        for r in range(repeats):
-            args[2], args[4] = state, place(jnp.int32(BLOCK * (r + 1)), replicated)
-            t0 = time.perf_counter()
-            state, _ = jax.block_until_ready(compiled(*args))
-            times.append(time.perf_counter() - t0)
+        seconds = warm_block_seconds(compiled, args, repeats, lambda x: place(x, replicated))
         rows.append(
             dict(
                 devices=len(devices),
                 chains=chains,
-                rate=chains * BLOCK * STEPS / float(np.median(times)),
+                rate=chains * BLOCK * STEPS / seconds,
                 compile_s=compile_s,
-                call_s=float(np.median(times)),
+                call_s=seconds,
             )
         )
     return rows
