@@ -1,7 +1,5 @@
 """``python -m reconfig``: the command line."""
 
-import sys
+from reconfig.cli import run
 
-from reconfig.cli import main
-
-sys.exit(main())
+run()

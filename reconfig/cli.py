@@ -335,5 +335,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
 
 
+def run() -> None:
+    """The console entry point: :func:`main`, then exit. After an interrupt the process
+    ends at once (``os._exit``, streams flushed): XLA may still be compiling in its own
+    threads, and tearing the interpreter down under them can crash it (a segfault instead
+    of exit status 130). Outputs are written atomically, so nothing is left to finish."""
+    code = main()
+    if code == 130:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    run()
