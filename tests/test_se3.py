@@ -62,6 +62,6 @@ def test_interpolation_and_twist_take_one_pose_to_the_other():
     np.testing.assert_allclose(v, [0.3, -0.4, 0.2], atol=1e-15)
     p = jnp.array([0.01, 0.02, -0.03])
     np.testing.assert_allclose(
-        se3.transform_point(Ta, p), np.asarray(Ta[:3]) + _scipy(a).apply(np.asarray(p)), atol=1e-15
+        se3.transform_point(Ta, p), np.array(Ta[:3]) + _scipy(a).apply(np.array(p)), atol=1e-15
     )
     np.testing.assert_allclose(se3.hat(p) @ jnp.array([1.0, 2.0, 3.0]), np.cross(p, [1, 2, 3]))
