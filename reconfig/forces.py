@@ -246,15 +246,17 @@ class ForceClosure:
     """Force-closure quality of a set of frictional point contacts."""
 
     rank: int
-    """Rank of the grasp matrix (3 needed)."""
+    """Rank of the grasp matrix (``wrench_dimension`` needed)."""
     margin: float
     """Largest distance (N) that an internal force with mean normal force 1 N can keep
     from every friction-cone edge and from zero normal force; > 0 with full rank means
     force closure. Dimensionless in effect: N per N of mean squeeze."""
+    wrench_dimension: int = 3
+    """Rows of the grasp matrix: 3 in the plane (default), 6 in space."""
 
     @property
     def closed(self) -> bool:
-        return self.rank == 3 and self.margin > 1e-9
+        return self.rank == self.wrench_dimension and self.margin > 1e-9
 
 
 def force_closure(G, mu) -> ForceClosure:

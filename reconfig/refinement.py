@@ -38,6 +38,7 @@ from reconfig.errors import ReconfigError
 from reconfig.forces import (
     EQUILIBRIUM_TOLERANCE,
     FRICTION_TOLERANCE,
+    TORQUE_TOLERANCE,
     ContactForceQP,
     ForceSolution,
 )
@@ -313,10 +314,12 @@ DROP_SLACK = 1e-9
 current answer is dropped before the next round: the answer stays optimal without it,
 and many near-parallel cuts would ruin the QP's conditioning."""
 ACTIVE_MARGIN = 1e-7
-"""N per N: a contact this close to its cone (or to a normal bound) counts as on it when
-the polish guesses the active set."""
+"""N per N: a contact this close to its cone (or to a normal bound, or a joint to its
+torque limit) counts as on it when the polish guesses the active set."""
 POLISH_RESIDUAL = 1e-11
 """Largest accepted KKT residual of a polished answer (N, equilibrium scaled to N)."""
+SLIP_UNIT_TOLERANCE = 1e-9
+"""Largest accepted ``| |s_hat| - 1 |`` of a sliding contact's slip direction."""
 
 
 @dataclass(frozen=True)
@@ -338,7 +341,9 @@ class ConeSolution:
     """True when ``forces`` is the Newton-polished, KKT-certified exact optimum; False
     when it is a cutting-plane answer (within ``tol`` of the cones)."""
     cone_violation: float
-    """max over contacts of ``sqrt(f_x^2 + f_y^2) + mu f_z``, clipped at 0, N."""
+    """Worst friction-law violation over the contacts, N: rolling or fixed contacts
+    ``sqrt(f_x^2 + f_y^2) + mu f_z`` clipped at 0; sliding contacts
+    ``|f_t + mu f_z s_hat|`` (off the cone boundary or off the slip direction)."""
     equilibrium_residual: float
     """|G f + w_ext|, N and N m."""
     bound_violation: float
@@ -347,6 +352,8 @@ class ConeSolution:
     reason: str = ""
     """"" when solved; else why not."""
     solver: str = ""
+    torque_violation: float = 0.0
+    """Worst excess of a joint torque over its limit, N m (0 without torque limits)."""
 
     @property
     def solved(self) -> bool:
@@ -358,10 +365,22 @@ def _cone_excess(forces: np.ndarray, mu: np.ndarray) -> np.ndarray:
     return np.hypot(forces[:, 0], forces[:, 1]) + mu * forces[:, 2]
 
 
-def _cone_rows(mu, f_min, f_max, cuts):
-    """``l <= C f <= u`` for the circumscribed pyramid ``|f_x|, |f_y| <= -mu f_z``, the
-    normal bounds and the tangent planes ``d . (f_x, f_y) + mu f_z <= 0`` in ``cuts``."""
+def _friction_violation(forces, mu, sliding, slips, only_sliding=False) -> float:
+    """Worst friction-law violation, N (see :attr:`ConeSolution.cone_violation`); with
+    ``only_sliding``, of the sliding contacts' law alone."""
+    inside = ~sliding & (not only_sliding)
+    excess = np.where(inside, np.maximum(_cone_excess(forces, mu), 0.0), 0.0)
+    off_slip = forces[:, :2] + (mu * forces[:, 2])[:, None] * slips
+    law = np.where(sliding, np.linalg.norm(off_slip, axis=1), excess)
+    return float(np.max(law, initial=0.0))
+
+
+def _cone_rows(mu, f_min, f_max, cuts, rolling=None):
+    """``l <= C f <= u`` for the circumscribed pyramid ``|f_x|, |f_y| <= -mu f_z`` (only
+    at the contacts where ``rolling``, default all), the normal bounds and the tangent
+    planes ``d . (f_x, f_y) + mu f_z <= 0`` in ``cuts``."""
     n = mu.shape[0]
+    rolling = np.ones(n, bool) if rolling is None else rolling
     rows, lower, upper = [], [], []
 
     def row(i, coefficients, lo, hi):
@@ -372,52 +391,106 @@ def _cone_rows(mu, f_min, f_max, cuts):
         upper.append(hi)
 
     for i in range(n):
-        for sx, sy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
-            row(i, (sx, sy, mu[i]), -np.inf, 0.0)
+        if rolling[i]:
+            for sx, sy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+                row(i, (sx, sy, mu[i]), -np.inf, 0.0)
         row(i, (0.0, 0.0, 1.0), -f_max, -f_min)
     for i, d in cuts:
         row(i, (d[0], d[1], mu[i]), -np.inf, 0.0)
     return np.array(rows), np.array(lower), np.array(upper)
 
 
-def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20):
+def _sliding_rows(mu, sliding, slips):
+    """(2 s, 3n) equality rows ``f_t + mu f_z s_hat = 0`` of the sliding contacts, N."""
+    n = mu.shape[0]
+    rows = []
+    for i in np.flatnonzero(sliding):
+        for axis in (0, 1):
+            r = np.zeros(3 * n)
+            r[3 * i + axis] = 1.0
+            r[3 * i + 2] = mu[i] * slips[i, axis]
+            rows.append(r)
+    return np.array(rows).reshape(-1, 3 * n)
+
+
+def _torque_rows(torque_maps, max_torque):
+    """``R f <= h``: ``+-tau_ij <= max_torque[i, j]`` for every finite limit, each row
+    divided by its largest coefficient (m) so it reads in newtons."""
+    n, links = max_torque.shape
+    rows, limits = [], []
+    for i in range(n):
+        for j in range(links):
+            if not np.isfinite(max_torque[i, j]):
+                continue
+            r = np.zeros(3 * n)
+            r[3 * i : 3 * i + 3] = torque_maps[i, j]
+            scale = np.max(np.abs(r))
+            scale = scale if scale > 1e-12 else 1.0
+            rows += [r / scale, -r / scale]
+            limits += [max_torque[i, j] / scale] * 2
+    return np.array(rows).reshape(-1, 3 * n), np.array(limits)
+
+
+def _torque_excess(forces, torque_maps, max_torque) -> float:
+    """Worst ``|tau_ij| - max_torque[i, j]``, clipped at 0, N m."""
+    if torque_maps is None:
+        return 0.0
+    tau = np.einsum("ilk,ik->il", torque_maps, forces)
+    return float(max(np.max(np.abs(tau) - max_torque, initial=0.0), 0.0))
+
+
+def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20, rolling=None, linear=None):
     """The exact-cone optimum near a cutting-plane answer, or None.
 
     A cutting-plane answer sits on a corner of two cuts, so its tangential direction
     is only known to the angle between them: its forces are within about
     ``sqrt(2 |f| tol)`` of the optimum (1e-4 N for tol 1e-9 and 5 N), although within
-    ``tol`` of the cones. Taking the contacts on their cones and the normal bounds that
-    the answer touches as the active set, Newton's method on the KKT equations
+    ``tol`` of the cones. Taking the contacts on their cones (only those where
+    ``rolling``, default all), the normal bounds and the linear rows ``R f <= h`` of
+    ``linear = (R, h)`` (joint torques, in N) that the answer touches as the active
+    set, Newton's method on the KKT equations
 
         f + A^T lam + sum nu_i grad c_i + sum beta_j grad g_j = 0,  A f = b,
-        c_i(f) = |f_t,i| + mu_i f_z,i = 0,  g_j(f) = 0 (active normal bounds)
+        c_i(f) = |f_t,i| + mu_i f_z,i = 0,  g_j(f) = 0 (active linear rows)
 
     converges in a few steps. The result is returned only with a KKT certificate
-    (residual, every cone within ``tol``, bounds, multipliers ``nu, beta >= 0``), which
-    makes it the global optimum of the convex problem; a wrong active-set guess fails
-    the certificate and the caller keeps cutting.
+    (residual, every cone within ``tol``, bounds and linear rows, multipliers ``nu,
+    beta >= 0``), which makes it the global optimum of the convex problem; a wrong
+    active-set guess fails the certificate and the caller keeps cutting.
     """
     n = mu.shape[0]
+    rolling = np.ones(n, bool) if rolling is None else rolling
+    R, h_lin = linear if linear is not None else (np.zeros((0, 3 * n)), np.zeros(0))
     scale = max(1.0, float(np.max(np.abs(forces))))
     margin = ACTIVE_MARGIN * scale
-    cone_active = np.flatnonzero(_cone_excess(forces, mu) >= -margin)
+    cone_active = np.flatnonzero((_cone_excess(forces, mu) >= -margin) & rolling)
     if np.any(np.hypot(forces[cone_active, 0], forces[cone_active, 1]) <= margin):
         return None  # the apex: the cone is not smooth there
-    # Normal bounds as g(f) <= 0: f_z + f_min <= 0 (sign +1), -f_z - f_max <= 0 (-1).
-    bounds = [(i, 1.0, f_min) for i in range(n) if forces[i, 2] >= -f_min - margin]
-    bounds += [(i, -1.0, f_max) for i in range(n) if forces[i, 2] <= -f_max + margin]
+    # Linear inequalities r . f <= c: normal bounds f_z <= -f_min and -f_z <= f_max,
+    # then the given rows.
+    lin_rows, lin_limits = [], []
+    for i in range(n):
+        for sign, limit in ((1.0, -f_min), (-1.0, f_max)):
+            r = np.zeros(3 * n)
+            r[3 * i + 2] = sign
+            lin_rows.append(r)
+            lin_limits.append(limit)
+    lin_rows = np.concatenate([np.array(lin_rows), R])
+    lin_limits = np.concatenate([np.array(lin_limits), h_lin])
+    f = forces.reshape(-1).copy()
+    active = np.flatnonzero(lin_rows @ f >= lin_limits - margin)
+    B, c = lin_rows[active], lin_limits[active]
     m_eq, m_cone = A.shape[0], cone_active.size
-    m = m_eq + m_cone + len(bounds)
+    m = m_eq + m_cone + active.size
     if m > 3 * n:
         return None  # degenerate: more active constraints than unknowns
-    f = forces.reshape(-1).copy()
 
     def constraints(f):
         F = f.reshape(n, 3)
-        values = [A @ f - b, _cone_excess(F[cone_active], mu[cone_active])]
-        values.append(np.array([s * (F[i, 2] + c) for i, s, c in bounds]))
+        values = [A @ f - b, _cone_excess(F[cone_active], mu[cone_active]), B @ f - c]
         J = np.zeros((m, 3 * n))
         J[:m_eq] = A
+        J[m_eq + m_cone :] = B
         curvature = np.zeros((3 * n, 3 * n, m_cone))
         for k, i in enumerate(cone_active):
             t = F[i, :2]
@@ -425,8 +498,6 @@ def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20):
             d = t / norm
             J[m_eq + k, 3 * i : 3 * i + 3] = (d[0], d[1], mu[i])
             curvature[3 * i : 3 * i + 2, 3 * i : 3 * i + 2, k] = (np.eye(2) - np.outer(d, d)) / norm
-        for k, (i, s, _) in enumerate(bounds):
-            J[m_eq + m_cone + k, 3 * i + 2] = s
         return np.concatenate(values), J, curvature
 
     try:
@@ -447,9 +518,44 @@ def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20):
         return None
     F = f.reshape(n, 3)
     duals_ok = np.all(y[m_eq:] >= -POLISH_RESIDUAL * scale)
-    inside = np.all(_cone_excess(F, mu) <= tol)
-    in_bounds = np.all(F[:, 2] <= -f_min + tol) and np.all(F[:, 2] >= -f_max - tol)
-    return F if duals_ok and inside and in_bounds else None
+    inside = np.all(np.where(rolling, _cone_excess(F, mu), 0.0) <= tol)
+    within_rows = np.all(lin_rows @ f <= lin_limits + tol)
+    return F if duals_ok and inside and within_rows else None
+
+
+def _check_modes(modes, slips, n):
+    """``(modes (n,) int, slips (n, 2), sliding (n,) bool)``; default: all rolling."""
+    if modes is None:
+        modes = np.full(n, planar_contact.ROLL)
+    modes = _array(modes, "modes", (n,))
+    allowed = (planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE)
+    if not np.all(np.isin(modes, allowed)):
+        raise ReconfigError(f"modes must hold FIXED, ROLL or SLIDE {allowed}, got {modes}")
+    modes = modes.astype(np.int64)
+    sliding = modes == planar_contact.SLIDE
+    slips = np.zeros((n, 2)) if slips is None else _array(slips, "slips", (n, 2))
+    lengths = np.linalg.norm(slips[sliding], axis=1)
+    if np.any(np.abs(lengths - 1.0) > SLIP_UNIT_TOLERANCE):
+        raise ReconfigError(
+            "slips must be unit 2-vectors (contact-frame x, y) at every sliding contact, "
+            f"got lengths {lengths.tolist()}"
+        )
+    return modes, slips, sliding
+
+
+def _check_torques(torque_maps, max_torque, n):
+    """``(torque_maps (n, L, 3), max_torque (n, L))`` or ``(None, None)``."""
+    if (torque_maps is None) != (max_torque is None):
+        raise ReconfigError("give both torque_maps and max_torque, or neither")
+    if torque_maps is None:
+        return None, None
+    max_torque = _array(max_torque, "max_torque", (n, -1), finite=False)
+    if np.any(np.isnan(max_torque)) or np.any(max_torque <= 0):
+        raise ReconfigError(
+            f"max_torque must be > 0 N m (inf for an unlimited joint), got {max_torque.tolist()}"
+        )
+    torque_maps = _array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
+    return torque_maps, max_torque
 
 
 def solve_cone_qp(
@@ -462,6 +568,10 @@ def solve_cone_qp(
     tol: float = 1e-9,
     max_rounds: int = 20,
     polish: bool = True,
+    modes=None,
+    slips=None,
+    torque_maps=None,
+    max_torque=None,
 ) -> ConeSolution:
     """Minimum-norm forces of spatial point contacts within the EXACT friction cone.
 
@@ -470,16 +580,26 @@ def solve_cone_qp(
     COM; ``w_ext`` (6,), N and N m; ``mu`` (n,); ``f_min``, ``f_max``, N. Solves
 
         minimise 1/2 |f|^2  s.t.  G f = -w_ext,  f_min <= -f_z <= f_max,
-                                  sqrt(f_x^2 + f_y^2) <= -mu f_z   (every contact)
+                                  sqrt(f_x^2 + f_y^2) <= -mu f_z   (rolling, fixed)
+                                  f_t = -mu f_z s_hat              (sliding)
+                                  |tau_ij| <= max_torque[i, j]     (optional)
 
-    by cutting planes (MODEL.md §4): first with the circumscribed 4-face pyramid
-    ``|f_x|, |f_y| <= -mu f_z`` (it contains the cone), then, at every contact whose
-    answer lies more than ``tol`` (N) outside the true cone, adding the cone's tangent
-    plane ``d . (f_x, f_y) <= -mu f_z`` along the answer's tangential direction ``d``
-    and solving again, until every contact is within ``tol`` of its cone or
-    ``max_rounds`` QPs have been solved. Each cut removes only forces outside the true
-    cone, so an infeasible round proves the exact problem infeasible. Cuts the answer
-    no longer touches are dropped (:data:`DROP_SLACK`).
+    ``modes`` (n,) of FIXED, ROLL, SLIDE (:mod:`kernels.planar_contact`; default all
+    ROLL) with ``slips`` (n, 2) the agent's unit slip direction relative to the object
+    at each sliding contact (contact-frame x, y; ignored elsewhere): a sliding contact's
+    two linear equalities put its force on the cone along the slip (MODEL.md §2.4).
+    ``torque_maps`` (n, L, 3), N m per N, with ``max_torque`` (n, L), N m (> 0, ``inf``
+    = unlimited), give both or neither: agent i's joint torques are ``torque_maps[i] @
+    f_i``; each limit row is divided by its largest coefficient (m) so it reads in N.
+
+    Cutting planes (MODEL.md §4): first with the circumscribed 4-face pyramid
+    ``|f_x|, |f_y| <= -mu f_z`` (it contains the cone), then, at every rolling or fixed
+    contact whose answer lies more than ``tol`` (N) outside the true cone, adding the
+    cone's tangent plane ``d . (f_x, f_y) <= -mu f_z`` along the answer's tangential
+    direction ``d`` and solving again, until every contact is within ``tol`` of its
+    cone or ``max_rounds`` QPs have been solved. Each cut removes only forces outside
+    the true cone, so an infeasible round proves the exact problem infeasible. Cuts the
+    answer no longer touches are dropped (:data:`DROP_SLACK`).
 
     With ``polish`` (default), every round's answer is also handed to :func:`_polish`:
     a cutting-plane answer's forces are only within about ``sqrt(2 |f| tol)`` of the
@@ -490,10 +610,11 @@ def solve_cone_qp(
 
     ``backend`` defaults to DAQP (exact active set, with the tight ``primal_tol`` of
     :mod:`reconfig.qp_backends`): near-parallel cuts make the QPs ill-conditioned, and
-    ProxSuite's ``eps_abs = 1e-9`` cannot certify a 1e-9 N cone tolerance. Every answer
-    is re-checked: equilibrium residual <= 1e-8, normal bounds within 1e-8 N. The
-    torque equation is divided by the largest lever arm in ``G`` (m) before solving
-    (see :func:`reconfig.forces.force_qp`); the residual is checked unscaled.
+    ProxSuite's ``eps_abs = 1e-9`` cannot certify a 1e-9 N cone tolerance without the
+    polish. Every answer is re-checked: equilibrium residual <= 1e-8, normal bounds and
+    the sliding law within 1e-8 N, torques within 1e-8 N m. The torque equation is
+    divided by the largest lever arm in ``G`` (m) before solving (see
+    :func:`reconfig.forces.force_qp`); the residual is checked unscaled.
 
     In the plane the cone ``|f_t| <= -mu f_n`` is already linear and exact: use
     :func:`refine_segment_forces` (or :class:`reconfig.forces.ContactForceQP`), which
@@ -508,12 +629,21 @@ def solve_cone_qp(
         raise ReconfigError(f"tol must be a finite number > 0 N, got {tol}")
     if int(max_rounds) < 1:
         raise ReconfigError(f"max_rounds must be >= 1, got {max_rounds}")
+    modes, slips, sliding = _check_modes(modes, slips, n)
+    rolling = ~sliding
+    torque_maps, max_torque = _check_torques(torque_maps, max_torque, n)
     qp = make_backend(backend)
 
     lever = max(float(np.max(np.abs(G[3:]))), 1e-6)
     scale = np.concatenate([np.ones(3), np.full(3, 1.0 / lever)])
     H, g = np.eye(3 * n), np.zeros(3 * n)
-    A, b = scale[:, None] * G, -scale * w_ext
+    slide_rows = _sliding_rows(mu, sliding, slips)
+    A = np.concatenate([scale[:, None] * G, slide_rows])
+    b = np.concatenate([-scale * w_ext, np.zeros(slide_rows.shape[0])])
+    if torque_maps is None:
+        linear = None
+    else:
+        linear = _torque_rows(torque_maps, max_torque)
     cuts: list[tuple[int, np.ndarray]] = []
     added = 0
     forces = np.full((n, 3), np.nan)
@@ -521,51 +651,65 @@ def solve_cone_qp(
 
     def result(status, rounds, reason="", polished=False):
         if np.all(np.isfinite(forces)):
-            excess = float(max(np.max(_cone_excess(forces, mu)), 0.0))
+            excess = _friction_violation(forces, mu, sliding, slips)
             residual = float(np.linalg.norm(G @ forces.reshape(-1) + w_ext))
             bounds = np.maximum(f_min + forces[:, 2], -forces[:, 2] - f_max)
             bound = float(max(np.max(bounds), 0.0))
+            torque = _torque_excess(forces, torque_maps, max_torque)
+            slide_law = _friction_violation(forces, mu, sliding, slips, only_sliding=True)
         else:
-            excess = residual = bound = float("inf")
-        if status == "solved" and (residual > EQUILIBRIUM_TOLERANCE or bound > FRICTION_TOLERANCE):
+            excess = residual = bound = torque = slide_law = float("inf")
+        if status == "solved" and (
+            residual > EQUILIBRIUM_TOLERANCE
+            or bound > FRICTION_TOLERANCE
+            or slide_law > FRICTION_TOLERANCE
+            or torque > TORQUE_TOLERANCE
+        ):
             status = "failed"
             reason = (
                 f"the answer fails the re-check ({qp.solver}): equilibrium residual "
-                f"{residual:.2e}, normal-bound violation {bound:.2e} N"
+                f"{residual:.2e}, normal-bound violation {bound:.2e} N, friction-law "
+                f"violation {excess:.2e} N, torque excess {torque:.2e} N m"
             )
         elapsed = time.perf_counter() - start
         return ConeSolution(
-            status,
-            forces,
-            rounds,
-            added,
-            polished,
-            excess,
-            residual,
-            bound,
-            elapsed,
-            reason,
-            qp.solver,
+            status=status,
+            forces=forces,
+            rounds=rounds,
+            cuts=added,
+            polished=polished,
+            cone_violation=excess,
+            equilibrium_residual=residual,
+            bound_violation=bound,
+            solve_time_s=elapsed,
+            reason=reason,
+            solver=qp.solver,
+            torque_violation=torque,
         )
 
     for rounds in range(1, int(max_rounds) + 1):
-        C, lower, upper = _cone_rows(mu, f_min, f_max, cuts)
+        C, lower, upper = _cone_rows(mu, f_min, f_max, cuts, rolling)
+        if linear is not None:
+            C = np.concatenate([C, linear[0]])
+            lower = np.concatenate([lower, np.full(linear[1].shape, -np.inf)])
+            upper = np.concatenate([upper, linear[1]])
         x = qp.solve(H, g, A, b, C, lower, upper, warm=False)
         if x is None:
             if qp.status == "infeasible":
+                laws = "friction cones" if linear is None else "friction cones and torque limits"
                 reason = (
-                    "no contact forces within the friction cones balance the wrench "
+                    f"no contact forces within the {laws} balance the wrench "
                     f"({qp.solver}: infeasible after {added} cut(s), round {rounds})"
                 )
                 return result("infeasible", rounds, reason)
             return result("failed", rounds, f"{qp.solver} failed: {qp.detail}")
         forces = x.reshape(n, 3).copy()
         if polish:
-            exact = _polish(forces, A, b, mu, f_min, f_max, tol)
+            exact = _polish(forces, A, b, mu, f_min, f_max, tol, rolling=rolling, linear=linear)
             if exact is not None:
                 forces = exact
                 return result("solved", rounds, polished=True)
-        excess = _cone_excess(forces, mu)
+        excess = np.where(rolling, _cone_excess(forces, mu), -np.inf)
         outside = np.flatnonzero(excess > tol)
         if outside.size == 0:
             return result("solved", rounds)
@@ -579,9 +723,10 @@ def solve_cone_qp(
             tangential = forces[i, :2]
             cuts.append((int(i), tangential / np.linalg.norm(tangential)))
             added += 1
-    worst = int(np.argmax(_cone_excess(forces, mu)))
+    excess = np.where(rolling, _cone_excess(forces, mu), -np.inf)
+    worst = int(np.argmax(excess))
     reason = (
         f"not converged after {max_rounds} rounds ({added} cuts): contact {worst} is "
-        f"{_cone_excess(forces, mu)[worst]:.2e} N outside its friction cone (tol {tol:g} N)"
+        f"{excess[worst]:.2e} N outside its friction cone (tol {tol:g} N)"
     )
     return result("failed", int(max_rounds), reason)
