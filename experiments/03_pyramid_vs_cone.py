@@ -590,7 +590,9 @@ def resolve_scene(name: str) -> Path:
     if example.is_file():
         return example
     names = ", ".join(
-        sorted(p.stem for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep-"))
+        sorted(
+            p.stem for p in EXAMPLES.glob("*.toml") if not p.name.startswith(("sweep-", "spatial-"))
+        )
     )
     raise SystemExit(f"unknown scene {name!r}; allowed: a TOML path or one of {names}")
 
@@ -617,7 +619,9 @@ def main(argv=None) -> int:
     paths = (
         [resolve_scene(s) for s in args.scenes]
         if args.scenes
-        else sorted(p for p in EXAMPLES.glob("*.toml") if not p.name.startswith("sweep-"))
+        else sorted(
+            p for p in EXAMPLES.glob("*.toml") if not p.name.startswith(("sweep-", "spatial-"))
+        )
     )
     scenes = [override_settings(load_scene(p), {"annealer.seed": 0}) for p in paths]
     given = {}

@@ -27,7 +27,7 @@ MODES = 3  # fixed, roll, slide
 class Chain(NamedTuple):
     """One annealing chain's state."""
 
-    X: Array  # (n, K) contact advances per step, m
+    X: Array  # (n, K) contact advances per step, m (spatial: (n, K, 2))
     modes: Array  # (n, K) int
     energy: Array  # ()
     lam: Array  # (2n,) NNLS weights of the first step, to warm-start
@@ -49,8 +49,9 @@ def start_chain(energy: Energy, X: Array, modes: Array, lam: Array) -> Chain:
 def propose(
     key: Array, X: Array, modes: Array, scale: Array, flip_probability: Array, width: int
 ) -> tuple[Array, Array]:
-    """Perturb one random agent's block of ``width`` consecutive steps."""
-    n, K = X.shape
+    """Perturb one random agent's block of ``width`` consecutive steps. ``X`` is (n, K)
+    (planar: one advance per step) or (n, K, d) (spatial: a d-vector per step)."""
+    n, K = modes.shape
     k_agent, k_start, k_noise, k_flip, k_mode = jax.random.split(key, 5)
     agent = jax.random.randint(k_agent, (), 0, n)
     first = jax.random.randint(k_start, (), 0, max(K - width, 0) + 1)
@@ -59,7 +60,8 @@ def propose(
         (jnp.arange(n)[:, None] == agent) & (steps[None] >= first) & (steps[None] < first + width)
     )
     noise = scale * jax.random.normal(k_noise, X.shape, X.dtype)
-    X_new = jnp.where(block, X + noise, X)
+    block_x = block.reshape(block.shape + (1,) * (X.ndim - 2))
+    X_new = jnp.where(block_x, X + noise, X)
     flip = block & (jax.random.uniform(k_flip, modes.shape) < flip_probability)
     redrawn = jax.random.randint(k_mode, modes.shape, 0, MODES, dtype=modes.dtype)
     new_modes = jnp.where(flip, redrawn, modes)
@@ -173,7 +175,7 @@ def replica_exchange(chains: Chain, temperatures: Array, key: Array, offset: int
 def random_selection(
     energy: Energy,
     key: Array,
-    shape: tuple[int, int],
+    shape: tuple[int, ...],
     draws: int,
     scale: Array,
     lam: Array,
@@ -182,7 +184,7 @@ def random_selection(
     standard deviation ``scale``, modes uniform). Returns ``(X, modes, energy, energies)``."""
     k_x, k_m = jax.random.split(key)
     X = scale * jax.random.normal(k_x, (draws, *shape), jnp.result_type(scale, float))
-    modes = jax.random.randint(k_m, (draws, *shape), 0, MODES)
+    modes = jax.random.randint(k_m, (draws, *shape[:2]), 0, MODES)
 
     def one(_, inputs):
         x, m = inputs

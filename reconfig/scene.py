@@ -1,6 +1,7 @@
 """Scenes: read a scene TOML file (FORMATS.md), validate its structure, hold it.
 
-Planar scenes (``dimension = 2``) only, for now. Validation collects every problem
+Planar scenes (``dimension = 2``) here; spatial ones (``dimension = 3``) are read by
+:mod:`reconfig.spatial_scene` into the same :class:`Scene`. Validation collects every problem
 before failing with one :class:`~reconfig.errors.SceneError`; each message names the
 key as a dotted path (``agents[1].joint_limits[0]``) and says what is allowed. Checks
 that need geometry or kinematics (start or goal in collision, reachability, whether
@@ -27,6 +28,12 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from reconfig.errors import SceneError
+from reconfig.spatial_scene import (
+    SpatialArmSpec,
+    SpatialEnvironment,
+    SpatialObject,
+    read_spatial,
+)
 from reconfig.settings import (
     SETTINGS_TABLES,
     AnnealerSettings,
@@ -167,12 +174,12 @@ class Scene:
     name: str
     """Scene name, copied into plans."""
     dimension: int
-    """2 (planar); 3 (spatial) is not supported yet."""
-    object: PlanarObject
+    """2 (planar) or 3 (spatial: ``reconfig.spatial_scene``'s types)."""
+    object: PlanarObject | SpatialObject
     """The object to move."""
-    environment: Environment
-    """Gravity, support friction, obstacles."""
-    agents: tuple[PlanarArmSpec, ...]
+    environment: Environment | SpatialEnvironment
+    """Gravity, support friction (planar), obstacles."""
+    agents: tuple[PlanarArmSpec, ...] | tuple[SpatialArmSpec, ...]
     """At least one agent, names unique."""
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     """The ``[planner]`` table (defaults when absent)."""
@@ -326,15 +333,18 @@ def _read_scene(data: Any, problems: Problems, source: str | None, sha256: str) 
         return None
     name = read_key(top, "name", "", Text(), problems)
     dimension = _read_dimension(top, problems)
-    if dimension == 3:
-        return None  # the rest of a spatial scene follows another schema
+    base_dir = Path(source).parent if source else None
     obj = environment = agents = None
-    if _present(top, "object", problems, "a table [object]"):
-        obj = _read_object(top["object"], "object", problems)
-    if _present(top, "environment", problems, "a table [environment]"):
-        environment = _read_environment(top["environment"], "environment", problems)
-    if _present(top, "agents", problems, "an array of tables [[agents]], at least one"):
-        agents = _read_agents(top["agents"], "agents", problems)
+    if dimension == 3:
+        parts = read_spatial(top, problems, base_dir)
+        obj, environment, agents = parts["object"], parts["environment"], parts["agents"]
+    elif dimension == 2:
+        if _present(top, "object", problems, "a table [object]"):
+            obj = _read_object(top["object"], "object", problems)
+        if _present(top, "environment", problems, "a table [environment]"):
+            environment = _read_environment(top["environment"], "environment", problems)
+        if _present(top, "agents", problems, "an array of tables [[agents]], at least one"):
+            agents = _read_agents(top["agents"], "agents", problems)
     settings = {
         table: read_settings(cls, top.get(table), table, problems)
         for table, cls in SETTINGS_TABLES.items()
@@ -349,27 +359,23 @@ def _read_scene(data: Any, problems: Problems, source: str | None, sha256: str) 
         agents=agents,
         source=source,
         sha256=sha256,
-        base_dir=Path(source).parent if source else None,
+        base_dir=base_dir,
         **settings,
     )
 
 
 def _read_dimension(top: Mapping[str, Any], problems: Problems) -> int | None:
-    """``dimension``: 2; 3 (spatial) is reported as not supported yet."""
+    """``dimension``: 2 (planar) or 3 (spatial)."""
+    allowed = "2 (planar) or 3 (spatial)"
     if "dimension" not in top:
-        problems.add("dimension", "missing required key; allowed: 2 (planar)")
+        problems.add("dimension", f"missing required key; allowed: {allowed}")
         return None
     value = top["dimension"]
     is_int = isinstance(value, int) and not isinstance(value, bool)
-    if is_int and value == 3:
-        problems.add(
-            "dimension", "spatial scenes (dimension = 3) are not supported yet; allowed: 2"
-        )
-        return 3
-    if not is_int or value != 2:
-        problems.add("dimension", f"got {show(value)}; allowed: 2 (planar; 3 is spatial)")
+    if not is_int or value not in (2, 3):
+        problems.add("dimension", f"got {show(value)}; allowed: {allowed}")
         return None
-    return 2
+    return value
 
 
 def _present(table: Mapping[str, Any], key: str, problems: Problems, allowed: str) -> bool:

@@ -15,7 +15,7 @@ from tests.scenes import disc_scene, ellipse_scene, with_key
 EXAMPLES = sorted(
     p
     for p in Path(__file__).parent.parent.joinpath("examples").glob("*.toml")
-    if not p.name.startswith("sweep-")
+    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
 )
 
 

@@ -50,7 +50,7 @@ from tests.scenes import (
 EXAMPLES = sorted(
     p
     for p in (Path(__file__).resolve().parents[1] / "examples").glob("*.toml")
-    if not p.name.startswith("sweep-")
+    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
 )
 
 
@@ -233,13 +233,8 @@ CASES = [
     (E, "environment.support_friction", -0.3, "environment.support_friction", [">= 0"]),
     # dimension, shape, agents
     (E, "dimension", 1, "dimension", ["got 1", "allowed: 2"]),
-    (
-        E,
-        "dimension",
-        3,
-        "dimension",
-        ["spatial scenes (dimension = 3) are not supported yet; allowed: 2"],
-    ),
+    # a planar file marked spatial is read by the spatial schema, which names its shape
+    (E, "dimension", 3, "object.shape", ["'ellipse'", "'sphere', 'ellipsoid', 'cylinder'"]),
     (
         E,
         "object.shape",

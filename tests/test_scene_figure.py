@@ -26,7 +26,7 @@ from reconfig.scene import load_scene
 EXAMPLES = sorted(
     p
     for p in (Path(__file__).resolve().parents[1] / "examples").glob("*.toml")
-    if not p.name.startswith("sweep-")
+    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
 )
 
 

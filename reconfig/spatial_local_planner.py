@@ -1,0 +1,343 @@
+"""The spatial local planner: how every arm rolls or slides between two spatial subgoals.
+
+The planar planner's method (MODEL.md §6-7) on the spatial kernels: ``chains``
+candidate relative velocity matrices ``X`` (n, K, 2) with modes (n, K) are annealed at
+once by ``kernels.annealer`` (Metropolis, geometric cooling from a ``T_0`` that accepts
+:data:`INITIAL_ACCEPTANCE` of the first uphill moves; ``method = "greedy"`` runs at
+``T = 0``, ``"random"`` is the best of ``chains x iterations`` random draws), scored by
+``kernels.spatial_energy`` (4-face pyramid force check). The best candidate is rolled out
+again and judged step by step, and its contact forces are refined in the EXACT friction
+cone on the host (``reconfig.spatial_forces``). A result always says what it reached
+and, when no admissible motion was found, why.
+
+Compilation: the segment, start state and schedule are traced arguments of one jitted
+block per scene shape, so new segments and seeds reuse it. Float64 throughout.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels import annealer, spatial_arm, spatial_contact, spatial_energy, spatial_rollout
+from kernels.planar_contact import FIXED, SLIDE
+from reconfig import scene as sc
+from reconfig import spatial_geometry as sg
+from reconfig.settings import AnnealerSettings
+from reconfig.spatial_forces import refine_spatial_segment
+from reconfig.spatial_placement import initial_state
+
+REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
+PENETRATION_TOLERANCE = 1e-6  # m
+FORCE_TOLERANCE = 1e-3  # N of pyramid residual per step before the exact refinement
+INITIAL_ACCEPTANCE = 0.8
+START_SCALE = 0.2  # start chains' X spread, in units of the proposal scale
+ROTATION_SCALE = 8.0  # rolling entries are rad: proposal_scale (m) / tip radius ~ 8 x
+
+
+@dataclass(frozen=True)
+class SpatialState:
+    """Where a segment starts: the object pose (7,), world; the contact states (fields
+    with a leading agent axis, NumPy); joint angles (n, L), rad."""
+
+    pose: np.ndarray
+    contacts: spatial_contact.ContactState
+    q: np.ndarray
+
+    @staticmethod
+    def initial(scene: sc.Scene) -> SpatialState:
+        contacts, q = initial_state(scene)
+        return SpatialState(
+            np.asarray(scene.object.start, np.float64),
+            jax.tree_util.tree_map(np.asarray, contacts),
+            np.asarray(q),
+        )
+
+
+@dataclass(frozen=True)
+class SpatialPlanResult:
+    """The best motion found for one spatial segment."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    X: np.ndarray
+    """(n, K, 2) per step: rolling turn (rad) or sliding displacement (m), in ``C_f``."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE."""
+    energy: float
+    terms: dict
+    poses: np.ndarray
+    """(K+1, 7) object poses."""
+    rollout: spatial_rollout.SpatialRollout
+    """NumPy states at every step."""
+    forces: np.ndarray | None
+    """(K+1, n, 3) refined forces in the object contact frames, N (None if not refined)."""
+    end_state: SpatialState
+    traces: np.ndarray
+    """(iterations, chains) energies."""
+    timings: dict = field(default_factory=dict)
+    nonfinite_proposals: int = 0
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"
+
+
+def _block(segment, contacts, q, weights, chains, keys, temperatures, scales, flip):
+    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
+
+    def one(chain, key):
+        return annealer.anneal(energy, chain, key, temperatures, scales, flip)
+
+    return jax.vmap(one)(chains, keys)
+
+
+def _start(segment, contacts, q, weights, X, modes, lam):
+    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
+    return jax.vmap(lambda x, m, l: annealer.start_chain(energy, x, m, l))(X, modes, lam)
+
+
+def _calibrate(segment, contacts, q, weights, chain, key, scale, flip):
+    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
+    return annealer.initial_temperature(energy, chain, key, scale, flip, INITIAL_ACCEPTANCE)
+
+
+def _evaluate(segment, contacts, q, weights, X, modes, lam):
+    return spatial_energy.candidate_energy(segment, contacts, q, X, modes, lam, weights)
+
+
+_BLOCK = jax.jit(_block)
+_START = jax.jit(_start)
+_CALIBRATE = jax.jit(_calibrate)
+_EVALUATE = jax.jit(_evaluate)
+
+
+class SpatialLocalPlanner:
+    """Annealing local planner of a spatial scene (see the module docstring)."""
+
+    def __init__(self, scene: sc.Scene, settings: AnnealerSettings | None = None):
+        self.scene = scene
+        self.settings = settings if settings is not None else scene.annealer
+        self.n = len(scene.agents)
+        self.weights = spatial_energy.default_weights(
+            joint_step=scene.planner.max_joint_step,
+            min_normal_force=scene.forces.min_normal_force,
+            lever=sg.bounding_radius(scene.object.shape),
+        )
+
+    def plan(self, state: SpatialState, target, on_block=None) -> SpatialPlanResult:
+        """The best motion from ``state`` to object pose ``target`` (7,)."""
+        t_total = time.perf_counter()
+        s = self.settings
+        K, n, C, B = s.steps_per_segment, self.n, s.chains, s.block_iterations
+        timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0}
+        poses = sg.segment_poses(state.pose, target, K)
+        segment = sg.segment(self.scene, poses)
+        contacts = jax.tree_util.tree_map(jnp.asarray, state.contacts)
+        q = jnp.asarray(state.q)
+        rng = np.random.default_rng(s.seed)
+        scale = s.proposal_scale
+        X0 = np.zeros((C, n, K, 2))
+        modes0 = np.full((C, n, K), FIXED, np.int32)
+        X0[1:] = rng.normal(0.0, START_SCALE * scale, X0[1:].shape)
+        lam0 = jnp.zeros((C, K + 1, 4 * n))
+        t0 = time.perf_counter()
+        chains = _START(
+            segment, contacts, q, self.weights, jnp.asarray(X0), jnp.asarray(modes0), lam0
+        )
+        blocks = max(1, math.ceil(s.iterations / B))
+        key = jax.random.PRNGKey(s.seed)
+        flip = jnp.float64(s.mode_flip_probability)
+        if s.method == "random":
+            traces = self._random(segment, contacts, q, chains, key, blocks * B, scale)
+            chains, trace_list = traces
+        else:
+            if s.method == "greedy":
+                T0 = 0.0
+            elif s.initial_temperature > 0:
+                T0 = s.initial_temperature
+            else:
+                first = jax.tree_util.tree_map(lambda x: x[0], chains)
+                T0 = float(_CALIBRATE(segment, contacts, q, self.weights, first, key, scale, flip))
+            fraction = np.arange(blocks * B) / max(blocks * B - 1, 1)
+            temperatures = T0 * s.final_temperature_ratio**fraction
+            scales = scale * np.maximum(s.final_temperature_ratio**fraction, 0.05) ** 0.5
+            trace_list = []
+            bests = []
+            for b in range(blocks):
+                window = slice(b * B, (b + 1) * B)
+                keys = jax.random.split(jax.random.fold_in(key, b), C)
+                chains, trace = _BLOCK(
+                    segment,
+                    contacts,
+                    q,
+                    self.weights,
+                    chains,
+                    keys,
+                    jnp.asarray(temperatures[window]),
+                    jnp.asarray(scales[window]),
+                    flip,
+                )
+                trace_list.append(np.asarray(trace).T)
+                bests.append(float(jnp.min(chains.best_energy)))
+                if on_block is not None:
+                    on_block(b + 1, blocks, bests[-1])
+                if bests[-1] <= s.stop_energy:
+                    break
+                if s.patience_blocks and len(bests) > s.patience_blocks:
+                    old = bests[-1 - s.patience_blocks]
+                    if old - bests[-1] < 0.01 * abs(old) and bests[-1] < 1.0:
+                        break
+        timings["anneal_s"] = time.perf_counter() - t0
+        traces = np.concatenate(trace_list, axis=0)
+        best = int(jnp.argmin(chains.best_energy))
+        X = np.asarray(chains.best_X[best])
+        modes = np.asarray(chains.best_modes[best])
+        return self._judged(state, segment, contacts, q, X, modes, traces, timings, t_total)
+
+    def _random(self, segment, contacts, q, chains, key, iterations, scale):
+        """Random selection: every chain draws ``iterations`` independent candidates
+        (X Gaussian of standard deviation ``scale``, modes uniform), keeping its best."""
+        C = chains.X.shape[0]
+        shape = chains.X.shape[1:]
+        draws = jax.random.split(key, iterations)
+        trace = []
+        best_e, best_X, best_m = chains.best_energy, chains.best_X, chains.best_modes
+        for it in range(iterations):
+            k_x, k_m = jax.random.split(draws[it])
+            X = scale * jax.random.normal(k_x, (C, *shape))
+            m = jax.random.randint(k_m, (C, *shape[:2]), 0, 3, jnp.int32)
+            drawn = _START(segment, contacts, q, self.weights, X, m, chains.lam)
+            e = jnp.where(jnp.isfinite(drawn.energy), drawn.energy, jnp.inf)
+            better = e < best_e
+            best_e = jnp.where(better, e, best_e)
+            best_X = jnp.where(better[:, None, None, None], X, best_X)
+            best_m = jnp.where(better[:, None, None], m, best_m)
+            trace.append(np.asarray(e)[None])
+        chains = chains._replace(best_energy=best_e, best_X=best_X, best_modes=best_m)
+        return chains, trace
+
+    def _judged(self, state, segment, contacts, q, X, modes, traces, timings, t_total):
+        t0 = time.perf_counter()
+        K = X.shape[1]
+        lam = jnp.zeros((K + 1, 4 * self.n))
+        for _ in range(3):  # converge the NNLS from its own warm start
+            terms, rollout = _EVALUATE(
+                segment, contacts, q, self.weights, jnp.asarray(X), jnp.asarray(modes), lam
+            )
+            lam = terms.lam
+        rollout = jax.tree_util.tree_map(np.asarray, rollout)
+        reason = self._geometric_violation(segment, rollout, X, modes)
+        timings["judge_s"] = time.perf_counter() - t0
+        forces = None
+        if not reason:
+            t0 = time.perf_counter()
+            refined = self.refine(segment, rollout, X, modes)
+            timings["refine_s"] = time.perf_counter() - t0
+            if refined.solved:
+                forces = np.asarray(refined.forces)
+            else:
+                reason = f"forces: {refined.reason}"
+        end = SpatialState(
+            np.asarray(segment.poses[-1]),
+            jax.tree_util.tree_map(lambda x: np.asarray(x[-1]), rollout.contacts),
+            np.asarray(rollout.q[-1]),
+        )
+        timings["total_s"] = time.perf_counter() - t_total
+        return SpatialPlanResult(
+            status="inadmissible" if reason else "admissible",
+            reason=reason,
+            X=X,
+            modes=modes,
+            energy=float(terms.energy),
+            terms={k: float(v) for k, v in terms._asdict().items() if k != "lam"},
+            poses=np.asarray(segment.poses),
+            rollout=rollout,
+            forces=forces,
+            end_state=end,
+            traces=traces,
+            timings=timings,
+        )
+
+    def _geometric_violation(self, segment, rollout, X, modes) -> str:
+        """The first violated geometric constraint ("" when none), step by step."""
+        names = [a.name for a in self.scene.agents]
+        tip_r = np.array([a.tip_radius for a in self.scene.agents])
+        miss = rollout.position_error + tip_r[None] * rollout.orientation_error
+        limit = self.scene.planner.max_joint_step
+        steps = miss.shape[0]
+        for k in range(steps):
+            for i, name in enumerate(names):
+                if miss[k, i] > REACH_TOLERANCE:
+                    return (
+                        f"step {k}: agent {name!r} cannot reach its fingertip pose (misses by "
+                        f"{rollout.position_error[k, i]:.3g} m and "
+                        f"{rollout.orientation_error[k, i]:.3g} rad)"
+                    )
+                if k and np.max(np.abs(rollout.q[k, i] - rollout.q[k - 1, i])) > limit + 1e-12:
+                    jump = np.max(np.abs(rollout.q[k, i] - rollout.q[k - 1, i]))
+                    return (
+                        f"step {k}: agent {name!r} turns a joint by {jump:.3g} rad in one step "
+                        f"(planner.max_joint_step = {limit:g})"
+                    )
+            distances = np.asarray(
+                spatial_energy.body_distances(segment, segment.poses[k], jnp.asarray(rollout.q[k]))
+            )
+            worst = float(np.min(distances))
+            if worst < float(segment.clearance) - PENETRATION_TOLERANCE:
+                return (
+                    f"step {k}: two bodies are {worst:.3g} m apart, below planner.clearance = "
+                    f"{float(segment.clearance):g} m"
+                )
+            contacts_k = jax.tree_util.tree_map(lambda x, k=k: jnp.asarray(x[k]), rollout.contacts)
+            band = np.asarray(spatial_energy.contact_band_excess(segment, contacts_k))
+            if np.any(band > 0):
+                i = int(np.argmax(band))
+                return (
+                    f"step {k}: agent {names[i]!r}'s contact leaves the cylinder's side by "
+                    f"{band[i]:.3g} m"
+                )
+        return ""
+
+    def refine(self, segment, rollout, X, modes):
+        """Exact-cone forces at every step of a rolled-out segment (host QPs)."""
+        K = X.shape[1]
+        modes_at = np.concatenate([modes, modes[:, -1:]], axis=1).T
+        X_at = np.swapaxes(np.concatenate([X, X[:, -1:]], axis=1), 0, 1)
+        Gs, slips = [], []
+        for k in range(K + 1):
+            contacts_k = jax.tree_util.tree_map(lambda x, k=k: jnp.asarray(x[k]), rollout.contacts)
+            G, _ = spatial_energy.step_grasp(segment, contacts_k, segment.poses[k])
+            Gs.append(np.asarray(G))
+            slips.append(
+                np.asarray(
+                    spatial_energy.step_slips(
+                        contacts_k, jnp.asarray(X_at[k]), jnp.asarray(modes_at[k])
+                    )
+                )
+            )
+        f = self.scene.forces
+        return refine_spatial_segment(
+            np.stack(Gs),
+            np.asarray(segment.w_ext),
+            np.asarray(segment.mu),
+            modes_at,
+            np.stack(slips),
+            f.min_normal_force,
+            f.max_normal_force,
+            backend=f.solver,
+        )
+
+
+def joint_torque_maps(arms, q):
+    """Per agent (n, L, 3): joint torques per unit world force at the fingertip."""
+    return jax.vmap(lambda arm, qi: spatial_arm.jacobian(arm, qi)[:3].T)(arms, q)
+
+
+__all__ = ["SLIDE", "SpatialLocalPlanner", "SpatialPlanResult", "SpatialState"]
