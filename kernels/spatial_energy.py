@@ -92,6 +92,14 @@ def object_distance(surface, half_length: Array, p_object: Array) -> Array:
     raise TypeError(f"no distance for {type(surface).__name__}")
 
 
+def object_clearance(obstacles: spatial_rollout.Obstacles, points: Array, T: Array) -> Array:
+    """Signed distance (m) from the object at pose ``T`` (its surface ``points`` (P, 3),
+    object frame) to the nearest obstacle: the least over the points."""
+    R_O, p_O = spatial_rollout.object_frame(T)
+    world = p_O + points @ R_O.T
+    return jnp.min(jax.vmap(lambda p: obstacle_distance(obstacles, p))(world))
+
+
 def link_points(capsules: Array) -> Array:
     """(L * LINK_SAMPLES, 3) points along an arm's link capsules (L, 2, 3)."""
     t = jnp.linspace(0.0, 1.0, LINK_SAMPLES, dtype=capsules.dtype)

@@ -105,7 +105,9 @@ def _start(segment, contacts, q, weights, X, modes, lam):
 
 def _calibrate(segment, contacts, q, weights, chain, key, scale, flip):
     energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
-    return annealer.initial_temperature(energy, chain, key, scale, flip, INITIAL_ACCEPTANCE)
+    return annealer.initial_temperature(
+        energy, chain, key, scale, flip, acceptance=INITIAL_ACCEPTANCE
+    )
 
 
 def _evaluate(segment, contacts, q, weights, X, modes, lam):
@@ -238,7 +240,13 @@ class SpatialLocalPlanner:
         forces = None
         if not reason:
             t0 = time.perf_counter()
-            refined = self.refine(segment, rollout, X, modes)
+            # The segment's last step keeps its motion's modes (the plan goes on).
+            refined = self.refine(
+                segment,
+                rollout,
+                np.concatenate([X, X[:, -1:]], axis=1),
+                np.concatenate([modes, modes[:, -1:]], axis=1),
+            )
             timings["refine_s"] = time.perf_counter() - t0
             if refined.solved:
                 forces = np.asarray(refined.forces)
@@ -305,13 +313,14 @@ class SpatialLocalPlanner:
                 )
         return ""
 
-    def refine(self, segment, rollout, X, modes):
-        """Exact-cone forces at every step of a rolled-out segment (host QPs)."""
-        K = X.shape[1]
-        modes_at = np.concatenate([modes, modes[:, -1:]], axis=1).T
-        X_at = np.swapaxes(np.concatenate([X, X[:, -1:]], axis=1), 0, 1)
+    def refine(self, segment, rollout, X_at, modes_at):
+        """Exact-cone forces at every step of a rolled-out segment (host QPs); ``X_at``
+        (n, S, 2) and ``modes_at`` (n, S) are the motions from each of the S steps."""
+        S = modes_at.shape[1]
+        modes_at = np.asarray(modes_at).T
+        X_at = np.swapaxes(np.asarray(X_at), 0, 1)
         Gs, slips = [], []
-        for k in range(K + 1):
+        for k in range(S):
             contacts_k = jax.tree_util.tree_map(lambda x, k=k: jnp.asarray(x[k]), rollout.contacts)
             G, _ = spatial_energy.step_grasp(segment, contacts_k, segment.poses[k])
             Gs.append(np.asarray(G))
