@@ -19,10 +19,18 @@ EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
 
 def _check(args: argparse.Namespace) -> int:
-    from reconfig.grasp_check import check_grasp, format_report
     from reconfig.scene import load_scene
 
-    report = check_grasp(load_scene(args.scene))
+    scene = load_scene(args.scene)
+    if scene.dimension == 3:
+        from reconfig.spatial_check import check_spatial_grasp, format_spatial_report
+
+        report = check_spatial_grasp(scene)
+        print(format_spatial_report(report))
+        return EXIT_OK if report.valid else EXIT_INVALID
+    from reconfig.grasp_check import check_grasp, format_report
+
+    report = check_grasp(scene)
     print(format_report(report))
     return EXIT_OK if report.valid else EXIT_INVALID
 
@@ -34,11 +42,27 @@ def _show(args: argparse.Namespace) -> int:
 
     output = _output_file(args.output, ".png")
     scene = load_scene(args.scene)
+    if scene.dimension == 3:
+        return _show_spatial(scene, output)
     report = check_grasp(scene)
     forces = None
     if report.holding and report.holding[0].solution.solved:
         forces = _world_forces(report)
     save_scene_figure(scene, output, placements=report.placements, forces=forces)
+    print(f"wrote {output}")
+    if not report.valid:
+        print("note: the start is not a valid grasp; run `reconfig check` for the reasons")
+    return EXIT_OK
+
+
+def _show_spatial(scene, output: Path) -> int:
+    from reconfig.figures.spatial_view import save_spatial_scene_figure
+    from reconfig.spatial_check import check_spatial_grasp
+
+    report = check_spatial_grasp(scene)
+    if report.q is None:
+        raise ReconfigError("; ".join(report.problems))
+    save_spatial_scene_figure(scene, output, report.q, forces=report.forces, points=report.points)
     print(f"wrote {output}")
     if not report.valid:
         print("note: the start is not a valid grasp; run `reconfig check` for the reasons")
@@ -57,7 +81,12 @@ def _plan(args: argparse.Namespace) -> int:
         raise ReconfigError(f"output {args.output!r} exists and is not a folder")
     scene = _scene_with_overrides(args)
     with TerminalProgress(enabled=not args.quiet) as progress:
-        result = plan_scene(scene, progress)
+        if scene.dimension == 3:
+            from reconfig.spatial_pipeline import plan_spatial_scene
+
+            result = plan_spatial_scene(scene, progress)
+        else:
+            result = plan_scene(scene, progress)
     written = write_plan_outputs(result, scene, folder)
     print(_plan_summary(scene, result, written[-1]))
     return EXIT_OK if result.solved else EXIT_INVALID
@@ -119,7 +148,12 @@ def _animate(args: argparse.Namespace) -> int:
     output = _output_file(args.output, ".gif")
     plan = read_plan(args.plan)
     scene = scene_for_plan(args.plan, plan, args.scene)
-    save_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
+    if scene.dimension == 3 and plan.get("dimension") == 3:
+        from reconfig.spatial_animation import save_spatial_plan_animation
+
+        save_spatial_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
+    else:
+        save_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
     print(f"wrote {output} ({len(plan['steps'])} plan steps)")
     return EXIT_OK
 

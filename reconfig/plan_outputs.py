@@ -49,7 +49,12 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
     ]
     title = f"{scene.name}: energy of every local-planner attempt ({result.status})"
     written.append(save_plan_convergence_figure(folder / "convergence.png", attempts, title))
-    written.append(save_plan_path_figure(folder / "path.png", scene, document))
+    if scene.dimension == 3:
+        from reconfig.figures.spatial_view import save_spatial_plan_figure
+
+        written.append(save_spatial_plan_figure(folder / "path.png", scene, document))
+    else:
+        written.append(save_plan_path_figure(folder / "path.png", scene, document))
     written.append(save_plan_forces_figure(folder / "forces.png", scene, document))
     timings = {k: round(float(v), 4) for k, v in result.timings.items()}
     atomic_write_text(folder / "timings.json", json.dumps(timings, indent=1) + "\n")

@@ -28,12 +28,6 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from reconfig.errors import SceneError
-from reconfig.spatial_scene import (
-    SpatialArmSpec,
-    SpatialEnvironment,
-    SpatialObject,
-    read_spatial,
-)
 from reconfig.settings import (
     SETTINGS_TABLES,
     AnnealerSettings,
@@ -51,6 +45,12 @@ from reconfig.settings import (
     read_settings,
     read_table,
     show,
+)
+from reconfig.spatial_scene import (
+    SpatialArmSpec,
+    SpatialEnvironment,
+    SpatialObject,
+    read_spatial,
 )
 
 __all__ = [

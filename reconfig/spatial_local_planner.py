@@ -16,6 +16,7 @@ block per scene shape, so new segments and seeds reuse it. Float64 throughout.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -81,6 +82,8 @@ class SpatialPlanResult:
     end_state: SpatialState
     traces: np.ndarray
     """(iterations, chains) energies."""
+    temperatures: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(iterations,) the schedule (zeros for greedy descent and random selection)."""
     timings: dict = field(default_factory=dict)
     nonfinite_proposals: int = 0
 
@@ -114,7 +117,17 @@ def _evaluate(segment, contacts, q, weights, X, modes, lam):
     return spatial_energy.candidate_energy(segment, contacts, q, X, modes, lam, weights)
 
 
+def _step_distances(segment, q, contacts):
+    """Per step: every body pair's distance (S, D) and the contacts' band excess (S, n)."""
+    distances = jax.vmap(lambda T, qk: spatial_energy.body_distances(segment, T, qk))(
+        segment.poses, q
+    )
+    band = jax.vmap(lambda c: spatial_energy.contact_band_excess(segment, c))(contacts)
+    return distances, band
+
+
 _BLOCK = jax.jit(_block)
+_STEP_DISTANCES = jax.jit(_step_distances)
 _START = jax.jit(_start)
 _CALIBRATE = jax.jit(_calibrate)
 _EVALUATE = jax.jit(_evaluate)
@@ -156,9 +169,9 @@ class SpatialLocalPlanner:
         blocks = max(1, math.ceil(s.iterations / B))
         key = jax.random.PRNGKey(s.seed)
         flip = jnp.float64(s.mode_flip_probability)
+        temperatures = np.zeros(blocks * B)
         if s.method == "random":
-            traces = self._random(segment, contacts, q, chains, key, blocks * B, scale)
-            chains, trace_list = traces
+            chains, trace_list = self._random(segment, contacts, q, chains, key, blocks * B, scale)
         else:
             if s.method == "greedy":
                 T0 = 0.0
@@ -201,7 +214,8 @@ class SpatialLocalPlanner:
         best = int(jnp.argmin(chains.best_energy))
         X = np.asarray(chains.best_X[best])
         modes = np.asarray(chains.best_modes[best])
-        return self._judged(state, segment, contacts, q, X, modes, traces, timings, t_total)
+        judged = self._judged(state, segment, contacts, q, X, modes, traces, timings, t_total)
+        return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
     def _random(self, segment, contacts, q, chains, key, iterations, scale):
         """Random selection: every chain draws ``iterations`` independent candidates
@@ -280,6 +294,10 @@ class SpatialLocalPlanner:
         miss = rollout.position_error + tip_r[None] * rollout.orientation_error
         limit = self.scene.planner.max_joint_step
         steps = miss.shape[0]
+        contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
+        distances, band = (
+            np.asarray(x) for x in _STEP_DISTANCES(segment, jnp.asarray(rollout.q), contacts)
+        )
         for k in range(steps):
             for i, name in enumerate(names):
                 if miss[k, i] > REACH_TOLERANCE:
@@ -294,22 +312,17 @@ class SpatialLocalPlanner:
                         f"step {k}: agent {name!r} turns a joint by {jump:.3g} rad in one step "
                         f"(planner.max_joint_step = {limit:g})"
                     )
-            distances = np.asarray(
-                spatial_energy.body_distances(segment, segment.poses[k], jnp.asarray(rollout.q[k]))
-            )
-            worst = float(np.min(distances))
+            worst = float(np.min(distances[k]))
             if worst < float(segment.clearance) - PENETRATION_TOLERANCE:
                 return (
                     f"step {k}: two bodies are {worst:.3g} m apart, below planner.clearance = "
                     f"{float(segment.clearance):g} m"
                 )
-            contacts_k = jax.tree_util.tree_map(lambda x, k=k: jnp.asarray(x[k]), rollout.contacts)
-            band = np.asarray(spatial_energy.contact_band_excess(segment, contacts_k))
-            if np.any(band > 0):
-                i = int(np.argmax(band))
+            if np.any(band[k] > 0):
+                i = int(np.argmax(band[k]))
                 return (
                     f"step {k}: agent {names[i]!r}'s contact leaves the cylinder's side by "
-                    f"{band[i]:.3g} m"
+                    f"{band[k, i]:.3g} m"
                 )
         return ""
 

@@ -311,7 +311,11 @@ def _read_obstacle(item: Mapping, path: str, problems: Problems, base_dir: Path 
     resolved = Path(name) if base_dir is None else Path(base_dir) / name
     problem = mesh_problem(resolved)
     if problem:
-        problems.add(key_path(spec_path, "path"), f"{name!r}: {problem}")
+        problems.add(
+            key_path(spec_path, "path"),
+            f"{name!r}: {problem}; allowed: the path, relative to the scene file, of a closed "
+            "triangle mesh (STL or OBJ)",
+        )
         return None
     return MeshObstacle(name, resolved, pose)
 

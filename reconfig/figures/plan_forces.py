@@ -42,10 +42,13 @@ MARGIN_TOLERANCE = 1e-6  # of the largest force: a margin below -this is outside
 
 def contact_frame_forces(forces: np.ndarray, normals: np.ndarray):
     """``(f_n, f_t)``, each of ``forces.shape[:-1]``: the world forces (..., 2) along the
-    outward normals (..., 2) and along the tangents ``(-n_y, n_x)``, N."""
+    outward normals (..., 2) and along the tangents ``(-n_y, n_x)``, N. Spatial forces
+    (..., 3): ``f_t`` is the tangential part's magnitude (>= 0)."""
     forces = np.asarray(forces, float)
     normals = np.asarray(normals, float)
     f_n = np.sum(forces * normals, axis=-1)
+    if forces.shape[-1] == 3:
+        return f_n, np.linalg.norm(forces - f_n[..., None] * normals, axis=-1)
     f_t = forces[..., 1] * normals[..., 0] - forces[..., 0] * normals[..., 1]
     return f_n, f_t
 

@@ -100,22 +100,23 @@ class PlanArrays:
 
 def plan_arrays(scene: sc.Scene, plan: Mapping) -> PlanArrays:
     """The steps of ``plan`` (a FORMATS.md plan document, as :func:`reconfig.plan_file.
-    read_plan` returns it) as arrays in ``scene``'s agent order; :class:`ReconfigError`
-    if the plan is not planar or its contacts do not match the scene's agents."""
-    if scene.dimension != 2 or plan.get("dimension") != 2:
+    read_plan` returns it) as arrays in ``scene``'s agent order (planar or spatial);
+    :class:`ReconfigError` if the plan's dimension or contacts do not match the scene."""
+    if plan.get("dimension") != scene.dimension:
         raise ReconfigError(
-            f"plan figures draw planar plans; got a dimension {plan.get('dimension')!r} plan "
-            f"for a dimension {scene.dimension} scene"
+            f"got a dimension {plan.get('dimension')!r} plan for a dimension "
+            f"{scene.dimension} scene; allowed: a plan of the scene's dimension"
         )
+    d = scene.dimension
     steps = plan.get("steps") or []
     if not steps:
         raise ReconfigError("the plan has no steps; allowed: a non-empty steps list")
     agents = scene.agents
     names = [a.name for a in agents]
     n = len(agents)
-    poses = np.empty((len(steps), 3))
+    poses = np.empty((len(steps), 3 if d == 2 else 7))
     q = [np.empty((len(steps), len(a.links))) for a in agents]
-    points, normals, forces = (np.empty((len(steps), n, 2)) for _ in range(3))
+    points, normals, forces = (np.empty((len(steps), n, d)) for _ in range(3))
     modes = np.empty((len(steps), n), dtype=object)
     for k, step in enumerate(steps):
         poses[k] = step["object_pose"]
