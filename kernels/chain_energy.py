@@ -23,6 +23,7 @@ step, agent and chain; NNLS weights are (K+1, 2n, C), one warm start per state.
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -381,7 +382,7 @@ def chain_energy(
 
     def step(carry, inputs):
         u, psi, phi, q = carry
-        T, b, clearance, ds, mode, mode_out, slip_out, lam = inputs
+        T, dtheta, b, clearance, ds, mode, mode_out, slip_out, lam = inputs
         moving = (mode != planar_contact.FIXED).astype(dtype)
         rolling = (mode == planar_contact.ROLL).astype(dtype)
         ds = moving * ds
@@ -395,6 +396,14 @@ def chain_energy(
         for j in range(3):
             e = jax.nn.relu(jnp.abs(q_new[j] - q[j]) - weights.joint_step)
             step_excess = e if step_excess is None else jnp.maximum(step_excess, e)
+        # ``planar_rollout.fingertip_turn_residuals``: the whole turns the IK loses when it
+        # meets the fingertip's orientation modulo 2 pi (world turn of the contact state,
+        # unwrapped, against the FK turn sum(dq)), and a roll beyond half a fingertip turn.
+        contact_turn = dtheta + (phi_new - phi)
+        joint_turn = (q_new[0] + q_new[1] + q_new[2]) - (q[0] + q[1] + q[2])
+        lost_turns = cg.TWO_PI * jnp.abs(jnp.round((contact_turn - joint_turn) / cg.TWO_PI))
+        roll_excess = jax.nn.relu(rolling * jnp.abs(ds) / r - math.pi)
+        step_excess = step_excess + lost_turns + roll_excess
         terms = _state_terms(
             problem,
             weights,
@@ -422,6 +431,7 @@ def chain_energy(
 
     inputs = (
         problem.poses[1:],
+        jnp.diff(problem.poses[:, 2]),
         problem.targets[1:],
         problem.object_obstacle[1:],
         X,

@@ -6,7 +6,9 @@ step is the NNLS residual of ``kernels.force_feasibility``, warm-started from st
 step. The energy sums, over steps,
 
 - hard residuals (weighted by ``hard``): fingertip reach error, joint-limit excess,
-  penetration of every collision pair, force infeasibility;
+  joint continuity (a joint turning more than ``joint_step`` per step, a fingertip turn
+  the joints realise only modulo 2 pi, a roll of more than half a fingertip turn per
+  step), penetration of every collision pair, force infeasibility;
 - soft terms: sliding distance (rolling is preferred), smoothness of ``X`` across steps,
   a clearance margin below which bodies are penalised, a joint-limit margin below which
   joints are penalised, and at the segment's end a grasp-quality term: the NNLS residuals
@@ -102,7 +104,7 @@ class EnergyTerms(NamedTuple):
 
     energy: Array  # ()
     reach: Array  # () m
-    joint_limits: Array  # () rad
+    joint_limits: Array  # () rad: limits, joint steps, lost fingertip turns, rolls > pi r_f
     penetration: Array  # () m, all collision pairs
     force: Array  # () N, NNLS residual
     sliding: Array  # () m
@@ -205,8 +207,19 @@ def candidate_energy(
     reach = jnp.sum(out.reach_error)
     # Joint limits, and continuity: a joint turning more than ``joint_step`` in one step
     # (each agent's worst joint per step, like the limits) would be a jump, not a motion.
+    # The joint step alone misses a fingertip turn beyond pi that the IK realises modulo
+    # 2 pi (short way round, small dq): the lost whole turns and any roll beyond half a
+    # fingertip turn per step count here too (``planar_rollout.fingertip_turn_residuals``).
     step_excess = jnp.max(relu(jnp.abs(jnp.diff(out.q, axis=0)) - weights.joint_step), axis=2)
-    joint_limits = jnp.sum(out.joint_limit_excess) + jnp.sum(step_excess)
+    lost_turns, roll_excess = planar_rollout.fingertip_turn_residuals(
+        out.tip_poses, out.q, X, modes, segment.arms.tip_radius
+    )
+    joint_limits = (
+        jnp.sum(out.joint_limit_excess)
+        + jnp.sum(step_excess)
+        + jnp.sum(lost_turns)
+        + jnp.sum(roll_excess)
+    )
     force = jnp.sum(force_residual)
     sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0))
     smoothness = jnp.sum(jnp.diff(X, axis=1) ** 2)

@@ -14,6 +14,7 @@ of links (their arms are stacked along a leading agent axis).
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import jax
@@ -126,6 +127,40 @@ def step_residuals(segment: Segment, T_world_object: Array, q: Array):
     )(axes, radii)
     agent_clearance = jnp.where(jnp.eye(n, dtype=bool), inf, pairwise)
     return excess, object_clearance, obstacle_clearance, agent_clearance, object_obstacle
+
+
+def fingertip_turn_residuals(
+    tip_poses: Array, q: Array, X: Array, modes: Array, tip_radius: Array
+) -> tuple[Array, Array]:
+    """Two per-step residuals of the fingertip's turn that the joint-step bound cannot
+    see, each (K, n), rad, >= 0, indexed by the step's column of ``X``.
+
+    ``tip_poses`` (K+1, n, 3) and ``q`` (K+1, n, L) are a rollout's fingertip targets
+    (world, orientation unwrapped: ``theta_o + phi_rel``) and IK solutions; ``X``, ``modes``
+    (n, K) the candidate; ``tip_radius`` (n,) m.
+
+    - **lost turns**: ``2 pi |round((dphi_contact - sum(dq)) / 2 pi)|``. The contact state
+      fixes the fingertip's world turn ``dphi_contact`` (unwrapped); the arm turns its
+      fingertip by ``sum(dq)`` (planar FK: ``phi = theta_base + sum(q)``). The IK meets an
+      orientation only modulo 2 pi, so when a step asks for a turn beyond pi the joints
+      may take the short way round (by less than ``max_joint_step``) and the two differ
+      by whole turns: the joint motion is then not the motion that realises the contact's
+      roll. Rounded to whole turns, the residual is exactly 0 for a consistent step, in
+      any dtype, and 2 pi per turn lost.
+    - **rolling beyond half a turn**: ``relu(|ds_o| / r_f - pi)`` for a rolling contact.
+      Rolling moves the contact point on the fingertip disc by ``ds_f = -ds_o``, i.e.
+      ``|ds_o| / r_f`` rad of the disc. Sampled states show that angle only modulo 2 pi
+      (``reconfig verify`` wraps it into (-pi, pi]), so a roll beyond half a turn cannot
+      be told from a shorter roll the other way and no plan can show it. With consistent
+      joints this is implied by ``max_joint_step`` (``|dphi| <= L max_joint_step``) only
+      while that product stays below pi; this term keeps the bound for any setting.
+    """
+    contact_turn = jnp.diff(tip_poses[..., 2], axis=0)  # (K, n)
+    joint_turn = jnp.diff(jnp.sum(q, axis=-1), axis=0)
+    two_pi = 2.0 * math.pi
+    lost_turns = two_pi * jnp.abs(jnp.round((contact_turn - joint_turn) / two_pi))
+    rolled = jnp.where(modes.T == planar_contact.ROLL, jnp.abs(X.T), 0.0) / tip_radius[None]
+    return lost_turns, jax.nn.relu(rolled - math.pi)
 
 
 def rollout(

@@ -558,7 +558,14 @@ class LocalPlanner:
         )
         timings["rollout_s"] = time.perf_counter() - t0
         names = [a.name for a in self.scene.agents]
-        reason = _geometric_violation(rollout, names, self.scene.planner.max_joint_step)
+        reason = _geometric_violation(
+            rollout,
+            names,
+            self.scene.planner.max_joint_step,
+            np.asarray(X, np.float64),
+            np.asarray(modes),
+            np.asarray(segment.arms.tip_radius, np.float64),
+        )
         term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
         if not reason and not math.isfinite(term_values["energy"]):
             reason = f"the candidate's float64 energy is {term_values['energy']} (not finite)"
@@ -819,8 +826,50 @@ def _best_candidate(chains: chain_annealer.ChainState):
     return best, X, modes
 
 
-def _geometric_violation(rollout, names, max_joint_step: float) -> str:
-    """The first violated geometric constraint of a float64 rollout, or ""."""
+def _fingertip_turn_violation(rollout, names, X, modes, tip_radius) -> str:
+    """The first step whose fingertip turn the joints do not realise, or ""; steps are
+    named by the state they reach (like every other check).
+
+    The IK meets the fingertip's orientation only modulo 2 pi, so a step that asks for a
+    turn beyond pi can be met by joints that go the short way round, each by less than
+    ``max_joint_step``: the joint-step check passes while the arm does not perform the
+    roll (``reconfig verify`` then finds the rolling kinematics off by a fingertip
+    circumference). Two checks close that gap (``planar_rollout.fingertip_turn_residuals``
+    is the energy's form of both):
+
+    - the fingertip's world turn fixed by the contact state (unwrapped) against the arm's
+      FK turn ``sum(dq)``: they must agree to a whole number of turns, which must be 0;
+    - a rolling contact's travel on the fingertip disc, ``|ds_o| / r_f``, must stay within
+      half a turn (pi rad) per step: sampled states show that angle only modulo 2 pi.
+    """
+    contact_turn = np.diff(np.asarray(rollout.tip_poses)[..., 2], axis=0)  # (K, n)
+    joint_turn = np.diff(np.sum(np.asarray(rollout.q), axis=-1), axis=0)
+    lost = 2.0 * math.pi * np.abs(np.round((contact_turn - joint_turn) / (2.0 * math.pi)))
+    bad = np.argwhere(~(lost <= JOINT_LIMIT_TOLERANCE))
+    if bad.size:
+        k, i = bad[0]
+        return (
+            f"step {k + 1}: agent {names[i]!r} turns its fingertip by {joint_turn[k, i]:.3f} "
+            f"rad with its joints where its contact turns it by {contact_turn[k, i]:.3f} rad "
+            f"(the IK met the orientation modulo 2 pi: {lost[k, i]:.2e} rad lost in the step "
+            f"from {k})"
+        )
+    rolled = np.where(np.asarray(modes) == planar_contact.ROLL, np.abs(X), 0.0).T
+    rolled = rolled / np.asarray(tip_radius)[None]  # (K, n) rad of the fingertip disc
+    bad = np.argwhere(~(rolled <= math.pi))
+    if bad.size:
+        k, i = bad[0]
+        return (
+            f"step {k + 1}: agent {names[i]!r} rolls {abs(X[i, k]):.2e} m in the step from "
+            f"{k}, {rolled[k, i]:.2f} rad of its fingertip: more than half a turn (pi rad), "
+            "which sampled states cannot tell from a shorter roll the other way"
+        )
+    return ""
+
+
+def _geometric_violation(rollout, names, max_joint_step: float, X, modes, tip_radius) -> str:
+    """The first violated geometric constraint of a float64 rollout of the candidate
+    ``X`` (n, K) m, ``modes`` (n, K), with fingertip radii ``tip_radius`` (n,) m, or ""."""
     jumps = np.max(np.abs(np.diff(np.asarray(rollout.q), axis=0)), axis=2) - max_joint_step
     jumps = np.concatenate([np.zeros_like(jumps[:1]), jumps])  # indexed by the step reached
     checks = [
@@ -841,6 +890,9 @@ def _geometric_violation(rollout, names, max_joint_step: float) -> str:
         if bad.size:
             k, i = bad[0]
             return f"step {k}: agent {names[i]!r} " + message.format(v=values[k, i])
+    turn = _fingertip_turn_violation(rollout, names, X, modes, tip_radius)
+    if turn:
+        return turn
     pairs = np.argwhere(~(-np.asarray(rollout.agent_clearance) <= PENETRATION_TOLERANCE))
     if pairs.size:
         k, i, j = pairs[0]

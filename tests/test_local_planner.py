@@ -247,16 +247,25 @@ def test_a_nan_residual_in_the_judgement_is_a_violation():
         agent_clearance=np.where(np.eye(n, dtype=bool), np.inf, 1.0)[None].repeat(K + 1, 0),
         object_obstacle_clearance=np.ones(K + 1),
     )
+    clean.tip_poses = np.zeros((K + 1, n, 3))
     names = ["a", "b", "c"]
-    assert local_planner._geometric_violation(clean, names, 0.5) == ""
+    X, modes, radii = np.zeros((n, K)), np.full((n, K), planar_contact.ROLL), np.full(n, 0.01)
+
+    def violation(rollout):
+        return local_planner._geometric_violation(rollout, names, 0.5, X, modes, radii)
+
+    assert violation(clean) == ""
     for field, index in [
         ("reach_error", (2, 1)),
         ("q", (3, 0, 1)),
         ("object_clearance", (1, 2)),
         ("agent_clearance", (2, 0, 1)),
         ("object_obstacle_clearance", (4,)),
+        ("tip_poses", (3, 2, 2)),
     ]:
         values = getattr(clean, field).copy()
         values[index] = np.nan
         broken = SimpleNamespace(**{**clean.__dict__, field: values})
-        assert local_planner._geometric_violation(broken, names, 0.5), field
+        assert violation(broken), field
+    X[1, 2] = np.nan
+    assert violation(clean)
