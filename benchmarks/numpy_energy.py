@@ -606,12 +606,22 @@ def energy_terms(
         ds = np.where(mode != FIXED, X[:, :, k], 0.0)
         u_new = advance(shape, u, ds, substeps)
         turned = wrap(normal_angle(shape, u_new) - normal_angle(shape, u))
+        phi_previous = phi
         phi = phi + np.where(mode == ROLL, rolling_turn(ds, problem.tip_radius, turned), 0.0)
         u = u_new
         tx, ty, tphi = tip_targets(problem, T, u, phi)
         q_previous = q
         q = inverse_kinematics_3r(problem.base, problem.links, tx, ty, tphi, q)
         jumps = np.max(_relu(np.abs(q - q_previous) - weights.joint_step), axis=-1)
+        # Fingertip turns the joints do not realise: whole turns lost by the IK (contact
+        # state's world turn against FK's sum(dq)), and rolls beyond half a fingertip turn.
+        contact_turn = (T[2] - problem.poses[k, 2]) + (phi - phi_previous)
+        joint_turn = np.sum(q, axis=-1) - np.sum(q_previous, axis=-1)
+        jumps = jumps + 2.0 * math.pi * np.abs(
+            np.rint((contact_turn - joint_turn) / (2.0 * math.pi))
+        )
+        rolled = np.where(mode == ROLL, np.abs(ds), 0.0) / problem.tip_radius
+        jumps = jumps + _relu(rolled - math.pi)
         terms, lam, W = state_terms(
             problem,
             weights,

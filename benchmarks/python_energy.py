@@ -564,15 +564,22 @@ def energy_terms(
             mode = modes[i][k]
             ds = X[i][k] if mode != FIXED else 0.0
             u_new = advance(shape, u[i], ds, substeps)
+            phi_previous = phi[i]
             if mode == ROLL:
                 turned = wrap(normal_angle(shape, u_new) - normal_angle(shape, u[i]))
                 phi[i] = phi[i] + (ds / problem.tip_radius[i] + turned)
+                # A roll beyond half a fingertip turn per step.
+                jumps += relu(abs(ds) / problem.tip_radius[i] - math.pi)
             u[i] = u_new
             tx, ty, tphi = tip_target(problem, T, i, u[i], phi[i])
             q_new = inverse_kinematics_3r(problem.base[i], problem.links[i], tx, ty, tphi, q[i])
             jumps += max(
                 relu(abs(a - b) - weights.joint_step) for a, b in zip(q_new, q[i], strict=True)
             )
+            # Whole fingertip turns the IK lost: the contact's world turn against sum(dq).
+            contact_turn = (T[2] - problem.poses[k][2]) + (phi[i] - phi_previous)
+            joint_turn = sum(q_new) - sum(q[i])
+            jumps += 2.0 * math.pi * abs(round((contact_turn - joint_turn) / (2.0 * math.pi)))
             q[i] = q_new
             tips.append((tx, ty))
         mode_out, slip_out = column(k + 1)
