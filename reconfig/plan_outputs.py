@@ -1,7 +1,9 @@
 """What ``reconfig plan`` leaves in its output folder, each file written atomically.
 
-- ``scene.toml``: a byte copy of the scene (the plan's ``scene_file``), so the folder
-  is self-contained for ``reconfig verify`` and ``reconfig animate``;
+- ``scene.toml``: a byte copy of the scene (the plan's ``scene_file``), with the mesh
+  files it names at the same relative paths, so the folder is self-contained for
+  ``reconfig verify`` and ``reconfig animate`` (a scene whose meshes lie outside its
+  folder is named where it is instead);
 - ``traces.npz``: every local-planner attempt's energy traces and temperatures;
 - ``convergence.png``, ``path.png``, ``forces.png``: the figures;
 - ``timings.json``: wall times (kept out of ``plan.json``, so the same seed gives the
@@ -35,12 +37,21 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
     folder.mkdir(exist_ok=True)
     written = []
     copy = folder / SCENE_COPY
-    if scene.source is not None and Path(scene.source).resolve() != copy.resolve():
+    document = dict(result.document)
+    document["scene_file"] = SCENE_COPY
+    files = _scene_files(scene)
+    if files is None:  # a mesh outside the scene's folder: refer to the scene where it is
+        document["scene_file"] = str(Path(scene.source).resolve())
+    elif scene.source is not None and Path(scene.source).resolve() != copy.resolve():
         with atomic_path(copy) as temporary:
             shutil.copyfile(scene.source, temporary)
         written.append(copy)
-    document = dict(result.document)
-    document["scene_file"] = SCENE_COPY
+        for source, relative in files:
+            target = folder / relative
+            target.parent.mkdir(parents=True, exist_ok=True)
+            with atomic_path(target) as temporary:
+                shutil.copyfile(source, temporary)
+            written.append(target)
     written.append(_write_traces(folder / "traces.npz", result))
     labels = [_label(i, a) for i, a in enumerate(result.attempts)]
     attempts = [
@@ -50,7 +61,7 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
     title = f"{scene.name}: energy of every local-planner attempt ({result.status})"
     written.append(save_plan_convergence_figure(folder / "convergence.png", attempts, title))
     if scene.dimension == 3:
-        from reconfig.figures.spatial_view import save_spatial_plan_figure
+        from reconfig.figures.spatial_plan_path import save_spatial_plan_figure
 
         written.append(save_spatial_plan_figure(folder / "path.png", scene, document))
     else:
@@ -62,6 +73,22 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
     write_plan(folder / "plan.json", document)
     written.append(folder / "plan.json")
     return written
+
+
+def _scene_files(scene: sc.Scene) -> list[tuple[Path, Path]] | None:
+    """The files a scene refers to (mesh obstacles) as ``(source, path relative to the
+    scene)``, to copy beside the scene's copy; None when one lies outside the scene's
+    folder (an absolute path or one through ``..``), so that a copy cannot hold it."""
+    files = []
+    for obstacle in getattr(scene.environment, "obstacles", ()):
+        relative = getattr(obstacle, "path", None)
+        if not isinstance(relative, str):
+            continue
+        relative = Path(relative)
+        if relative.is_absolute() or ".." in relative.parts:
+            return None
+        files.append((obstacle.resolved, relative))
+    return files
 
 
 def _label(index: int, attempt) -> str:

@@ -29,6 +29,7 @@ from kernels import annealer, spatial_arm, spatial_contact, spatial_energy, spat
 from kernels.planar_contact import FIXED, SLIDE
 from reconfig import scene as sc
 from reconfig import spatial_geometry as sg
+from reconfig.local_planner import _EXECUTABLES
 from reconfig.settings import AnnealerSettings
 from reconfig.spatial_forces import refine_spatial_segment
 from reconfig.spatial_placement import initial_state
@@ -126,11 +127,17 @@ def _step_distances(segment, q, contacts):
     return distances, band
 
 
-_BLOCK = jax.jit(_block)
-_STEP_DISTANCES = jax.jit(_step_distances)
-_START = jax.jit(_start)
-_CALIBRATE = jax.jit(_calibrate)
-_EVALUATE = jax.jit(_evaluate)
+def _compiled(function, timings):
+    """``function`` compiled ahead of time for its arguments' shapes (kept for the
+    process: ``reconfig.local_planner``'s cache); its compile seconds add to
+    ``timings["compile_s"]``."""
+
+    def call(*args):
+        run, seconds = _EXECUTABLES.get(function.__name__, function, None, *args)
+        timings["compile_s"] = timings.get("compile_s", 0.0) + seconds
+        return run(*args)
+
+    return call
 
 
 class SpatialLocalPlanner:
@@ -151,7 +158,8 @@ class SpatialLocalPlanner:
         t_total = time.perf_counter()
         s = self.settings
         K, n, C, B = s.steps_per_segment, self.n, s.chains, s.block_iterations
-        timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0}
+        timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0, "compile_s": 0.0}
+        self._timings = timings
         poses = sg.segment_poses(state.pose, target, K)
         segment = sg.segment(self.scene, poses)
         contacts = jax.tree_util.tree_map(jnp.asarray, state.contacts)
@@ -163,7 +171,7 @@ class SpatialLocalPlanner:
         X0[1:] = rng.normal(0.0, START_SCALE * scale, X0[1:].shape)
         lam0 = jnp.zeros((C, K + 1, 4 * n))
         t0 = time.perf_counter()
-        chains = _START(
+        chains = _compiled(_start, timings)(
             segment, contacts, q, self.weights, jnp.asarray(X0), jnp.asarray(modes0), lam0
         )
         blocks = max(1, math.ceil(s.iterations / B))
@@ -179,7 +187,11 @@ class SpatialLocalPlanner:
                 T0 = s.initial_temperature
             else:
                 first = jax.tree_util.tree_map(lambda x: x[0], chains)
-                T0 = float(_CALIBRATE(segment, contacts, q, self.weights, first, key, scale, flip))
+                T0 = float(
+                    _compiled(_calibrate, timings)(
+                        segment, contacts, q, self.weights, first, key, scale, flip
+                    )
+                )
             fraction = np.arange(blocks * B) / max(blocks * B - 1, 1)
             temperatures = T0 * s.final_temperature_ratio**fraction
             scales = scale * np.maximum(s.final_temperature_ratio**fraction, 0.05) ** 0.5
@@ -188,7 +200,7 @@ class SpatialLocalPlanner:
             for b in range(blocks):
                 window = slice(b * B, (b + 1) * B)
                 keys = jax.random.split(jax.random.fold_in(key, b), C)
-                chains, trace = _BLOCK(
+                chains, trace = _compiled(_block, timings)(
                     segment,
                     contacts,
                     q,
@@ -229,7 +241,9 @@ class SpatialLocalPlanner:
             k_x, k_m = jax.random.split(draws[it])
             X = scale * jax.random.normal(k_x, (C, *shape))
             m = jax.random.randint(k_m, (C, *shape[:2]), 0, 3, jnp.int32)
-            drawn = _START(segment, contacts, q, self.weights, X, m, chains.lam)
+            drawn = _compiled(_start, self._timings)(
+                segment, contacts, q, self.weights, X, m, chains.lam
+            )
             e = jnp.where(jnp.isfinite(drawn.energy), drawn.energy, jnp.inf)
             better = e < best_e
             best_e = jnp.where(better, e, best_e)
@@ -244,7 +258,7 @@ class SpatialLocalPlanner:
         K = X.shape[1]
         lam = jnp.zeros((K + 1, 4 * self.n))
         for _ in range(3):  # converge the NNLS from its own warm start
-            terms, rollout = _EVALUATE(
+            terms, rollout = _compiled(_evaluate, timings)(
                 segment, contacts, q, self.weights, jnp.asarray(X), jnp.asarray(modes), lam
             )
             lam = terms.lam
@@ -296,7 +310,10 @@ class SpatialLocalPlanner:
         steps = miss.shape[0]
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
         distances, band = (
-            np.asarray(x) for x in _STEP_DISTANCES(segment, jnp.asarray(rollout.q), contacts)
+            np.asarray(x)
+            for x in _compiled(_step_distances, self._timings)(
+                segment, jnp.asarray(rollout.q), contacts
+            )
         )
         for k in range(steps):
             for i, name in enumerate(names):

@@ -144,6 +144,7 @@ def plan_spatial_scene(scene: sc.Scene, progress: Progress | None = None) -> Pla
         t0 = time.perf_counter()
         result = SpatialLocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
         timings["local_s"] += time.perf_counter() - t0
+        timings["compile_s"] += result.timings.get("compile_s", 0.0)
         attempts.append(SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state))
         progress.segment_done(result)
         if result.admissible:

@@ -247,6 +247,10 @@ def verify_plan(
     problems = plan_problems(plan)
     if problems:
         raise PlanError(problems, plan_path or None)
+    if plan["dimension"] == 3 and scene.dimension == 3:
+        from reconfig.spatial_verify import verify_spatial_plan
+
+        return verify_spatial_plan(plan, scene, plan_path, scene_path)
     if scene_path is None:
         scene_path = scene.source or ""
     steps = plan["steps"]
