@@ -102,20 +102,20 @@ def _block(segment, contacts, q, weights, chains, keys, temperatures, scales, fl
     return jax.vmap(one)(chains, keys)
 
 
-def _start(segment, contacts, q, weights, X, modes, lam):
-    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
-    return jax.vmap(lambda x, m, l: annealer.start_chain(energy, x, m, l))(X, modes, lam)
+def _evaluate_batch(segment, contacts, q, weights, X, modes, lam):
+    """Energy terms and rollouts of a batch of candidates ``X`` (C, n, K, 2). The one
+    executable behind the chains' start, the temperature calibration, random selection
+    and the judgement (a batch of copies of the best): one compilation, not four."""
+
+    def one(x, m, l):
+        return spatial_energy.candidate_energy(segment, contacts, q, x, m, l, weights)
+
+    return jax.vmap(one)(X, modes, lam)
 
 
-def _calibrate(segment, contacts, q, weights, chain, key, scale, flip):
-    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
-    return annealer.initial_temperature(
-        energy, chain, key, scale, flip, acceptance=INITIAL_ACCEPTANCE
-    )
-
-
-def _evaluate(segment, contacts, q, weights, X, modes, lam):
-    return spatial_energy.candidate_energy(segment, contacts, q, X, modes, lam, weights)
+def _propose_batch(keys, X, modes, scale, flip):
+    """A proposal from one candidate per key (``kernels.annealer.propose``)."""
+    return jax.vmap(lambda k: annealer.propose(k, X, modes, scale, flip, 2))(keys)
 
 
 def _step_distances(segment, q, contacts):
@@ -171,27 +171,28 @@ class SpatialLocalPlanner:
         X0[1:] = rng.normal(0.0, START_SCALE * scale, X0[1:].shape)
         lam0 = jnp.zeros((C, K + 1, 4 * n))
         t0 = time.perf_counter()
-        chains = _compiled(_start, timings)(
+        evaluate = _compiled(_evaluate_batch, timings)
+        terms, _ = evaluate(
             segment, contacts, q, self.weights, jnp.asarray(X0), jnp.asarray(modes0), lam0
         )
+        e = terms.energy
+        X0, modes0 = jnp.asarray(X0), jnp.asarray(modes0)
+        chains = annealer.Chain(X0, modes0, e, terms.lam, X0, modes0, e, jnp.zeros(C, jnp.int32))
         blocks = max(1, math.ceil(s.iterations / B))
         key = jax.random.PRNGKey(s.seed)
         flip = jnp.float64(s.mode_flip_probability)
         temperatures = np.zeros(blocks * B)
         if s.method == "random":
-            chains, trace_list = self._random(segment, contacts, q, chains, key, blocks * B, scale)
+            chains, trace_list = self._random(
+                evaluate, segment, contacts, q, chains, key, blocks * B, scale
+            )
         else:
             if s.method == "greedy":
                 T0 = 0.0
             elif s.initial_temperature > 0:
                 T0 = s.initial_temperature
             else:
-                first = jax.tree_util.tree_map(lambda x: x[0], chains)
-                T0 = float(
-                    _compiled(_calibrate, timings)(
-                        segment, contacts, q, self.weights, first, key, scale, flip
-                    )
-                )
+                T0 = self._initial_temperature(evaluate, segment, contacts, q, chains, key, flip)
             fraction = np.arange(blocks * B) / max(blocks * B - 1, 1)
             temperatures = T0 * s.final_temperature_ratio**fraction
             scales = scale * np.maximum(s.final_temperature_ratio**fraction, 0.05) ** 0.5
@@ -229,7 +230,23 @@ class SpatialLocalPlanner:
         judged = self._judged(state, segment, contacts, q, X, modes, traces, timings, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
-    def _random(self, segment, contacts, q, chains, key, iterations, scale):
+    def _initial_temperature(self, evaluate, segment, contacts, q, chains, key, flip) -> float:
+        """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of the uphill moves proposed from
+        the first chain's start: ``-mean(uphill dE) / ln(acceptance)``."""
+        C = chains.X.shape[0]
+        keys = jax.random.split(jax.random.fold_in(key, 7919), C)
+        scale = jnp.float64(self.settings.proposal_scale)
+        X, modes = _compiled(_propose_batch, self._timings)(
+            keys, chains.X[0], chains.modes[0], scale, flip
+        )
+        lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
+        terms, _ = evaluate(segment, contacts, q, self.weights, X, modes, lam)
+        d = np.asarray(terms.energy) - float(chains.energy[0])
+        uphill = d[np.isfinite(d) & (d > 0)]
+        mean = float(uphill.mean()) if uphill.size else 1e-12
+        return max(mean, 1e-12) / -math.log(INITIAL_ACCEPTANCE)
+
+    def _random(self, evaluate, segment, contacts, q, chains, key, iterations, scale):
         """Random selection: every chain draws ``iterations`` independent candidates
         (X Gaussian of standard deviation ``scale``, modes uniform), keeping its best."""
         C = chains.X.shape[0]
@@ -241,9 +258,7 @@ class SpatialLocalPlanner:
             k_x, k_m = jax.random.split(draws[it])
             X = scale * jax.random.normal(k_x, (C, *shape))
             m = jax.random.randint(k_m, (C, *shape[:2]), 0, 3, jnp.int32)
-            drawn = _compiled(_start, self._timings)(
-                segment, contacts, q, self.weights, X, m, chains.lam
-            )
+            drawn, _ = evaluate(segment, contacts, q, self.weights, X, m, chains.lam)
             e = jnp.where(jnp.isfinite(drawn.energy), drawn.energy, jnp.inf)
             better = e < best_e
             best_e = jnp.where(better, e, best_e)
@@ -255,14 +270,18 @@ class SpatialLocalPlanner:
 
     def _judged(self, state, segment, contacts, q, X, modes, traces, timings, t_total):
         t0 = time.perf_counter()
-        K = X.shape[1]
-        lam = jnp.zeros((K + 1, 4 * self.n))
+        K, C = X.shape[1], self.settings.chains
+        # The batch executable of the chains, on C copies of the best candidate.
+        X_b = jnp.broadcast_to(jnp.asarray(X), (C, *X.shape))
+        modes_b = jnp.broadcast_to(jnp.asarray(modes), (C, *modes.shape))
+        lam = jnp.zeros((C, K + 1, 4 * self.n))
         for _ in range(3):  # converge the NNLS from its own warm start
-            terms, rollout = _compiled(_evaluate, timings)(
-                segment, contacts, q, self.weights, jnp.asarray(X), jnp.asarray(modes), lam
+            terms, rollout = _compiled(_evaluate_batch, timings)(
+                segment, contacts, q, self.weights, X_b, modes_b, lam
             )
             lam = terms.lam
-        rollout = jax.tree_util.tree_map(np.asarray, rollout)
+        terms = jax.tree_util.tree_map(lambda x: x[0], terms)
+        rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
         reason = self._geometric_violation(segment, rollout, X, modes)
         timings["judge_s"] = time.perf_counter() - t0
         forces = None
