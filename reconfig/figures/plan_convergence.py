@@ -47,6 +47,18 @@ def draw_plan_convergence(ax, attempts, title: str = "") -> None:
     ax.plot([], [], color="tab:blue", linewidth=1.8, label="best energy, accepted segment")
     ax.plot([], [], color="tab:red", linewidth=1.8, label="best energy, failed attempt")
     ax.fill_between([], [], [], color="0.5", alpha=0.2, label="chains: 10-90 percentile, median")
+    if not attempts:  # the global planner failed: nothing was annealed
+        ax.set_xlim(0.0, 1.0)
+        ax.set_ylim(0.1, 1.0)
+        ax.text(
+            0.5,
+            0.5,
+            "no local-planner attempt (see the plan's message)",
+            transform=ax.transAxes,
+            ha="center",
+            va="center",
+            color="0.3",
+        )
     ax.set_yscale("log")
     ax.set_xlabel("iteration (attempts one after another)")
     ax.set_ylabel("energy")

@@ -138,7 +138,8 @@ def plan_arrays(scene: sc.Scene, plan: Mapping) -> PlanArrays:
             normals[k, i] = contact["normal"]
             forces[k, i] = contact["force"]
             modes[k, i] = contact["mode"]
-    subgoals = np.asarray(plan.get("subgoals") or np.empty((0, 3)), float).reshape(-1, 3)
+    width = poses.shape[1]
+    subgoals = np.asarray(plan.get("subgoals") or np.empty((0, width)), float).reshape(-1, width)
     return PlanArrays(poses, tuple(q), points, normals, forces, modes, subgoals)
 
 
