@@ -18,7 +18,7 @@ if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "")
 
 import jax  # noqa: E402
 
-from benchmarks import astar, kernel, plan, qp, scaling, sweep_throughput  # noqa: E402
+from benchmarks import astar, kernel, plan, qp, scaling, spatial, sweep_throughput  # noqa: E402
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -65,6 +65,7 @@ GROUPS = {
     "plan": lambda: plan.measure(),
     "scaling": lambda: scaling.measure(),
     "sweep": lambda: sweep_throughput.measure(),
+    "spatial": lambda: spatial.measure(),
 }
 """What ``--only`` can measure alone."""
 

@@ -31,9 +31,12 @@ def _one(scene_name: str, repeats: int) -> dict:
     t0 = time.perf_counter()
     from reconfig.pipeline import plan_scene
     from reconfig.scene import load_scene
+    from reconfig.spatial_pipeline import plan_spatial_scene
 
     import_s = time.perf_counter() - t0
     scene = load_scene(EXAMPLES / f"{scene_name}.toml")
+    if scene.dimension == 3:
+        plan_scene = plan_spatial_scene  # noqa: F811  (the same pipeline, in space)
     times, statuses, compile_s = [], [], 0.0
     for _ in range(repeats + 1):
         t0 = time.perf_counter()

@@ -47,6 +47,17 @@ class SpatialGraspReport:
         return not self.problems
 
 
+@jax.jit
+def _start_terms(segment, contacts, q, T):
+    """Body distances, grasp matrix, contact frames and world contact points at ``T``."""
+    distances = spatial_energy.body_distances(segment, T, q)
+    G, frames = spatial_energy.step_grasp(segment, contacts, T)
+    points = jax.vmap(lambda c: spatial_rollout.contact_in_world(segment.surface, c, T)[0])(
+        contacts
+    )
+    return distances, G, frames, points
+
+
 def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
     """Place the arms and check the start (see the module docstring)."""
     problems: list[str] = []
@@ -74,18 +85,15 @@ def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
         )
     T = jnp.asarray(scene.object.start, jnp.float64)
     segment = sg.segment(scene, np.asarray(T)[None])
-    distances = np.asarray(spatial_energy.body_distances(segment, T, jnp.asarray(q)))
+    distances, G, frames, points = (
+        np.asarray(x) for x in _start_terms(segment, contacts, jnp.asarray(q), T)
+    )
     body_clearance = float(distances.min())
     if body_clearance < clearance:
         problems.append(
             f"agents: at the start two bodies (arms, fingertips, object, obstacles) are "
             f"{body_clearance:.4g} m apart; allowed: at least planner.clearance = {clearance:g} m"
         )
-    G, frames = spatial_energy.step_grasp(segment, contacts, T)
-    G, frames = np.asarray(G), np.asarray(frames)
-    points = np.asarray(
-        jax.vmap(lambda c: spatial_rollout.contact_in_world(segment.surface, c, T)[0])(contacts)
-    )
     n = len(scene.agents)
     mu = np.array([a.friction for a in scene.agents])
     w_ext = sg.external_wrenches(scene, np.asarray(T)[None])[0]

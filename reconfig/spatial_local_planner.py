@@ -147,6 +147,7 @@ class SpatialLocalPlanner:
         self.scene = scene
         self.settings = settings if settings is not None else scene.annealer
         self.n = len(scene.agents)
+        self._timings = {"compile_s": 0.0}  # replaced per plan() call
         self.weights = spatial_energy.default_weights(
             joint_step=scene.planner.max_joint_step,
             min_normal_force=scene.forces.min_normal_force,
@@ -364,37 +365,55 @@ class SpatialLocalPlanner:
 
     def refine(self, segment, rollout, X_at, modes_at):
         """Exact-cone forces at every step of a rolled-out segment (host QPs); ``X_at``
-        (n, S, 2) and ``modes_at`` (n, S) are the motions from each of the S steps."""
-        S = modes_at.shape[1]
+        (n, S, 2) and ``modes_at`` (n, S) are the motions from each of the S steps. With
+        ``forces.torque_limits``, agents' ``max_torque`` bound ``|J^T f|``."""
         modes_at = np.asarray(modes_at).T
         X_at = np.swapaxes(np.asarray(X_at), 0, 1)
-        Gs, slips = [], []
-        for k in range(S):
-            contacts_k = jax.tree_util.tree_map(lambda x, k=k: jnp.asarray(x[k]), rollout.contacts)
-            G, _ = spatial_energy.step_grasp(segment, contacts_k, segment.poses[k])
-            Gs.append(np.asarray(G))
-            slips.append(
-                np.asarray(
-                    spatial_energy.step_slips(
-                        contacts_k, jnp.asarray(X_at[k]), jnp.asarray(modes_at[k])
-                    )
-                )
+        contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
+        G, slips, torque_maps = (
+            np.asarray(x)
+            for x in _compiled(_grasp_terms, self._timings)(
+                segment, contacts, jnp.asarray(rollout.q), jnp.asarray(X_at),
+                jnp.asarray(modes_at),
             )
+        )  # fmt: skip
         f = self.scene.forces
+        limits = [a.max_torque for a in self.scene.agents]
+        max_torque = None
+        if f.torque_limits and any(m is not None for m in limits):
+            L = torque_maps.shape[2]
+            max_torque = np.array([m if m is not None else [np.inf] * L for m in limits])
         return refine_spatial_segment(
-            np.stack(Gs),
+            G,
             np.asarray(segment.w_ext),
             np.asarray(segment.mu),
             modes_at,
-            np.stack(slips),
+            slips,
             f.min_normal_force,
             f.max_normal_force,
             backend=f.solver,
+            torque_maps=torque_maps if max_torque is not None else None,
+            max_torque=max_torque,
         )
 
 
+def _grasp_terms(segment, contacts, q, X_at, modes_at):
+    """Per step (S): the grasp matrix (6, 3n), the sliding contacts' unit slips (n, 2) and
+    the joint-torque maps (n, L, 3) of contact-frame forces, ``tau = J_lin^T C_o f``."""
+
+    def one(contacts_k, T, q_k, X_k, modes_k):
+        G, frames = spatial_energy.step_grasp(segment, contacts_k, T)
+        slips = spatial_energy.step_slips(contacts_k, X_k, modes_k)
+        maps = joint_torque_maps(segment.arms, q_k) @ frames
+        return G, slips, maps
+
+    return jax.vmap(one)(contacts, segment.poses, q, X_at, modes_at)
+
+
 def joint_torque_maps(arms, q):
-    """Per agent (n, L, 3): joint torques per unit world force at the fingertip."""
+    """Per agent (n, L, 3): joint torques (N m) per unit world force (N) applied at the
+    fingertip centre, ``J_lin^T`` (the contact point's offset by the tip radius, along
+    the force's line for a normal force, is neglected)."""
     return jax.vmap(lambda arm, qi: spatial_arm.jacobian(arm, qi)[:3].T)(arms, q)
 
 

@@ -120,17 +120,23 @@ def test_judgement_names_the_lost_turn():
     assert "modulo 2 pi" in reason and "6.28e+00 rad lost" in reason
 
 
+_CHAIN_ENERGY = jax.jit(chain_energy.chain_energy, static_argnums=(5, 6, 7))
+_CHAIN_ENERGY_DEFAULTS = jax.jit(chain_energy.chain_energy)
+
+
 def test_both_energies_penalise_the_long_roll_alike():
     scene, segment, model, contacts, q0 = setup()
     X, modes = long_roll()
     n = len(scene.agents)
     weights = planar_energy.default_weights(jnp.float64)
-    readable = planar_energy.candidate_energy(
-        segment, model, weights, contacts, q0, jnp.asarray(X), jnp.asarray(modes),
-        jnp.zeros(2 * n), force_iterations=10,
-    )  # fmt: skip
+    # Jitted: op-by-op evaluation of these kernels takes a minute.
+    readable = jax.jit(
+        lambda X, m, lam: planar_energy.candidate_energy(
+            segment, model, weights, contacts, q0, X, m, lam, force_iterations=10
+        )
+    )(jnp.asarray(X), jnp.asarray(modes), jnp.zeros(2 * n))
     problem = chain_energy.chain_problem(segment, model, contacts, q0, K)
-    fast = chain_energy.chain_energy(
+    fast = _CHAIN_ENERGY(
         problem,
         weights,
         jnp.asarray(X.T[:, :, None]),
@@ -151,7 +157,7 @@ def test_both_energies_penalise_the_long_roll_alike():
     assert float(readable.energy) > float(weights.hard) * (2.0 * math.pi)
     # The annealer's float32 kernel counts the same whole turn.
     problem32 = geometry.cast_floats(problem, jnp.float32)
-    fast32 = chain_energy.chain_energy(
+    fast32 = _CHAIN_ENERGY_DEFAULTS(
         problem32,
         geometry.cast_floats(weights, jnp.float32),
         jnp.asarray(X.T[:, :, None], jnp.float32),
@@ -211,7 +217,7 @@ def test_ordinary_and_wide_candidates_agree_in_both_energies():
         modes = rng.integers(0, 3, (16, n, 6))
         lam = rng.uniform(0.0, 2.0, (16, 7, 2 * n))
         ref = readable(jnp.asarray(X), jnp.asarray(modes), jnp.asarray(lam))
-        fast = chain_energy.chain_energy(
+        fast = _CHAIN_ENERGY(
             problem,
             weights,
             jnp.asarray(X.transpose(2, 1, 0)),

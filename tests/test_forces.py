@@ -7,7 +7,7 @@ jax.config.update("jax_enable_x64", True)
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 import qpsolvers  # noqa: E402
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from scipy.spatial import ConvexHull, QhullError  # noqa: E402
 
@@ -70,6 +70,11 @@ def reference_qp(G, w_ext, mu, modes, slip):
     st.floats(-0.1, 0.1),
 )
 def test_force_qp_matches_second_solver_and_its_own_post_check(angles, mu, modes, fx, fy, tau):
+    # Two fingertips at one point cannot happen (they would collide); there the reference
+    # QP's degenerate constraint rows (two sliding contacts with the same normal) make
+    # its solver return forces that break its own sliding law, so no oracle exists.
+    gaps = np.abs(np.angle(np.exp(1j * (np.subtract.outer(angles, angles)))))
+    assume(np.all(gaps[np.triu_indices(len(angles), 1)] > 1e-3))
     n = len(angles)
     G, _ = disc_grasp(angles)
     w_ext = np.array([fx, fy, tau])

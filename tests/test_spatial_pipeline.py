@@ -38,7 +38,8 @@ def short_scene(tmp_path_factory) -> Path:
     text = SPHERE.read_text()
     goal = next(line for line in text.splitlines() if line.startswith("goal = "))
     text = text.replace(goal, SHORT_GOAL).replace("chains = 32", "chains = 8")
-    text = text.replace("iterations = 200", "iterations = 50")
+    text = text.replace("iterations = 200", "iterations = 40")
+    text = text.replace("block_iterations = 50", "block_iterations = 20")
     path = folder / "short.toml"
     path.write_text(text.replace('name = "spatial-sphere"', 'name = "short"'))
     return path

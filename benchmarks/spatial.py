@@ -1,0 +1,92 @@
+"""The spatial kernel's throughput and the spatial examples' whole plans.
+
+- ``spatial.kernel.<C>.step_evals_per_s``: contact-step evaluations per second of the
+  spatial annealing block (``reconfig.spatial_local_planner._block``: ``BLOCK``
+  Metropolis iterations of ``C`` chains, each a rollout of ``K`` steps of three arms:
+  Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
+  on the sphere example's first segment. Compile time (ahead of time) is reported apart
+  as ``spatial.kernel.<C>.compile_s``; the rate is ``C * BLOCK * K`` over the median of
+  warm calls.
+- ``plan.<scene>.wall_s`` and ``warm_s`` of the spatial examples, as ``benchmarks.plan``
+  measures the planar ones (a fresh process without a disk cache, then a second plan in
+  the same process).
+
+``python -m benchmarks.spatial`` prints the rows.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
+SCENES = ("spatial-sphere", "spatial-ellipsoid", "spatial-cylinder")
+CHAINS = (32, 128, 512)
+BLOCK = 20
+STEPS = 8
+
+
+def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
+    import jax
+    import jax.numpy as jnp
+
+    from kernels import annealer
+    from kernels.planar_contact import FIXED
+    from reconfig import spatial_geometry as sg
+    from reconfig.local_planner import _EXECUTABLES
+    from reconfig.scene import load_scene
+    from reconfig.spatial_local_planner import SpatialLocalPlanner, SpatialState, _block
+
+    scene = load_scene(EXAMPLES / "spatial-sphere.toml")
+    state = SpatialState.initial(scene)
+    planner = SpatialLocalPlanner(scene)
+    target = np.asarray(scene.object.start, float)
+    target[0] += 0.02
+    segment = sg.segment(scene, sg.segment_poses(state.pose, target, STEPS))
+    contacts = jax.tree_util.tree_map(jnp.asarray, state.contacts)
+    q = jnp.asarray(state.q)
+    n = len(scene.agents)
+    rows = []
+    for C in chain_counts:
+        rng = np.random.default_rng(0)
+        X = jnp.asarray(rng.normal(0.0, 1e-3, (C, n, STEPS, 2)))
+        modes = jnp.full((C, n, STEPS), FIXED, jnp.int32)
+        energy = jnp.ones(C)
+        lam = jnp.zeros((C, STEPS + 1, 4 * n))
+        chains = annealer.Chain(X, modes, energy, lam, X, modes, energy, jnp.zeros(C, jnp.int32))
+        keys = jax.random.split(jax.random.PRNGKey(0), C)
+        temperatures = jnp.full(BLOCK, 1e-2)
+        scales = jnp.full(BLOCK, 1e-3)
+        args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
+        args.append(jnp.float64(0.05))
+        compiled, compile_s = _EXECUTABLES.get(f"bench{C}", _block, None, *args)
+        jax.block_until_ready(compiled(*args))
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(*args))
+            times.append(time.perf_counter() - t0)
+        seconds = float(np.median(times))
+        rate = C * BLOCK * STEPS / seconds
+        notes = f"{C} chains x {BLOCK} iterations x {STEPS} steps, 3 arms, float64"
+        rows += [
+            (f"spatial.kernel.{C}.step_evals_per_s", rate, "1/s", notes),
+            (f"spatial.kernel.{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
+        ]
+    return rows
+
+
+def measure(scenes=SCENES, repeats: int = 1) -> list[tuple]:
+    from benchmarks import plan
+
+    rows = kernel_rows()
+    rows += [r for r in plan.measure(scenes, repeats=repeats, cached=()) if r[0] != "plan.import_s"]
+    return rows
+
+
+if __name__ == "__main__":
+    for row in measure(sys.argv[1:] or SCENES):
+        print(row)
