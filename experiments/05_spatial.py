@@ -11,7 +11,7 @@ selection, on the three spatial examples (three 6-DOF arms; sphere, ellipsoid, c
    contact forces are solved twice: in the exact friction cone
    (``reconfig.spatial_forces.refine_spatial_forces``, cutting planes on ProxSuite) and
    in the inscribed 4-face pyramid ``|f_x|, |f_y| <= -mu f_z / sqrt(2)`` the annealer
-   checks (one QP, ProxSuite through qpsolvers). Reported: the steps each model can hold,
+   checks (one QP, ProxSuite's ProxQP through qpsolvers). Reported: the steps each model can hold,
    and the pyramid's total normal force over the cone's. The same again with every
    friction coefficient scaled by ``LOW_FRICTION``, where the pyramid's conservatism
    starts to reject grasps the cone holds.
@@ -93,7 +93,7 @@ def pyramid_forces(G, w_ext, mu, modes, slips, f_min, f_max):
         np.array(upper),
         sparse.csc_matrix(np.vstack(A_rows)),
         np.concatenate(b),
-        solver="proxsuite",
+        solver="proxqp",
         eps_abs=1e-9,
         eps_rel=0.0,
     )
@@ -222,7 +222,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
-    results = {}
+    # Scenes measured before (another --scenes list) are kept; these are replaced.
+    previous = out / "results.json"
+    results = json.loads(previous.read_text()) if previous.exists() else {}
     for name in args.scenes:
         scene = load_scene(EXAMPLES / f"{name}.toml")
         t0 = time.perf_counter()

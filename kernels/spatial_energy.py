@@ -28,7 +28,34 @@ from kernels import spatial_force_feasibility as sff
 from kernels import spatial_surfaces as ss
 from kernels.planar_contact import SLIDE
 
-LINK_SAMPLES = 4  # points per link capsule checked against distance fields
+SEGMENT_SEEDS = 8  # evenly spaced points that seed the search along a link's axis
+GOLDEN_STEPS = 12  # golden-section steps in the best seed's bracket (0.618^12 ~ 3e-3)
+_GOLDEN = 0.6180339887498949
+
+
+def segment_minimum(field, a: Array, b: Array) -> Array:
+    """The least value of ``field`` (a signed distance of a world point) on the segment
+    ``a``-``b``: the best of :data:`SEGMENT_SEEDS` evenly spaced points, then a
+    golden-section search in the bracket around it. Exact (to the bracket's width) for a
+    field that is unimodal along the segment (a convex obstacle or object); sampled
+    points alone miss the closest approach of a link passing an edge by millimetres."""
+    t = jnp.linspace(0.0, 1.0, SEGMENT_SEEDS, dtype=a.dtype)
+    values = jax.vmap(lambda ti: field(a + ti * (b - a)))(t)
+    i = jnp.argmin(values)
+    gap = 1.0 / (SEGMENT_SEEDS - 1)
+    lo = jnp.clip(t[i] - gap, 0.0, 1.0)
+    hi = jnp.clip(t[i] + gap, 0.0, 1.0)
+
+    def step(_, bracket):
+        lo, hi = bracket
+        x1 = hi - _GOLDEN * (hi - lo)
+        x2 = lo + _GOLDEN * (hi - lo)
+        left = field(a + x1 * (b - a)) < field(a + x2 * (b - a))
+        return jnp.where(left, lo, x1), jnp.where(left, x2, hi)
+
+    lo, hi = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi))
+    middle = field(a + 0.5 * (lo + hi) * (b - a))
+    return jnp.minimum(jnp.min(values), middle)
 
 
 class SpatialWeights(NamedTuple):
@@ -100,13 +127,6 @@ def object_clearance(obstacles: spatial_rollout.Obstacles, points: Array, T: Arr
     return jnp.min(jax.vmap(lambda p: obstacle_distance(obstacles, p))(world))
 
 
-def link_points(capsules: Array) -> Array:
-    """(L * LINK_SAMPLES, 3) points along an arm's link capsules (L, 2, 3)."""
-    t = jnp.linspace(0.0, 1.0, LINK_SAMPLES, dtype=capsules.dtype)
-    points = capsules[:, :1] + t[None, :, None] * (capsules[:, 1:] - capsules[:, :1])
-    return points.reshape(-1, 3)
-
-
 def _capsule_set_distances(a: Array, b: Array) -> Array:
     """(La, Lb) segment distances between two arms' link axes (La, 2, 3), (Lb, 2, 3)."""
 
@@ -124,16 +144,26 @@ def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
     tips = capsules[:, -1, 1]  # (n, 3) fingertip centres
     link_r = segment.arms.link_radius
     tip_r = segment.arms.tip_radius
-    points = jax.vmap(link_points)(capsules)  # (n, P, 3)
-    to_obstacles = jax.vmap(jax.vmap(lambda p: obstacle_distance(segment.obstacles, p)))(points)
-    links_obstacles = to_obstacles - link_r[:, None]
-    tips_obstacles = jax.vmap(lambda p: obstacle_distance(segment.obstacles, p))(tips) - tip_r
+
+    def to_obstacles(p):
+        return obstacle_distance(segment.obstacles, p)
 
     def to_object(p):
         return object_distance(segment.surface, segment.half_length, R_O.T @ (p - p_O))
 
-    # A link's last sample is the fingertip centre, at the tip radius from the object.
-    links_object = jax.vmap(jax.vmap(to_object))(points[:, :-1]) - link_r[:, None]
+    def along_links(field, links):
+        return jax.vmap(jax.vmap(lambda c: segment_minimum(field, c[0], c[1])))(links)
+
+    links_obstacles = along_links(to_obstacles, capsules) - link_r[:, None]
+    tips_obstacles = jax.vmap(to_obstacles)(tips) - tip_r
+    # The last link ends at the fingertip centre, the tip radius from the object: it is
+    # checked against the object shortened by the tip radius (it touches by design).
+    last = capsules[:, -1]
+    direction = last[:, 1] - last[:, 0]
+    length = jnp.linalg.norm(direction, axis=1, keepdims=True)
+    shorter = jnp.maximum(length - tip_r[:, None], 0.0) / jnp.maximum(length, 1e-12)
+    shortened = capsules.at[:, -1, 1].set(last[:, 0] + shorter * direction)
+    links_object = along_links(to_object, shortened) - link_r[:, None]
     object_points = p_O + segment.object_points @ R_O.T
     object_obstacles = jax.vmap(lambda p: obstacle_distance(segment.obstacles, p))(object_points)
 

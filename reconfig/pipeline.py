@@ -136,72 +136,20 @@ def plan_scene(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
     state = LocalState.initial(scene)
     timings = dict(search_s=0.0, local_s=0.0, compile_s=0.0, forces_s=0.0)
 
-    searches: list[global_planner.GlobalPath] = []
-    attempts: list[SegmentAttempt] = []
-    accepted: list[LocalPlanResult] = []
-    blocked: list[tuple[np.ndarray, np.ndarray]] = []
-    all_subgoals: list[np.ndarray] = []
-    failure = ""
-
-    def search(start) -> global_planner.GlobalPath:
-        t0 = time.perf_counter()
-        path = global_planner.search(
+    def search(start, blocked) -> global_planner.GlobalPath:
+        return global_planner.search(
             scene, start=start, goal=goal, blocked=blocked, progress=progress.search
         )
-        timings["search_s"] += time.perf_counter() - t0
-        searches.append(path)
-        return path
 
-    path = search(state.pose)
-    queue: deque[tuple[np.ndarray, int]] = deque()
-    if path.found:
-        subgoals = subgoals_along(scene, global_planner.shortcut(scene, path.poses, blocked))
-        all_subgoals += list(subgoals)
-        queue.extend((g, 0) for g in subgoals[1:])
-    else:
-        failure = f"global planner: {path.reason}"
+    def subgoals_of(path, blocked) -> np.ndarray:
+        return subgoals_along(scene, global_planner.shortcut(scene, path.poses, blocked))
 
-    attempt_index = 0
-    while queue and not failure:
-        target, depth = queue[0]
-        progress.segment(len(accepted) + 1, len(accepted) + len(queue), state.pose, target, depth)
-        # A halved segment is harder than it looks (it failed once): it gets twice the
-        # iterations per halving (a traced budget: nothing recompiles).
-        settings = dataclasses.replace(
-            scene.annealer,
-            seed=_attempt_seed(scene.annealer.seed, attempt_index),
-            iterations=scene.annealer.iterations * 2**depth,
-        )
-        attempt_index += 1
-        t0 = time.perf_counter()
-        result = LocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
-        timings["local_s"] += time.perf_counter() - t0
-        timings["compile_s"] += result.timings.get("compile_s", 0.0)
-        attempts.append(SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state))
-        progress.segment_done(result)
-        if result.admissible:
-            queue.popleft()
-            accepted.append(result)
-            state = result.end_state
-            continue
-        if depth < MAX_SPLITS:
-            queue.appendleft((_interpolate(state.pose, target, 0.5), depth + 1))
-            continue
-        where = f"segment {len(accepted) + 1} (from {_show(state.pose)} to {_show(target)})"
-        if len(searches) - 1 >= scene.planner.max_replans:
-            failure = (
-                f"{where}: the local planner failed after {MAX_SPLITS} halvings and "
-                f"{len(searches) - 1} replans: {result.reason}"
-            )
-            break
-        blocked.append((state.pose.copy(), np.asarray(target, np.float64)))
-        path = search(state.pose)
-        if not path.found:
-            failure = f"{where}: local planner: {result.reason}; replanning: {path.reason}"
-            break
-        subgoals = subgoals_along(scene, global_planner.shortcut(scene, path.poses, blocked))
-        all_subgoals += list(subgoals[1:])
-        queue = deque((g, 0) for g in subgoals[1:])
+    def local_plan(settings, state, target):
+        return LocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
+
+    state, accepted, attempts, searches, all_subgoals, failure = plan_segments(
+        scene, state, search, subgoals_of, local_plan, _interpolate, progress, timings
+    )
 
     t0 = time.perf_counter()
     steps = _join(scene, state, accepted)
@@ -231,6 +179,84 @@ def plan_scene(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
         stats=_stats(searches, attempts, accepted, forces),
     )
     return PlanResult(status, failure, document, attempts, searches, timings)
+
+
+def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, progress, timings):
+    """The search-and-repair loop shared by planar and spatial plans (module docstring).
+
+    ``search(start, blocked) -> GlobalPath``; ``subgoals_of(path, blocked) -> (M, d)``
+    subgoals, the first the path's start; ``local_plan(settings, state, target)`` runs
+    the local planner (its result has ``admissible``, ``reason``, ``end_state`` and
+    ``timings``); ``interpolate(a, b, fraction)`` halves a segment. Adds the seconds of
+    search, local planning and compilation to ``timings``. Returns ``(state, accepted,
+    attempts, searches, subgoals, failure)``: the last reached state, the accepted local
+    results in order, every attempt, every search, every subgoal and the failure message
+    ("" when the goal was reached)."""
+    searches: list = []
+    attempts: list[SegmentAttempt] = []
+    accepted: list = []
+    blocked: list[tuple[np.ndarray, np.ndarray]] = []
+    all_subgoals: list[np.ndarray] = []
+    failure = ""
+
+    def searched(start):
+        t0 = time.perf_counter()
+        path = search(start, blocked)
+        timings["search_s"] += time.perf_counter() - t0
+        searches.append(path)
+        return path
+
+    path = searched(state.pose)
+    queue: deque[tuple[np.ndarray, int]] = deque()
+    if path.found:
+        subgoals = subgoals_of(path, blocked)
+        all_subgoals += list(subgoals)
+        queue.extend((g, 0) for g in subgoals[1:])
+    else:
+        failure = f"global planner: {path.reason}"
+
+    attempt_index = 0
+    while queue and not failure:
+        target, depth = queue[0]
+        progress.segment(len(accepted) + 1, len(accepted) + len(queue), state.pose, target, depth)
+        # A halved segment is harder than it looks (it failed once): it gets twice the
+        # iterations per halving (a traced budget: nothing recompiles).
+        settings = dataclasses.replace(
+            scene.annealer,
+            seed=_attempt_seed(scene.annealer.seed, attempt_index),
+            iterations=scene.annealer.iterations * 2**depth,
+        )
+        attempt_index += 1
+        t0 = time.perf_counter()
+        result = local_plan(settings, state, target)
+        timings["local_s"] += time.perf_counter() - t0
+        timings["compile_s"] += result.timings.get("compile_s", 0.0)
+        attempts.append(SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state))
+        progress.segment_done(result)
+        if result.admissible:
+            queue.popleft()
+            accepted.append(result)
+            state = result.end_state
+            continue
+        if depth < MAX_SPLITS:
+            queue.appendleft((interpolate(state.pose, target, 0.5), depth + 1))
+            continue
+        where = f"segment {len(accepted) + 1} (from {_show(state.pose)} to {_show(target)})"
+        if len(searches) - 1 >= scene.planner.max_replans:
+            failure = (
+                f"{where}: the local planner failed after {MAX_SPLITS} halvings and "
+                f"{len(searches) - 1} replans: {result.reason}"
+            )
+            break
+        blocked.append((state.pose.copy(), np.asarray(target, np.float64)))
+        path = searched(state.pose)
+        if not path.found:
+            failure = f"{where}: local planner: {result.reason}; replanning: {path.reason}"
+            break
+        subgoals = subgoals_of(path, blocked)
+        all_subgoals += list(subgoals[1:])
+        queue = deque((g, 0) for g in subgoals[1:])
+    return state, accepted, attempts, searches, all_subgoals, failure
 
 
 def _attempt_seed(seed: int, attempt: int) -> int:

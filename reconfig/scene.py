@@ -42,6 +42,7 @@ from reconfig.settings import (
     key_path,
     read_array_of_tables,
     read_key,
+    read_named_tables,
     read_settings,
     read_table,
     show,
@@ -450,27 +451,7 @@ def _read_environment(value: Any, path: str, problems: Problems) -> Environment 
 
 
 def _read_agents(value: Any, path: str, problems: Problems) -> tuple[PlanarArmSpec, ...] | None:
-    before = len(problems)
-    items = read_array_of_tables(value, path, problems)
-    if items is None:
-        return None
-    if not items:
-        problems.add(path, "got no agents; allowed: at least one [[agents]] table")
-    agents = [_read_agent(item, index_path(path, i), problems) for i, item in enumerate(items)]
-    first_index: dict[str, int] = {}
-    for i, item in enumerate(items):
-        name = item.get("name")
-        if isinstance(name, str) and name in first_index:
-            problems.add(
-                key_path(index_path(path, i), "name"),
-                f"duplicate agent name {name!r} (also {path}[{first_index[name]}].name); "
-                "allowed: a name unique among the agents",
-            )
-        elif isinstance(name, str):
-            first_index[name] = i
-    if len(problems) > before:
-        return None
-    return tuple(agents)
+    return read_named_tables(value, path, problems, _read_agent)
 
 
 def _read_agent(table: Mapping[str, Any], path: str, problems: Problems) -> PlanarArmSpec | None:

@@ -293,6 +293,30 @@ def read_array_of_tables(value: Any, path: str, problems: Problems) -> list[Mapp
     return list(value)
 
 
+def read_named_tables(value: Any, path: str, problems: Problems, read_one) -> tuple | None:
+    """An array of at least one table (``[[agents]]``), each read by ``read_one(table,
+    item_path, problems)``, whose ``name`` keys are unique; ``None`` on any problem."""
+    before = len(problems)
+    items = read_array_of_tables(value, path, problems)
+    if items is None:
+        return None
+    if not items:
+        problems.add(path, f"got no entries; allowed: at least one [[{path}]] table")
+    read = [read_one(item, index_path(path, i), problems) for i, item in enumerate(items)]
+    first_index: dict[str, int] = {}
+    for i, item in enumerate(items):
+        name = item.get("name")
+        if isinstance(name, str) and name in first_index:
+            problems.add(
+                key_path(index_path(path, i), "name"),
+                f"duplicate name {name!r} (also {path}[{first_index[name]}].name); "
+                f"allowed: a name unique among the {path}",
+            )
+        elif isinstance(name, str):
+            first_index[name] = i
+    return None if len(problems) > before else tuple(read)
+
+
 # --------------------------------------------------------------------------------------
 # Settings
 # --------------------------------------------------------------------------------------

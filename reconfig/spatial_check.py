@@ -23,6 +23,7 @@ from reconfig import scene as sc
 from reconfig import spatial_geometry as sg
 from reconfig.errors import KinematicsError, SceneError
 from reconfig.forces import ForceClosure
+from reconfig.mass_properties import mass_properties
 from reconfig.spatial_forces import refine_spatial_forces, spatial_force_closure
 from reconfig.spatial_placement import initial_state
 
@@ -129,6 +130,12 @@ def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
     )
 
 
+def object_mass_properties(scene: sc.Scene):
+    """The object's mass, centre of mass and inertia from its shape (uniform density)."""
+    name, dims = sg.shape_dims(scene.object.shape)
+    return mass_properties(name, dims, scene.object.mass)
+
+
 def validate_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
     """:func:`check_spatial_grasp`, raising :class:`SceneError` with every problem."""
     report = check_spatial_grasp(scene)
@@ -146,6 +153,8 @@ def format_spatial_report(report: SpatialGraspReport) -> str:
         f"{len(scene.environment.obstacles)} obstacles",
         f"  object clearance to obstacles: start {report.start_clearance:.4f} m, "
         f"goal {report.goal_clearance:.4f} m",
+        f"  inertia about the centre of mass (object axes): diag "
+        f"{np.round(np.diag(object_mass_properties(scene).inertia), 7).tolist()} kg m^2",
     ]
     if report.q is not None:
         lines.append(

@@ -27,7 +27,7 @@ import scipy.optimize
 from reconfig.errors import ReconfigError
 from reconfig.forces import ForceClosure
 from reconfig.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
-from reconfig.refinement import ConeSolution, solve_cone_qp
+from reconfig.refinement import ConeSolution, SegmentForces, solve_cone_qp
 
 __all__ = [
     "ConeSolution",
@@ -92,50 +92,19 @@ def refine_spatial_forces(
 
 
 @dataclass(frozen=True)
-class SpatialSegmentForces:
-    """Refined spatial contact forces at every step of a segment."""
-
-    status: str
-    """"solved" when every step is; else the status of the first step that is not."""
-    reason: str
-    """"" when solved; else which step failed first and why."""
-    steps: tuple[ConeSolution, ...]
-    """One solution per step (every step is solved, even after a failure)."""
-    first_failure: int | None
-    """Index of the first step that is not solved (None when all are)."""
-
-    @property
-    def solved(self) -> bool:
-        return self.status == "solved"
-
-    @property
-    def forces(self) -> np.ndarray:
-        """(K+1, n, 3) ``(f_x, f_y, f_z)`` per step and contact, N (contact frames)."""
-        return np.stack([s.forces for s in self.steps])
-
-    @property
-    def statuses(self) -> tuple[str, ...]:
-        return tuple(s.status for s in self.steps)
-
-    @property
-    def equilibrium_residuals(self) -> np.ndarray:
-        """(K+1,) |G f + w_ext| per step, N (and N m)."""
-        return np.array([s.equilibrium_residual for s in self.steps])
+class SpatialSegmentForces(SegmentForces):
+    """Refined spatial contact forces at every step of a segment: the planar
+    :class:`~reconfig.refinement.SegmentForces` with :class:`ConeSolution` steps, so
+    ``forces`` is (K+1, n, 3) ``(f_x, f_y, f_z)`` per step and contact (contact frames, N)."""
 
     @property
     def cone_violations(self) -> np.ndarray:
-        """(K+1,) worst friction-law violation per step, N."""
+        """(K+1,) worst friction-law violation per step (exact cone, sliding ray), N."""
         return np.array([s.cone_violation for s in self.steps])
 
     @property
-    def torque_violations(self) -> np.ndarray:
-        """(K+1,) worst joint-torque excess per step, N m (0 without limits)."""
-        return np.array([s.torque_violation for s in self.steps])
-
-    @property
-    def solve_times_s(self) -> np.ndarray:
-        """(K+1,) wall time of each step's solve, s."""
-        return np.array([s.solve_time_s for s in self.steps])
+    def friction_violations(self) -> np.ndarray:
+        return self.cone_violations
 
 
 def _stepped(value, name: str, shape: tuple) -> np.ndarray:

@@ -48,7 +48,8 @@ def bounding_radius(shape: sp.SpatialShape) -> float:
     return float(np.hypot(shape.radius, shape.length / 2))
 
 
-def _shape_dims(shape: sp.SpatialShape) -> tuple[str, dict]:
+def shape_dims(shape: sp.SpatialShape) -> tuple[str, dict]:
+    """``(shape name, its scene-file keys)``, e.g. ``("sphere", {"radius": 0.05})``."""
     if isinstance(shape, sp.Sphere):
         return "sphere", {"radius": shape.radius}
     if isinstance(shape, sp.Ellipsoid):
@@ -58,7 +59,7 @@ def _shape_dims(shape: sp.SpatialShape) -> tuple[str, dict]:
 
 def object_points(shape: sp.SpatialShape, count: int = OBJECT_SAMPLES) -> np.ndarray:
     """(count, 3) points on the object's surface, object frame, m."""
-    name, dims = _shape_dims(shape)
+    name, dims = shape_dims(shape)
     return surface_samples(name, dims, count)
 
 

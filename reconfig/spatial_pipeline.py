@@ -17,7 +17,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections import deque
 
 import jax
 import jax.numpy as jnp
@@ -29,17 +28,8 @@ from kernels.spatial_energy import object_clearance
 from reconfig import scene as sc
 from reconfig import spatial_geometry as sg
 from reconfig import spatial_global_planner as sgp
-from reconfig.pipeline import (
-    MAX_SPLITS,
-    STEP_BUDGET,
-    PlanResult,
-    Progress,
-    SegmentAttempt,
-    _attempt_seed,
-    _show,
-    _Silent,
-    _stats,
-)
+from reconfig.pipeline import STEP_BUDGET, PlanResult, Progress, _Silent, _stats, plan_segments
+from reconfig.spatial_check import validate_spatial_grasp
 from reconfig.spatial_local_planner import SpatialLocalPlanner, SpatialPlanResult, SpatialState
 from reconfig.spatial_plan_document import spatial_plan_document
 
@@ -97,9 +87,12 @@ def _interpolate(a, b, fraction) -> np.ndarray:
 
 
 def plan_spatial_scene(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
-    """Plan a spatial ``scene`` from its start to its goal (module docstring)."""
+    """Plan a spatial ``scene`` from its start to its goal (module docstring). Raises
+    :class:`~reconfig.errors.SceneError` before any work when the start is not a valid
+    grasp (``reconfig check``'s problems)."""
     progress = progress or _Silent()
     t_total = time.perf_counter()
+    validate_spatial_grasp(scene)  # a start that is no valid grasp fails before any work
     goal = np.asarray(scene.object.goal, np.float64)
     timings = dict(search_s=0.0, local_s=0.0, compile_s=0.0, forces_s=0.0)
     t0 = time.perf_counter()
@@ -107,69 +100,22 @@ def plan_spatial_scene(scene: sc.Scene, progress: Progress | None = None) -> Pla
     timings["placement_s"] = time.perf_counter() - t0
     valid = pose_validity(scene)
     radius = sg.bounding_radius(scene.object.shape)
-    searches, attempts, accepted, blocked, all_subgoals = [], [], [], [], []
-    failure = ""
 
-    def search(start):
-        t0 = time.perf_counter()
-        path = sgp.search(
+    def search(start, blocked):
+        return sgp.search(
             start, goal, valid, scene.planner, radius, POINT_STEP, blocked, progress.search
         )
-        timings["search_s"] += time.perf_counter() - t0
-        searches.append(path)
-        return path
 
-    def subgoals_of(path):
+    def subgoals_of(path, blocked):
         waypoints = sgp.shortcut(path.poses, valid, scene.planner, radius, POINT_STEP, blocked)
         return subgoals_along(scene, waypoints)
 
-    path = search(state.pose)
-    queue: deque = deque()
-    if path.found:
-        subgoals = subgoals_of(path)
-        all_subgoals += list(subgoals)
-        queue.extend((g, 0) for g in subgoals[1:])
-    else:
-        failure = f"global planner: {path.reason}"
-    attempt_index = 0
-    while queue and not failure:
-        target, depth = queue[0]
-        progress.segment(len(accepted) + 1, len(accepted) + len(queue), state.pose, target, depth)
-        settings = dataclasses.replace(
-            scene.annealer,
-            seed=_attempt_seed(scene.annealer.seed, attempt_index),
-            iterations=scene.annealer.iterations * 2**depth,
-        )
-        attempt_index += 1
-        t0 = time.perf_counter()
-        result = SpatialLocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
-        timings["local_s"] += time.perf_counter() - t0
-        timings["compile_s"] += result.timings.get("compile_s", 0.0)
-        attempts.append(SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state))
-        progress.segment_done(result)
-        if result.admissible:
-            queue.popleft()
-            accepted.append(result)
-            state = result.end_state
-            continue
-        if depth < MAX_SPLITS:
-            queue.appendleft((_interpolate(state.pose, target, 0.5), depth + 1))
-            continue
-        where = f"segment {len(accepted) + 1} (from {_show(state.pose)} to {_show(target)})"
-        if len(searches) - 1 >= scene.planner.max_replans:
-            failure = (
-                f"{where}: the local planner failed after {MAX_SPLITS} halvings and "
-                f"{len(searches) - 1} replans: {result.reason}"
-            )
-            break
-        blocked.append((state.pose.copy(), np.asarray(target, np.float64)))
-        path = search(state.pose)
-        if not path.found:
-            failure = f"{where}: local planner: {result.reason}; replanning: {path.reason}"
-            break
-        subgoals = subgoals_of(path)
-        all_subgoals += list(subgoals[1:])
-        queue = deque((g, 0) for g in subgoals[1:])
+    def local_plan(settings, state, target):
+        return SpatialLocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
+
+    state, accepted, attempts, searches, all_subgoals, failure = plan_segments(
+        scene, state, search, subgoals_of, local_plan, _interpolate, progress, timings
+    )
 
     t0 = time.perf_counter()
     steps = _join(scene, accepted)

@@ -25,6 +25,7 @@ from reconfig.settings import (
     key_path,
     read_array_of_tables,
     read_key,
+    read_named_tables,
     read_table,
     show,
 )
@@ -333,25 +334,7 @@ def mesh_problem(path: Path) -> str:
 
 
 def _read_agents(value: Any, path: str, problems: Problems) -> tuple[SpatialArmSpec, ...] | None:
-    before = len(problems)
-    items = read_array_of_tables(value, path, problems)
-    if items is None:
-        return None
-    if not items:
-        problems.add(path, "got no agents; allowed: at least one [[agents]] table")
-    agents = [_read_arm(item, index_path(path, i), problems) for i, item in enumerate(items)]
-    seen: dict[str, int] = {}
-    for i, item in enumerate(items):
-        name = item.get("name")
-        if isinstance(name, str) and name in seen:
-            problems.add(
-                key_path(index_path(path, i), "name"),
-                f"duplicate agent name {name!r} (also {path}[{seen[name]}].name); allowed: a "
-                "name unique among the agents",
-            )
-        elif isinstance(name, str):
-            seen[name] = i
-    return None if len(problems) > before else tuple(agents)
+    return read_named_tables(value, path, problems, _read_arm)
 
 
 def _read_arm(table: Mapping[str, Any], path: str, problems: Problems) -> SpatialArmSpec | None:

@@ -84,7 +84,12 @@ def _plan(spec: dict[str, Any]) -> tuple[dict[str, Any], dict]:
     scene = override_settings(scene, {**spec["settings"], "annealer.seed": spec["seed"]})
     import jax
 
-    result = plan_scene(scene)
+    if scene.dimension == 3:
+        from reconfig.spatial_pipeline import plan_spatial_scene
+
+        result = plan_spatial_scene(scene)
+    else:
+        result = plan_scene(scene)
     # Every plan is re-checked from its document and scene alone, as `reconfig verify`
     # would: a solved plan that fails a check is a planner bug, and the report says so.
     verified = verify_plan(result.document, scene)
