@@ -216,7 +216,6 @@ def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
     """``(residual (K+1,), lam (K+1, 4n))`` of the pyramid NNLS at every step. Step ``k``
     uses the mode of the motion from ``k`` to ``k + 1``; the last step keeps the previous
     one's modes (inside a segment the motion goes on)."""
-    K = X.shape[1]
     modes_at = jnp.concatenate([modes, modes[:, -1:]], axis=1).T  # (K+1, n)
     X_at = jnp.swapaxes(jnp.concatenate([X, X[:, -1:]], axis=1), 0, 1)  # (K+1, n, 2)
 
@@ -232,7 +231,6 @@ def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
     lam_new, residual = jax.vmap(one)(
         rollout.contacts, segment.poses, X_at, modes_at, segment.w_ext, lam
     )
-    del K
     return residual, lam_new
 
 

@@ -333,12 +333,22 @@ def save_plan_animation(
     second (rounded: :func:`frame_duration_ms`), looping. :class:`ReconfigError` before
     drawing if ``path`` cannot be written or ``fps`` / ``max_frames`` are not positive.
     Returns ``path``."""
+    return write_animation(
+        path, fps, max_frames, lambda: render_plan_frames(scene, plan, max_frames, dpi=dpi)[0]
+    )
+
+
+def write_animation(path, fps: float, max_frames: int, render) -> Path:
+    """Check ``path``, ``fps`` and ``max_frames`` (:class:`ReconfigError` before any
+    drawing), then write the frames ``render()`` returns as a looping GIF at ``path``,
+    atomically, ``fps`` frames a second (:func:`frame_duration_ms`). Returns ``path``.
+    Shared by the planar and the spatial animations."""
     target = check_output_path(path, "animation")
     if not fps > 0:
         raise ReconfigError(f"fps: {fps}; allowed: a number > 0")
     if max_frames < 1:
         raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
-    frames, _ = render_plan_frames(scene, plan, max_frames=max_frames, dpi=dpi)
+    frames = render()
     with atomic_path(target) as temporary:
         frames[0].save(
             temporary,

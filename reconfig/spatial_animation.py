@@ -28,13 +28,11 @@ from matplotlib.lines import Line2D
 from PIL import Image
 
 from reconfig import scene as sc
-from reconfig.animation import frame_duration_ms
-from reconfig.atomic_files import atomic_path
+from reconfig.animation import write_animation
 from reconfig.errors import ReconfigError
 from reconfig.figures.plan_path import (
     FAILED_COLOUR,
     PATH_COLOUR,
-    check_output_path,
     evenly_spaced,
     plan_title,
 )
@@ -243,19 +241,9 @@ def save_spatial_plan_animation(
     frames a second (rounded: :func:`reconfig.animation.frame_duration_ms`).
     :class:`ReconfigError` before drawing if ``path`` cannot be written or ``fps`` /
     ``max_frames`` are not positive. Returns ``path``."""
-    target = check_output_path(path, "animation")
-    if not fps > 0:
-        raise ReconfigError(f"fps: {fps}; allowed: a number > 0")
-    if max_frames < 1:
-        raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
-    frames, _ = render_spatial_plan_frames(scene, plan, max_frames=max_frames, dpi=dpi)
-    with atomic_path(target) as temporary:
-        frames[0].save(
-            temporary,
-            format="GIF",
-            save_all=True,
-            append_images=frames[1:],
-            duration=frame_duration_ms(fps),
-            loop=0,
-        )
-    return target
+    return write_animation(
+        path,
+        fps,
+        max_frames,
+        lambda: render_spatial_plan_frames(scene, plan, max_frames=max_frames, dpi=dpi)[0],
+    )
