@@ -182,6 +182,21 @@ class SegmentForces:
     first_failure: int | None
     """Index of the first step that is not solved (None when all are)."""
 
+    @classmethod
+    def from_steps(cls, solutions, why):
+        """The segment's result from its steps' solutions: solved when all are, else the
+        status of the first that is not, and a reason naming it (``why(solution)``)."""
+        failures = [k for k, s in enumerate(solutions) if not s.solved]
+        if not failures:
+            return cls("solved", "", tuple(solutions), None)
+        first = failures[0]
+        bad = solutions[first]
+        reason = (
+            f"step {first} of {len(solutions)} (0-based; {len(failures)} step(s) not solved) "
+            f"is {bad.status}: {why(bad)}"
+        )
+        return cls(bad.status, reason, tuple(solutions), first)
+
     @property
     def solved(self) -> bool:
         return self.status == "solved"
@@ -295,16 +310,7 @@ def refine_segment_forces(
                 None if maps is None else torque_limits,
             )
         )
-    failures = [k for k, s in enumerate(solutions) if not s.solved]
-    if not failures:
-        return SegmentForces("solved", "", tuple(solutions), None)
-    first = failures[0]
-    bad = solutions[first]
-    reason = (
-        f"step {first} of {steps} (0-based; {len(failures)} step(s) not solved) is "
-        f"{bad.status}: {bad.message}"
-    )
-    return SegmentForces(bad.status, reason, tuple(solutions), first)
+    return SegmentForces.from_steps(solutions, lambda s: s.message)
 
 
 # ------------------------------------------------------------ spatial exact cone

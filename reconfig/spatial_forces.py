@@ -174,16 +174,7 @@ def refine_spatial_segment(
                 tol,
             )
         )
-    failures = [k for k, s in enumerate(solutions) if not s.solved]
-    if not failures:
-        return SpatialSegmentForces("solved", "", tuple(solutions), None)
-    first = failures[0]
-    bad = solutions[first]
-    reason = (
-        f"step {first} of {steps} (0-based; {len(failures)} step(s) not solved) is "
-        f"{bad.status}: {bad.reason}"
-    )
-    return SpatialSegmentForces(bad.status, reason, tuple(solutions), first)
+    return SpatialSegmentForces.from_steps(solutions, lambda s: s.reason)
 
 
 def spatial_force_closure(G, mu, tol: float = 1e-9, max_rounds: int = 100) -> ForceClosure:
