@@ -1,4 +1,4 @@
-"""Time of the global planner's A* search (``reconfig.global_planner.search``).
+"""Time of the global planner's A* search (``reconfig.planar.lattice.search``).
 
 The problem: ``examples/three-arms-ellipse-obstacle.toml`` with its own ``[planner]``
 settings (1 cm, pi/16 lattice), where the straight start-goal motion sweeps through the box
@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from reconfig import global_planner
-from reconfig.scene import load_scene
+from reconfig.config.scene import load_scene
+from reconfig.planar import lattice as global_planner
 
 NAME = "three-arms-ellipse-obstacle"
 SCENE = Path(__file__).parent.parent / "examples" / f"{NAME}.toml"

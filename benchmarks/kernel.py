@@ -2,7 +2,7 @@
 
 One step evaluation = one candidate's rollout, every constraint and the force check for
 one step of its K-step segment (an annealing iteration evaluates K of them per chain).
-The chain kernel (``kernels.chain_annealer``: chains on the minor axis, counter-based
+The chain kernel (``kernels.planar.chain.annealer``: chains on the minor axis, counter-based
 random numbers, ``BLOCK`` Metropolis iterations fused per call) is timed at several chain
 counts. Compile time is the ahead-of-time ``lower().compile()`` time, apart from run
 time (the median of warm calls). Baselines measured in the same run: the straightforward
@@ -20,10 +20,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from benchmarks import numpy_energy, python_energy
-from kernels import annealer, chain_annealer, chain_energy, planar_contact, planar_energy
-from reconfig import geometry
-from reconfig.placement import initial_state
-from reconfig.scene import load_scene
+from kernels import annealer
+from kernels.planar import contact as planar_contact
+from kernels.planar import energy as planar_energy
+from kernels.planar.chain import annealer as chain_annealer
+from kernels.planar.chain import energy as chain_energy
+from reconfig.config.scene import load_scene
+from reconfig.planar import model as geometry
+from reconfig.planar.placement import initial_state
 
 SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
 STEPS = 8

@@ -1,7 +1,7 @@
 """A plain NumPy implementation of the chain kernel's energy, chains on the LEADING axis.
 
-The same energy as ``kernels.chain_energy.chain_energy`` (and so, up to that kernel's two
-documented numerical choices, as ``kernels.planar_energy.candidate_energy``), written
+The same energy as ``kernels.planar.chain.energy.chain_energy`` (and so, up to that kernel's two
+documented numerical choices, as ``kernels.planar.energy.candidate_energy``), written
 independently as a reference and as a CPU baseline for the benchmarks:
 
 - contacts advance by ``substeps`` RK4 steps of ``du/ds = 1 / speed`` on an ellipse

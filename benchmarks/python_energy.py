@@ -1,6 +1,6 @@
 """The chain kernel's energy in pure Python, one candidate at a time (the prior art's style).
 
-The same energy as ``kernels.chain_energy.chain_energy`` and :mod:`benchmarks.numpy_energy`
+The same energy as ``kernels.planar.chain.energy.chain_energy`` and :mod:`benchmarks.numpy_energy`
 (see that module's docstring for the algorithms: RK4 contact advance, closed-form 3R IK
 with branch choice and nearest representatives, the separating-axis golden search,
 exact segment distances, FISTA warm-started NNLS, the end-of-segment disturbance
@@ -8,7 +8,7 @@ quality term), written with ``math`` scalars and Python loops over steps, agents
 pairs and iterations: no NumPy anywhere in the evaluation (only :func:`from_jax` and the
 benchmark's candidate generation touch arrays).
 
-Supports every shape of ``kernels.planar_shapes`` (disc, ellipse, rounded polygon) and
+Supports every shape of ``kernels.planar.shapes`` (disc, ellipse, rounded polygon) and
 convex polygon obstacles (none is fine). It exists as a baseline for the benchmarks
 (:func:`measure_rate`) and as a second independent reference in the tests.
 

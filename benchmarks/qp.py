@@ -1,11 +1,11 @@
 """Time per contact-force QP solve, by backend, on one path of planar problems.
 
 The problems: the three-arm ellipse scene's object moved from its start to its goal
-along the screw between them (``kernels.se2.interpolate``), ``PROBLEMS`` poses; each
+along the screw between them (``kernels.lie.se2.interpolate``), ``PROBLEMS`` poses; each
 contact at its initial boundary parameter plus a small random offset (fixed seed, so
 neighbouring problems differ a little); the external wrench is gravity plus the table's
-friction for the motion to the next pose (``kernels.planar_energy.external_wrenches``);
-every contact rolling. Each problem is the QP of ``reconfig.forces.force_qp`` (3
+friction for the motion to the next pose (``kernels.planar.energy.external_wrenches``);
+every contact rolling. Each problem is the QP of ``reconfig.forces.contact_forces.force_qp`` (3
 contacts: 6 variables, 3 equalities, 9 inequality rows; two-sided rows count once).
 
 Timed: the backend's ``solve`` call alone (matrices built beforehand), median over all
@@ -13,7 +13,8 @@ problems and ``repeats`` passes along the path. ProxSuite is timed raw, without 
 DAQP second opinion the planner adds. In the plane the friction cone is linear, so the
 QP is the exact-cone problem: quadprog (exact active set; GPL, so a reference only)
 gives the reference optimum. Each row's notes count the answers that disagree with it:
-verdict differs (after the 1e-8 post-check of ``reconfig.forces``) or forces differ by
+verdict differs (after the 1e-8 post-check of ``reconfig.forces.contact_forces``) or
+forces differ by
 more than 1e-6 N.
 """
 
@@ -29,10 +30,13 @@ import jax.numpy as jnp
 import numpy as np
 import qpsolvers
 
-from kernels import planar_contact, planar_energy, se2
-from reconfig import forces, geometry
-from reconfig.qp_backends import ProxSuiteBackend, QpsolversBackend
-from reconfig.scene import load_scene
+from kernels.lie import se2
+from kernels.planar import contact as planar_contact
+from kernels.planar import energy as planar_energy
+from reconfig.config.scene import load_scene
+from reconfig.forces import contact_forces as forces
+from reconfig.forces.qp_backends import ProxSuiteBackend, QpsolversBackend
+from reconfig.planar import model as geometry
 
 SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
 PROBLEMS = 200
@@ -171,7 +175,7 @@ def measure(repeats: int = 5):
     ]
     installed = qpsolvers.available_solvers
     for name in [name for name in ("daqp", "piqp", "quadprog") if name in installed]:
-        description = f"{name} through qpsolvers (reconfig.qp_backends defaults)"
+        description = f"{name} through qpsolvers (reconfig.forces.qp_backends defaults)"
         variants.append(
             (f"qp.{name}_us", partial(QpsolversBackend, name), False, False, description)
         )

@@ -5,7 +5,7 @@ Each device count runs in its own process (XLA fixes the CPU device count when i
 starts). The kernel is the one the local planner runs: ``BLOCK`` fused Metropolis
 iterations (``benchmarks.kernel``'s block and benchmark segment), jitted with the chains
 split over a one-axis device mesh by ``NamedSharding``, exactly as
-``reconfig.local_planner`` places them (``chain_mesh``). Compile time (ahead-of-time
+``reconfig.planar.local_planner`` places them (``chain_mesh``). Compile time (ahead-of-time
 ``lower().compile()``) is reported apart from run time (the median of warm calls).
 
 ``python -m benchmarks.scaling [--devices 1 2] [--chains 64 256 ...]`` prints the table.
@@ -42,8 +42,9 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
         benchmark_problem,
         warm_block_seconds,
     )
-    from kernels import chain_annealer, planar_contact
-    from reconfig import geometry
+    from kernels.planar import contact as planar_contact
+    from kernels.planar.chain import annealer as chain_annealer
+    from reconfig.planar import model as geometry
 
     devices = jax.devices()
     mesh = Mesh(np.array(devices), ("chains",))

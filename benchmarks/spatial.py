@@ -1,7 +1,7 @@
 """The spatial kernel's throughput and the spatial examples' whole plans.
 
 - ``spatial.kernel.<C>.step_evals_per_s``: contact-step evaluations per second of the
-  spatial annealing block (``reconfig.spatial_local_planner._block``: ``BLOCK``
+  spatial annealing block (``reconfig.spatial.local_planner._block``: ``BLOCK``
   Metropolis iterations of ``C`` chains, each a rollout of ``K`` steps of three arms:
   Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
   on the sphere example's first segment. Compile time (ahead of time) is reported apart
@@ -34,11 +34,11 @@ def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
     import jax.numpy as jnp
 
     from kernels import annealer
-    from kernels.planar_contact import FIXED
-    from reconfig import spatial_geometry as sg
-    from reconfig.local_planner import _EXECUTABLES
-    from reconfig.scene import load_scene
-    from reconfig.spatial_local_planner import SpatialLocalPlanner, SpatialState, _block
+    from kernels.planar.contact import FIXED
+    from reconfig.config.scene import load_scene
+    from reconfig.planar.local_planner import _EXECUTABLES
+    from reconfig.spatial import model as sg
+    from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState, _block
 
     scene = load_scene(EXAMPLES / "spatial-sphere.toml")
     state = SpatialState.initial(scene)

@@ -29,7 +29,7 @@ annealer.iterations = 200
 
 
 def _sweep(folder: Path, seeds: int):
-    from reconfig.sweep_file import load_sweep
+    from reconfig.sweeps.sweep_file import load_sweep
 
     path = folder / f"sweep-{seeds}.toml"
     path.write_text(SWEEP.format(scene=EXAMPLES / "disc-vertical.toml", seeds=seeds))
@@ -38,7 +38,7 @@ def _sweep(folder: Path, seeds: int):
 
 def measure(runs: int = RUNS, ray: bool = True):
     """Rows ``(name, value, unit, notes)``."""
-    from reconfig.sweep import run_sweep
+    from reconfig.sweeps.runner import run_sweep
 
     rows = []
     with tempfile.TemporaryDirectory() as temporary:

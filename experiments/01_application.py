@@ -15,11 +15,11 @@ import json
 import sys
 from pathlib import Path
 
-from reconfig.animation import save_plan_animation
-from reconfig.atomic_files import atomic_write_text
+from reconfig.config.scene import load_scene, override_settings
+from reconfig.io.atomic_files import atomic_write_text
+from reconfig.io.plan_outputs import write_plan_outputs
 from reconfig.pipeline import plan_scene
-from reconfig.plan_outputs import write_plan_outputs
-from reconfig.scene import load_scene, override_settings
+from reconfig.planar.animation import save_plan_animation
 from reconfig.verify import verify_file
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"

@@ -38,12 +38,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import reconfig  # noqa: F401  (float64 on the host)
-from reconfig.atomic_files import atomic_path, atomic_write_text
+from reconfig.config.scene import Scene, load_scene, override_settings
+from reconfig.config.settings import parse_override
 from reconfig.errors import SceneError
-from reconfig.local_planner import LocalPlanner, LocalState
+from reconfig.io.atomic_files import atomic_path, atomic_write_text
 from reconfig.pipeline import SegmentAttempt, plan_scene
-from reconfig.scene import Scene, load_scene, override_settings
-from reconfig.settings import parse_override
+from reconfig.planar.local_planner import LocalPlanner, LocalState
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 SCENES = (

@@ -42,7 +42,8 @@ too, their force on the pyramid's boundary) is reported as ``pyramid_face_slide_
 for the plan data sets that have sliding contacts; it is not a restriction of the cone
 problem (a different sliding force), so the cone may reject what it admits.
 
-Each model is the project's contact-force QP (:class:`reconfig.forces.ContactForceQP`,
+Each model is the project's contact-force QP
+(:class:`reconfig.forces.contact_forces.ContactForceQP`,
 the scene's ``[forces]`` solver, ``eps_abs``, ``min_normal_force`` and
 ``max_normal_force``; no warm start, so every problem is solved on its own), minimum norm
 ``1/2 |f|^2`` subject to equilibrium, the friction law per mode and the normal-force
@@ -104,14 +105,15 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
-from kernels import planar_contact, planar_shapes
-from reconfig import geometry
-from reconfig import scene as sc
-from reconfig.atomic_files import atomic_path, atomic_write_text
-from reconfig.forces import ContactForceQP, friction_rows
-from reconfig.plan_document import contact_frames
-from reconfig.plan_file import read_plan
-from reconfig.scene import load_scene, override_settings
+from kernels.planar import contact as planar_contact
+from kernels.planar import shapes as planar_shapes
+from reconfig.config import scene as sc
+from reconfig.config.scene import load_scene, override_settings
+from reconfig.forces.contact_forces import ContactForceQP, friction_rows
+from reconfig.io.atomic_files import atomic_path, atomic_write_text
+from reconfig.io.plan_file import read_plan
+from reconfig.planar import model as geometry
+from reconfig.planar.document import contact_frames
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -142,7 +144,7 @@ class Problems:
     mu: np.ndarray
     """(N, n) the agents' friction coefficients (the exact cone's)."""
     modes: np.ndarray
-    """(N, n) FIXED, ROLL or SLIDE (:mod:`kernels.planar_contact`)."""
+    """(N, n) FIXED, ROLL or SLIDE (:mod:`kernels.planar.contact`)."""
     slips: np.ndarray
     """(N, n) slip sign of each sliding contact (+-1; 1 otherwise)."""
     angles: np.ndarray

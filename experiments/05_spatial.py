@@ -5,11 +5,11 @@ selection, on the three spatial examples (three 6-DOF arms; sphere, ellipsoid, c
 ``results.json`` and ``report.md`` to ``DIR`` (default
 ``experiments/results/05_spatial/``).
 
-1. Pyramid against cone. Each example is planned (``reconfig.spatial_pipeline``). At
+1. Pyramid against cone. Each example is planned (``reconfig.spatial.pipeline``). At
    every step of the plan, with the planner's own contact frames (``C_o``: the object's
    Gauss frames, which orient the pyramid) and the plan's modes, the minimum-norm
    contact forces are solved twice: in the exact friction cone
-   (``reconfig.spatial_forces.refine_spatial_forces``, cutting planes on ProxSuite) and
+   (``reconfig.spatial.forces.refine_spatial_forces``, cutting planes on ProxSuite) and
    in the inscribed 4-face pyramid ``|f_x|, |f_y| <= -mu f_z / sqrt(2)`` the annealer
    checks (one QP, ProxSuite's ProxQP through qpsolvers). Reported: the steps each model can hold,
    and the pyramid's total normal force over the cone's. The same again with every
@@ -37,14 +37,14 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sparse
 
-from kernels import spatial_energy
-from kernels.planar_contact import FIXED, SLIDE
-from reconfig import spatial_geometry as sg
-from reconfig import spatial_global_planner as sgp
-from reconfig.scene import load_scene
-from reconfig.spatial_forces import refine_spatial_forces
-from reconfig.spatial_local_planner import SpatialLocalPlanner, SpatialState
-from reconfig.spatial_pipeline import (
+from kernels.planar.contact import FIXED, SLIDE
+from kernels.spatial import energy as spatial_energy
+from reconfig.config.scene import load_scene
+from reconfig.spatial import lattice as sgp
+from reconfig.spatial import model as sg
+from reconfig.spatial.forces import refine_spatial_forces
+from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState
+from reconfig.spatial.pipeline import (
     POINT_STEP,
     _join,
     plan_spatial_scene,

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from reconfig.config.scene import load_scene, override_settings
 from reconfig.figures.convergence import save_convergence_figure
-from reconfig.local_planner import LocalPlanner, LocalState
-from reconfig.scene import load_scene, override_settings
+from reconfig.planar.local_planner import LocalPlanner, LocalState
 
 EXAMPLE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
 

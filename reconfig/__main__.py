@@ -1,5 +1,5 @@
 """``python -m reconfig``: the command line."""
 
-from reconfig.cli import run
+from reconfig.app.cli import run
 
 run()

@@ -1,6 +1,6 @@
 """The whole planar pipeline: A* subgoals, local plans between them, the plan document.
 
-:func:`plan_scene` searches the object's poses with A* (``reconfig.global_planner``),
+:func:`plan_scene` searches the object's poses with A* (``reconfig.planar.lattice``),
 shortcuts the path and cuts it into subgoals no longer than one segment of
 ``steps_per_segment`` steps of at most ``max_step_translation`` and
 ``max_step_rotation``. It then plans each segment with the annealing local planner from
@@ -9,7 +9,7 @@ the state the previous one reached. A segment that fails is split in half (up to
 still fails, the motion is marked
 blocked and A* replans from the last reached pose (up to ``planner.max_replans``
 times). The reached steps are joined, their contact forces refined once more under the
-plan's conventions (``reconfig.plan_document``), and written as a FORMATS.md document.
+plan's conventions (``reconfig.planar.document``), and written as a FORMATS.md document.
 
 A failed plan keeps every step it reached and says which segment failed and why.
 """
@@ -26,13 +26,14 @@ from typing import Any, Protocol
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import planar_contact, se2
-from reconfig import global_planner
-from reconfig import scene as sc
+from kernels.lie import se2
+from kernels.planar import contact as planar_contact
+from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.grasp_check import validate_grasp
-from reconfig.local_planner import LocalPlanner, LocalPlanResult, LocalState
-from reconfig.plan_document import plan_document, plan_external_wrenches
+from reconfig.planar import lattice as global_planner
+from reconfig.planar.check import validate_grasp
+from reconfig.planar.document import plan_document, plan_external_wrenches
+from reconfig.planar.local_planner import LocalPlanner, LocalPlanResult, LocalState
 
 # A failing segment is halved at most this many times before its motion is blocked.
 MAX_SPLITS = 2

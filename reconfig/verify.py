@@ -3,8 +3,8 @@
 A plan file (FORMATS.md) with its scene must be enough to re-check MODEL.md §2 without
 the planner. This module recomputes everything from those two alone: the scene through
 the scene loader and the geometric kernels of ``kernels/`` (shapes, arm kinematics,
-collision distances), never from planner internals (``reconfig.local_planner``,
-``reconfig.plan_document``). The external wrench and the equilibrium residual are
+collision distances), never from planner internals (``reconfig.planar.local_planner``,
+``reconfig.planar.document``). The external wrench and the equilibrium residual are
 computed here with plain NumPy.
 
 Every check runs over every step and every contact and reports its worst residual and
@@ -46,13 +46,13 @@ Checks, each with its residual (worst over steps and agents) and tolerance const
 - joint limits: excess of ``q`` over ``joint_limits``, rad (JOINT_LIMIT_TOLERANCE);
   torque limits: with ``forces.torque_limits``, ``|J^T f| - max_torque`` for the agents
   that have one, N m (TORQUE_TOLERANCE).
-- collisions, the planner's rules (``kernels.planar_rollout.step_residuals``), minus the
+- collisions, the planner's rules (``kernels.planar.rollout.step_residuals``), minus the
   clearance, m (PENETRATION_TOLERANCE): agent-agent (links and fingertip discs of two
   agents), agent-obstacle (every link and the fingertip), agent-object (the links, the
   last one shortened by the tip radius, ``planar_arm.clearance_segments``; the fingertip
   touches by design), object-obstacle.
 
-Conventions checked (``reconfig.plan_file``): a step's contact ``mode`` and its
+Conventions checked (``reconfig.io.plan_file``): a step's contact ``mode`` and its
 ``external_wrench`` belong to the motion from that step to the next, so the contact
 kinematics of step ``k`` compare steps ``k`` and ``k + 1``; the last step is at rest
 (gravity only, every mode "fixed"). Contact kinematics use, per contact, the arc length
@@ -79,12 +79,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels import planar_arm, planar_collision, planar_shapes
-from kernels.planar_contact import STANDARD_GRAVITY
-from reconfig import geometry
-from reconfig import scene as sc
+from kernels.planar import arm as planar_arm
+from kernels.planar import collision as planar_collision
+from kernels.planar import shapes as planar_shapes
+from kernels.planar.contact import STANDARD_GRAVITY
+from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.plan_file import PlanError, plan_problems, read_plan
+from reconfig.io.plan_file import PlanError, plan_problems, read_plan
+from reconfig.planar import model as geometry
 
 __all__ = [
     "ConstraintCheck",
@@ -110,7 +112,7 @@ NORMAL_TOLERANCE = 1e-6
 """Dimensionless: |plan normal - the object's outward unit normal at the point|."""
 REACH_TOLERANCE = 1e-4
 """m: the fingertip centre (forward kinematics of ``q``) against ``point + tip_radius
-normal``; the planner's reach tolerance (``reconfig.local_planner.REACH_TOLERANCE``)."""
+normal``; the planner's reach tolerance (``reconfig.planar.local_planner.REACH_TOLERANCE``)."""
 KINEMATICS_TOLERANCE = 1e-6
 """m (arc lengths) and rad (relative rotation): contact kinematics per mode."""
 WRENCH_TOLERANCE = 1e-9
@@ -129,7 +131,7 @@ PENETRATION_TOLERANCE = 1e-6
 AT_REST = 1e-30
 """N^2 m^2: below this ``f_max^2 |v|^2 + m_max^2 omega^2`` (the twist being one step's
 displacement and rotation) the object is at rest and the support friction zero; the same
-threshold as ``kernels.planar_contact.support_friction_wrench``."""
+threshold as ``kernels.planar.contact.support_friction_wrench``."""
 PARAMETER_GRID = 1024
 """Samples of the boundary parameter that seed the closest-point search."""
 PARAMETER_NEWTON_STEPS = 10
@@ -242,13 +244,13 @@ def verify_plan(
     plan: dict, scene: sc.Scene, plan_path: str = "", scene_path: str | None = None
 ) -> VerifyReport:
     """Check ``plan`` (a FORMATS.md plan document) against ``scene``; see the module
-    docstring. Raises :class:`~reconfig.plan_file.PlanError` when ``plan`` does not follow
+    docstring. Raises :class:`~reconfig.io.plan_file.PlanError` when ``plan`` does not follow
     FORMATS.md at all (a constraint violation is a failed check, never an error)."""
     problems = plan_problems(plan)
     if problems:
         raise PlanError(problems, plan_path or None)
     if plan["dimension"] == 3 and scene.dimension == 3:
-        from reconfig.spatial_verify import verify_spatial_plan
+        from reconfig.spatial.checks import verify_spatial_plan
 
         return verify_spatial_plan(plan, scene, plan_path, scene_path)
     if scene_path is None:
@@ -789,7 +791,7 @@ class _Checker:
         out.append(self._check("joint limits", limit_excess, at_step))
         out.append(self._check("torque limits", torque_excess, at_step))
 
-        # Collisions (the planner's rules: kernels.planar_rollout.step_residuals).
+        # Collisions (the planner's rules: kernels.planar.rollout.step_residuals).
         pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
         pair_clearance = np.full((N, len(pairs)), np.nan)
         for j, (a, b) in enumerate(pairs):

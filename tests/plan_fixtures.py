@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from reconfig.grasp_check import check_grasp
-from reconfig.plan_document import plan_document, plan_external_wrenches
-from reconfig.plan_file import write_plan
-from reconfig.scene import load_scene
+from reconfig.config.scene import load_scene
+from reconfig.io.plan_file import write_plan
+from reconfig.planar.check import check_grasp
+from reconfig.planar.document import plan_document, plan_external_wrenches
 from tests.scenes import ellipse_scene, toml_text
 
 

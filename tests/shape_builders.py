@@ -6,8 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 from hypothesis import strategies as st
 
-from kernels import planar_shapes as shapes
-from reconfig.scene import max_corner_radius
+from kernels.planar import shapes
+from reconfig.config.scene import max_corner_radius
 
 __all__ = ["max_corner_radius", "regular_polygon", "convex_polygons", "planar_shapes"]
 

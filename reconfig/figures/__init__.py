@@ -1,5 +1,2 @@
-"""Figures drawn from scenes and plans (matplotlib, no global backend)."""
-
-from reconfig.figures.scene_view import draw_scene, save_scene_figure
-
-__all__ = ["draw_scene", "save_scene_figure"]
+"""Figures drawn from scenes and plans (matplotlib, no global backend): the drawing helpers
+both worlds use, convergence, forces and sweep figures."""

@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from reconfig.atomic_files import atomic_path
+from reconfig.io.atomic_files import atomic_path
 
 
 def draw_plan_convergence(ax, attempts, title: str = "") -> None:

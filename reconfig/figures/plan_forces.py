@@ -28,9 +28,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from reconfig import scene as sc
-from reconfig.atomic_files import atomic_path
+from reconfig.config import scene as sc
 from reconfig.figures.plan_path import check_output_path, plan_arrays, plan_title
+from reconfig.io.atomic_files import atomic_path
 
 __all__ = ["contact_frame_forces", "draw_plan_forces", "save_plan_forces_figure"]
 

@@ -2,15 +2,15 @@
 and the arms at a few evenly spaced steps, one colour per step, to scale.
 
 Everything is in the world frame, in metres, on one Axes. Outlines come from
-:func:`kernels.planar_shapes.boundary` (through the scene figure's helpers) and the arms
-from the plan's joint angles with :func:`kernels.planar_arm.forward_kinematics`, so a
+:func:`kernels.planar.shapes.boundary` (through the scene figure's helpers) and the arms
+from the plan's joint angles with :func:`kernels.planar.arm.forward_kinematics`, so a
 drawn arm is what the plan's ``q`` says, not a re-solved IK. The "centre path" is the
 path of the object frame's origin, ``object_pose[:2]`` (the centre of a disc or an
 ellipse; a rounded polygon's vertex frame). Artists carry a ``gid`` (``"centre-path"``,
 ``"object-pose"``, ``"subgoal"``, ``"contact-point"``, ...) for tests and callers.
 
 This module also holds the plan readers shared with :mod:`reconfig.figures.plan_forces`
-and :mod:`reconfig.animation`: :func:`plan_arrays` (the plan's steps as arrays, in the
+and :mod:`reconfig.planar.animation`: :func:`plan_arrays` (the plan's steps as arrays, in the
 scene's agent order), :func:`check_output_path` (fail before drawing when the file
 cannot be written), outlines and arm chains for many steps at once.
 """
@@ -33,12 +33,14 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
-from kernels import planar_arm, planar_shapes
-from reconfig import geometry
-from reconfig import scene as sc
-from reconfig.atomic_files import atomic_path
+from kernels.planar import arm as planar_arm
+from kernels.planar import shapes as planar_shapes
+from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.figures.scene_view import (
+from reconfig.io.atomic_files import atomic_path
+from reconfig.planar import model as geometry
+from reconfig.planar.placement import AgentPlacement
+from reconfig.planar.scene_view import (
     AXES_MAX,
     AXES_MIN,
     AXES_WIDTH,
@@ -52,7 +54,6 @@ from reconfig.figures.scene_view import (
     _draw_arm,
     _outline_world,
 )
-from reconfig.placement import AgentPlacement
 
 __all__ = [
     "PlanArrays",
@@ -99,7 +100,7 @@ class PlanArrays:
 
 
 def plan_arrays(scene: sc.Scene, plan: Mapping) -> PlanArrays:
-    """The steps of ``plan`` (a FORMATS.md plan document, as :func:`reconfig.plan_file.
+    """The steps of ``plan`` (a FORMATS.md plan document, as :func:`reconfig.io.plan_file.
     read_plan` returns it) as arrays in ``scene``'s agent order (planar or spatial);
     :class:`ReconfigError` if the plan's dimension or contacts do not match the scene."""
     if plan.get("dimension") != scene.dimension:

@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from reconfig.atomic_files import atomic_path
+from reconfig.io.atomic_files import atomic_path
 
 FLOOR = 1e-12
 """Energies below this are drawn at it (log axis)."""

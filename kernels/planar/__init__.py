@@ -1,0 +1,1 @@
+"""Planar kernels: shapes, 3R arms, contact kinematics, collisions, rollout, energy."""

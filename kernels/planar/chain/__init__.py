@@ -1,0 +1,2 @@
+"""The planar annealing kernel written chain-minor (chains on the last axis), tested equal
+to the readable kernels of :mod:`kernels.planar`."""

@@ -1,0 +1,1 @@
+"""Spatial kernels: surfaces, Montana's contact kinematics, DH arms, distances, rollout, energy."""

@@ -1,0 +1,301 @@
+"""Energy of a spatial candidate motion (MODEL.md §7), from its rollout.
+
+Hard residuals, summed over steps and agents (each in m, rad or N, times
+``weights.hard``): the inverse kinematics' fingertip miss (position, plus the
+orientation error times the tip radius: an arc in m), joint steps beyond
+``max_joint_step``, penetration below ``clearance`` of every body pair (links and
+fingertips against obstacles and the object, the agents against one another, the object
+against obstacles), a contact leaving the valid part of the surface (the cylinder's
+lateral band), and force infeasibility: the NNLS residual of equilibrium over the
+inscribed 4-face pyramids (``kernels.spatial.force_feasibility``), with torque rows
+divided by a lever arm so it reads in N. Soft terms: sliding distance (rolling is
+preferred), the RVM's step-to-step change, and joint-limit margin.
+
+One candidate per call; ``vmap`` batches chains. dtype-preserving.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from kernels.planar import force_feasibility
+from kernels.planar.contact import SLIDE
+from kernels.spatial import arm as spatial_arm
+from kernels.spatial import distance as sd
+from kernels.spatial import force_feasibility as sff
+from kernels.spatial import rollout as spatial_rollout
+from kernels.spatial import surfaces as ss
+
+SEGMENT_SEEDS = 8  # evenly spaced points that seed the search along a link's axis
+GOLDEN_STEPS = 12  # golden-section steps in the best seed's bracket (0.618^12 ~ 3e-3)
+_GOLDEN = 0.6180339887498949
+
+
+def segment_minimum(field, a: Array, b: Array) -> Array:
+    """The least value of ``field`` (a signed distance of a world point) on the segment
+    ``a``-``b``: the best of :data:`SEGMENT_SEEDS` evenly spaced points, then a
+    golden-section search in the bracket around it. Exact (to the bracket's width) for a
+    field that is unimodal along the segment (a convex obstacle or object); sampled
+    points alone miss the closest approach of a link passing an edge by millimetres."""
+    t = jnp.linspace(0.0, 1.0, SEGMENT_SEEDS, dtype=a.dtype)
+    values = jax.vmap(lambda ti: field(a + ti * (b - a)))(t)
+    i = jnp.argmin(values)
+    gap = 1.0 / (SEGMENT_SEEDS - 1)
+    lo = jnp.clip(t[i] - gap, 0.0, 1.0)
+    hi = jnp.clip(t[i] + gap, 0.0, 1.0)
+
+    def step(_, bracket):
+        lo, hi = bracket
+        x1 = hi - _GOLDEN * (hi - lo)
+        x2 = lo + _GOLDEN * (hi - lo)
+        left = field(a + x1 * (b - a)) < field(a + x2 * (b - a))
+        return jnp.where(left, lo, x1), jnp.where(left, x2, hi)
+
+    lo, hi = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi))
+    middle = field(a + 0.5 * (lo + hi) * (b - a))
+    return jnp.minimum(jnp.min(values), middle)
+
+
+class SpatialWeights(NamedTuple):
+    """Energy weights and limits (traced: changing them does not recompile)."""
+
+    hard: Array  # per m, rad or N of any hard residual
+    sliding: Array  # per m slid
+    smoothness: Array  # per (rad or m)^2 of step-to-step change of X
+    joint_margin: Array  # per rad of joint-limit margin below ``joint_margin_threshold``
+    joint_margin_threshold: Array  # rad
+    joint_step: Array  # rad: the largest joint change per step
+    weight_floor: Array  # N: floor on each pyramid weight (min normal force / 4)
+    lever: Array  # m: torque rows of the force check are divided by it
+
+
+def default_weights(joint_step=0.5, min_normal_force=0.1, lever=0.05, dtype=jnp.float64):
+    values = (1e3, 1.0, 10.0, 1.0, 0.1, joint_step, min_normal_force / 4, lever)
+    return SpatialWeights(*(jnp.asarray(v, dtype) for v in values))
+
+
+class SpatialTerms(NamedTuple):
+    """A candidate's energy and its parts (summed over steps and agents)."""
+
+    energy: Array
+    reach: Array  # m
+    joint_step: Array  # rad beyond the limit
+    penetration: Array  # m
+    contact_band: Array  # m outside the valid surface band
+    force: Array  # N
+    sliding: Array  # m
+    smoothness: Array
+    joint_margin: Array  # rad
+    lam: Array  # (K+1, 4n) pyramid weights at every step (to warm-start)
+
+
+# ------------------------------------------------------------------------ distances
+
+
+def obstacle_distance(obstacles: spatial_rollout.Obstacles, p: Array) -> Array:
+    """Signed distance (m) of world point ``p`` to the nearest obstacle."""
+    boxes = jax.vmap(sd.box_distance, in_axes=(0, 0, 0, None))(
+        obstacles.box_center, obstacles.box_half, obstacles.box_R, p
+    )
+    spheres = jax.vmap(sd.sphere_distance, in_axes=(0, 0, None))(
+        obstacles.sphere_center, obstacles.sphere_radius, p
+    )
+    d = jnp.minimum(jnp.min(boxes), jnp.min(spheres))
+    for grid in obstacles.grids:
+        d = jnp.minimum(d, sd.grid_distance(grid, p))
+    return d
+
+
+def object_distance(surface, half_length: Array, p_object: Array) -> Array:
+    """Signed distance (m) of a point in the object frame to the solid object."""
+    if isinstance(surface, ss.Sphere):
+        return sd.object_sphere_distance(surface.radius, p_object)
+    if isinstance(surface, ss.Ellipsoid):
+        return sd.ellipsoid_distance(surface.semi_axes, p_object)
+    if isinstance(surface, ss.Cylinder):
+        return sd.cylinder_distance(surface.radius, half_length, p_object)
+    raise TypeError(f"no distance for {type(surface).__name__}")
+
+
+def object_clearance(obstacles: spatial_rollout.Obstacles, points: Array, T: Array) -> Array:
+    """Signed distance (m) from the object at pose ``T`` (its surface ``points`` (P, 3),
+    object frame) to the nearest obstacle: the least over the points."""
+    R_O, p_O = spatial_rollout.object_frame(T)
+    world = p_O + points @ R_O.T
+    return jnp.min(jax.vmap(lambda p: obstacle_distance(obstacles, p))(world))
+
+
+def _capsule_set_distances(a: Array, b: Array) -> Array:
+    """(La, Lb) segment distances between two arms' link axes (La, 2, 3), (Lb, 2, 3)."""
+
+    def row(c):
+        return jax.vmap(lambda e: sd.segment_segment_distance(c[0], c[1], e[0], e[1]))(b)
+
+    return jax.vmap(row)(a)
+
+
+def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
+    """Every body pair's signed distance at one step (object pose ``T``, joint angles
+    ``q`` (n, L)), as a flat vector (m)."""
+    R_O, p_O = spatial_rollout.object_frame(T)
+    capsules = jax.vmap(spatial_arm.link_capsules)(segment.arms, q)  # (n, L, 2, 3)
+    tips = capsules[:, -1, 1]  # (n, 3) fingertip centres
+    link_r = segment.arms.link_radius
+    tip_r = segment.arms.tip_radius
+
+    def to_obstacles(p):
+        return obstacle_distance(segment.obstacles, p)
+
+    def to_object(p):
+        return object_distance(segment.surface, segment.half_length, R_O.T @ (p - p_O))
+
+    def along_links(field, links):
+        return jax.vmap(jax.vmap(lambda c: segment_minimum(field, c[0], c[1])))(links)
+
+    links_obstacles = along_links(to_obstacles, capsules) - link_r[:, None]
+    tips_obstacles = jax.vmap(to_obstacles)(tips) - tip_r
+    # The last link ends at the fingertip centre, the tip radius from the object: it is
+    # checked against the object shortened by the tip radius (it touches by design).
+    last = capsules[:, -1]
+    direction = last[:, 1] - last[:, 0]
+    length = jnp.linalg.norm(direction, axis=1, keepdims=True)
+    shorter = jnp.maximum(length - tip_r[:, None], 0.0) / jnp.maximum(length, 1e-12)
+    shortened = capsules.at[:, -1, 1].set(last[:, 0] + shorter * direction)
+    links_object = along_links(to_object, shortened) - link_r[:, None]
+    object_points = p_O + segment.object_points @ R_O.T
+    object_obstacles = jax.vmap(lambda p: obstacle_distance(segment.obstacles, p))(object_points)
+
+    n = capsules.shape[0]
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    agents = []
+    for i, j in pairs:
+        d = _capsule_set_distances(capsules[i], capsules[j])
+        agents.append((d - link_r[i] - link_r[j]).reshape(-1))
+        agents.append(jnp.linalg.norm(tips[i] - tips[j])[None] - tip_r[i] - tip_r[j])
+    parts = [
+        links_obstacles.reshape(-1),
+        tips_obstacles,
+        links_object.reshape(-1),
+        object_obstacles,
+        *agents,
+    ]
+    return jnp.concatenate(parts)
+
+
+def contact_band_excess(segment, contacts) -> Array:
+    """(n,) m by which contacts lie outside the cylinder's lateral band (0 otherwise)."""
+    if not isinstance(segment.surface, ss.Cylinder):
+        return jnp.zeros(contacts.u_o.shape[0], contacts.u_o.dtype)
+    limit = segment.half_length - segment.arms.tip_radius
+    return jax.nn.relu(jnp.abs(contacts.u_o[:, 1]) - limit)
+
+
+# ------------------------------------------------------------------------ forces
+
+
+def step_grasp(segment, contacts, T: Array) -> tuple[Array, Array]:
+    """``(G (6, 3n), frames (n, 3, 3))`` at one step: contact points relative to the COM
+    (the object frame's origin) and object contact frames, world axes."""
+    points, frames = jax.vmap(lambda c: spatial_rollout.contact_in_world(segment.surface, c, T))(
+        contacts
+    )
+    return sff.grasp_matrix(points - T[:3], frames), frames
+
+
+def step_slips(contacts, X_step: Array, modes_step: Array) -> Array:
+    """(n, 2) unit slip directions in ``C_o`` (zeros for non-sliding contacts)."""
+    slip = jax.vmap(spatial_rollout.slip_in_object_frame)(contacts.psi, X_step)
+    norm = jnp.linalg.norm(slip, axis=1, keepdims=True)
+    unit = slip / jnp.maximum(norm, jnp.finfo(slip.dtype).tiny)
+    return jnp.where((modes_step == SLIDE)[:, None], unit, 0.0)
+
+
+def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
+    """``(residual (K+1,), lam (K+1, 4n))`` of the pyramid NNLS at every step. Step ``k``
+    uses the mode of the motion from ``k`` to ``k + 1``; the last step keeps the previous
+    one's modes (inside a segment the motion goes on)."""
+    modes_at = jnp.concatenate([modes, modes[:, -1:]], axis=1).T  # (K+1, n)
+    X_at = jnp.swapaxes(jnp.concatenate([X, X[:, -1:]], axis=1), 0, 1)  # (K+1, n, 2)
+
+    def one(contacts, T, X_step, modes_step, w, lam_step):
+        G, _ = step_grasp(segment, contacts, T)
+        slips = step_slips(contacts, X_step, modes_step)
+        W = sff.moments_in_newtons(
+            sff.generator_matrix(G, segment.mu, modes_step, slips), weights.lever
+        )
+        b = sff.moments_in_newtons(-w, weights.lever)
+        return force_feasibility.nnls_residual(W, b, lam_step, weights.weight_floor, iterations)
+
+    lam_new, residual = jax.vmap(one)(
+        rollout.contacts, segment.poses, X_at, modes_at, segment.w_ext, lam
+    )
+    return residual, lam_new
+
+
+# ------------------------------------------------------------------------ energy
+
+
+def candidate_energy(
+    segment: spatial_rollout.SpatialSegment,
+    contacts,
+    q_start: Array,
+    X: Array,
+    modes: Array,
+    lam: Array,
+    weights: SpatialWeights,
+    force_iterations: int = 30,
+    ik_iterations: int = 6,
+) -> tuple[SpatialTerms, spatial_rollout.SpatialRollout]:
+    """The energy of ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` and ``q_start``
+    (n, L); ``lam`` (K+1, 4n) warm-starts the force checks."""
+    r = spatial_rollout.rollout(segment, contacts, q_start, X, modes, ik_iterations)
+    tip_r = segment.arms.tip_radius[None]
+    reach = jnp.sum(r.position_error + tip_r * r.orientation_error)
+    dq = jnp.abs(r.q[1:] - r.q[:-1])
+    joint_step = jnp.sum(jax.nn.relu(dq - weights.joint_step))
+    distances = jax.vmap(lambda T, q: body_distances(segment, T, q))(segment.poses, r.q)
+    penetration = jnp.sum(jax.nn.relu(segment.clearance - distances))
+    band = jnp.sum(jax.vmap(lambda c: contact_band_excess(segment, c))(r.contacts))
+    residual, lam_new = force_residuals(segment, r, X, modes, lam, weights, force_iterations)
+    force = jnp.sum(residual)
+    sliding = jnp.sum(jnp.where(modes == SLIDE, jnp.linalg.norm(X, axis=2), 0.0))
+    smoothness = jnp.sum((X[:, 1:] - X[:, :-1]) ** 2)
+    margin = jax.vmap(jax.vmap(spatial_arm.joint_limit_margin), in_axes=(None, 0))(
+        segment.arms, r.q
+    )
+    joint_margin = jnp.sum(jax.nn.relu(weights.joint_margin_threshold - margin))
+    energy = (
+        weights.hard * (reach + joint_step + penetration + band + force)
+        + weights.sliding * sliding
+        + weights.smoothness * smoothness
+        + weights.joint_margin * joint_margin
+    )
+    terms = SpatialTerms(
+        energy,
+        reach,
+        joint_step,
+        penetration,
+        band,
+        force,
+        sliding,
+        smoothness,
+        joint_margin,
+        lam_new,
+    )
+    return terms, r
+
+
+def annealer_energy(segment, contacts, q_start, weights, force_iterations=30, ik_iterations=6):
+    """``energy(X, modes, lam) -> (energy, lam)`` for ``kernels.annealer``."""
+
+    def energy(X, modes, lam):
+        terms, _ = candidate_energy(
+            segment, contacts, q_start, X, modes, lam, weights, force_iterations, ik_iterations
+        )
+        return terms.energy, terms.lam
+
+    return energy

@@ -1,0 +1,147 @@
+"""Spatial rollout: a relative velocity matrix turned into contact states and joint angles.
+
+For ``n`` agents and ``K`` steps the spatial RVM is ``X`` (n, K, 2) with modes (n, K)
+(MODEL.md §6): a rolling step turns the fingertip relative to the object by
+``omega dt = (X_0, X_1, 0)`` rad (no spin about the normal), a sliding step moves its
+material point by ``v dt = (X_0, X_1)`` m, both in the finger's contact frame ``C_f``; a
+fixed step does neither. The object's world poses ``poses`` (K+1, 7) are given (the
+subgoal pair, interpolated). Each step integrates Montana's equations
+(``kernels.spatial.contact.step``: RK4, re-charting near a chart's pole), places the
+fingertip exactly on the object by re-projection (``finger_pose``: contact points
+coincide, ``C_f = C_o Q(psi)``, so the contact never drifts), and solves the arm's
+damped-least-squares inverse kinematics for that fingertip pose, warm-started from the
+previous step's joint angles.
+
+One segment per call; ``vmap`` batches chains. dtype-preserving.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from kernels.lie import se3
+from kernels.planar.contact import ROLL, SLIDE
+from kernels.spatial import arm as spatial_arm
+from kernels.spatial import contact as spatial_contact
+from kernels.spatial import surfaces as ss
+from kernels.spatial.distance import DistanceGrid
+
+IK_ORIENTATION_WEIGHT = 0.05  # m/rad: a radian of fingertip misalignment weighs as 5 cm
+
+
+class Obstacles(NamedTuple):
+    """Static obstacles in the world frame. Empty kinds hold one far-away dummy, so that
+    every minimum is over a non-empty set."""
+
+    box_center: Array  # (B, 3) m
+    box_half: Array  # (B, 3) m
+    box_R: Array  # (B, 3, 3) box axes in the world
+    sphere_center: Array  # (S, 3) m
+    sphere_radius: Array  # (S,) m
+    grids: tuple[DistanceGrid, ...]  # signed-distance grids of meshes (static count)
+
+
+class SpatialSegment(NamedTuple):
+    """Everything a spatial segment's rollout and energy need, as arrays."""
+
+    poses: Array  # (K+1, 7) object world poses
+    arms: spatial_arm.SpatialArm  # stacked: every field has a leading agent axis n
+    finger: ss.Sphere  # fingertip surfaces, radius (n,)
+    surface: object  # the object's surface (ss.Sphere, ss.Ellipsoid or ss.Cylinder)
+    half_length: Array  # () m: a cylinder's half length (contacts must stay within)
+    mu: Array  # (n,)
+    w_ext: Array  # (K+1, 6) external wrench about the COM, world: N, N m
+    obstacles: Obstacles
+    object_points: Array  # (P, 3) points on the object's surface, object frame, m
+    clearance: Array  # () m: wanted distance between bodies
+
+
+class SpatialRollout(NamedTuple):
+    """States at every step, index 0 the start."""
+
+    contacts: spatial_contact.ContactState  # fields (K+1, n, ...)
+    q: Array  # (K+1, n, L) rad
+    position_error: Array  # (K+1, n) m: fingertip miss of the IK
+    orientation_error: Array  # (K+1, n) rad
+
+
+def relative_motion(x: Array, mode: Array) -> tuple[Array, Array]:
+    """``(omega (3,), v (2,))`` in ``C_f`` for one step's RVM entry ``x`` (2,)."""
+    rolling = (mode == ROLL).astype(x.dtype)
+    sliding = (mode == SLIDE).astype(x.dtype)
+    zero = jnp.zeros((), x.dtype)
+    omega = rolling * jnp.stack([x[0], x[1], zero])
+    return omega, sliding * x
+
+
+def object_frame(T: Array) -> tuple[Array, Array]:
+    """``(R_O (3, 3), p_O (3,))`` of a 7-vector pose."""
+    return se3.quat_to_matrix(T[3:]), T[:3]
+
+
+def contact_in_world(surface, state: spatial_contact.ContactState, T: Array):
+    """``(point (3,), frame (3, 3))``: the object's contact point and frame ``C_o`` in the
+    world, for the object at pose ``T``."""
+    R_O, p_O = object_frame(T)
+    p, C = spatial_contact.contact_frame(surface, state.u_o, state.chart_o)
+    return p_O + R_O @ p, R_O @ C
+
+
+def slip_in_object_frame(psi: Array, v: Array) -> Array:
+    """The agent's slip ``v`` (2,), given in ``C_f``, in ``C_o``'s x, y (``C_f = C_o Q``)."""
+    c, s = jnp.cos(psi), jnp.sin(psi)
+    return jnp.stack([c * v[0] - s * v[1], -s * v[0] - c * v[1]])
+
+
+def rollout(
+    segment: SpatialSegment,
+    contacts: spatial_contact.ContactState,
+    q: Array,
+    X: Array,
+    modes: Array,
+    ik_iterations: int = 6,
+    substeps: int = 1,
+) -> SpatialRollout:
+    """Integrate ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` (fields (n, ...)) and
+    joint angles ``q`` (n, L) along ``segment.poses``."""
+
+    def place(state, q_previous, T, arm, finger):
+        R_O, p_O = object_frame(T)
+        R_F, p_F = spatial_contact.finger_pose(finger, segment.surface, state, R_O, p_O)
+        q_new, miss, turn = spatial_arm.inverse_kinematics(
+            arm, R_F, p_F, q_previous, ik_iterations, orientation_weight=IK_ORIENTATION_WEIGHT
+        )
+        return q_new, miss, turn
+
+    def advance(state, x, mode, finger):
+        omega, v = relative_motion(x, mode)
+        return spatial_contact.step(finger, segment.surface, state, omega, v, 1.0, substeps)
+
+    def step(carry, inputs):
+        state, q_previous = carry
+        x, mode, T = inputs
+        state = jax.vmap(advance)(state, x, mode, segment.finger)
+        q_new, miss, turn = jax.vmap(place, in_axes=(0, 0, None, 0, 0))(
+            state, q_previous, T, segment.arms, segment.finger
+        )
+        return (state, q_new), (state, q_new, miss, turn)
+
+    q0, miss0, turn0 = jax.vmap(place, in_axes=(0, 0, None, 0, 0))(
+        contacts, q, segment.poses[0], segment.arms, segment.finger
+    )
+    inputs = (jnp.swapaxes(X, 0, 1), modes.T, segment.poses[1:])
+    _, (states, qs, misses, turns) = jax.lax.scan(step, (contacts, q0), inputs)
+
+    def stacked(first, rest):
+        return jnp.concatenate([first[None], rest], axis=0)
+
+    return SpatialRollout(
+        contacts=jax.tree_util.tree_map(stacked, contacts, states),
+        q=stacked(q0, qs),
+        position_error=stacked(miss0, misses),
+        orientation_error=stacked(turn0, turns),
+    )

@@ -1,0 +1,1 @@
+"""The command line and its runtime: argument parsing, terminal progress, JAX set-up."""

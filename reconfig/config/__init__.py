@@ -1,0 +1,1 @@
+"""Reading scenes and settings: TOML tables, validation, the scene dataclasses."""

@@ -1,0 +1,530 @@
+"""Tunable settings (the optional ``[planner]``, ``[annealer]`` and ``[forces]`` tables).
+
+Each settings class is a frozen dataclass whose fields carry a default and a *check*
+(``field(metadata={"check": ...})``): the same check validates a scene table and a
+command-line override, so both reject the same values with the same message.
+
+The first half of this module holds the small typed readers that every scene table is
+validated with (:mod:`reconfig.config.scene` reuses them): they never raise; they append one
+message per problem to a :class:`Problems` list, each message starting with the key's
+dotted path (``agents[1].links``) and ending with ``allowed: ...``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import re
+import reprlib
+import sys
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from reconfig.errors import SceneError
+
+__all__ = [
+    "AnnealerSettings",
+    "ForceSettings",
+    "PlannerSettings",
+    "apply_overrides",
+    "parse_override",
+    "read_settings",
+]
+
+# --------------------------------------------------------------------------------------
+# Key paths and problem messages
+# --------------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+_repr = reprlib.Repr()
+_repr.maxstring = 40
+_repr.maxother = 40
+_repr.maxlist = _repr.maxtuple = _repr.maxdict = 6
+_repr.maxlevel = 3
+
+
+def key_path(parent: str, key: object) -> str:
+    """``parent.key`` (just ``key`` at the top level); odd keys are quoted as in TOML."""
+    text = key if isinstance(key, str) and _BARE_KEY.fullmatch(key) else _repr.repr(key)
+    return f"{parent}.{text}" if parent else str(text)
+
+
+def index_path(parent: str, index: int) -> str:
+    """``parent[index]``: an element of an array."""
+    return f"{parent}[{index}]"
+
+
+def show(value: object) -> str:
+    """A short description of a bad value for a message: its repr and TOML type."""
+    return f"{_repr.repr(value)} ({type_name(value)})"
+
+
+def type_name(value: object) -> str:
+    """The TOML name of a value's type, with an article."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, numbers.Integral):
+        return "an integer"
+    if isinstance(value, numbers.Real):
+        return "a float"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, Mapping):
+        return "a table"
+    if isinstance(value, (list, tuple)):
+        return "an array"
+    return f"a {type(value).__name__}"
+
+
+class Problems:
+    """Collects problem messages; each one is ``"<key path>: <what is wrong>; allowed: ..."``."""
+
+    def __init__(self) -> None:
+        self.messages: list[str] = []
+
+    def add(self, path: str, message: str) -> None:
+        self.messages.append(f"{path}: {message}" if path else message)
+
+    def __len__(self) -> int:
+        return len(self.messages)
+
+    def __bool__(self) -> bool:
+        return bool(self.messages)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+def _is_array(value: object) -> bool:
+    return isinstance(value, (list, tuple))
+
+
+# --------------------------------------------------------------------------------------
+# Checks: each one validates one value and describes what it allows
+# --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Number:
+    """A finite real number (an integer is fine, a boolean is not), optionally bounded."""
+
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    unit: str = ""
+
+    def describe(self) -> str:
+        bounds = []
+        if self.gt is not None:
+            bounds.append(f"> {self.gt:g}")
+        if self.ge is not None:
+            bounds.append(f">= {self.ge:g}")
+        if self.lt is not None:
+            bounds.append(f"< {self.lt:g}")
+        if self.le is not None:
+            bounds.append(f"<= {self.le:g}")
+        text = "a finite number" + (" " + " and ".join(bounds) if bounds else "")
+        return text + (f" ({self.unit})" if self.unit else "")
+
+    def read(self, value: Any, path: str, problems: Problems) -> float | None:
+        if not _is_number(value):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        try:
+            number = float(value)
+        except (OverflowError, ValueError, TypeError):
+            number = math.inf
+        if not math.isfinite(number):
+            problems.add(path, f"got {_repr.repr(value)}, not finite; allowed: {self.describe()}")
+            return None
+        if (
+            (self.gt is not None and not number > self.gt)
+            or (self.ge is not None and not number >= self.ge)
+            or (self.lt is not None and not number < self.lt)
+            or (self.le is not None and not number <= self.le)
+        ):
+            problems.add(path, f"got {number:g}; allowed: {self.describe()}")
+            return None
+        return number
+
+
+@dataclass(frozen=True)
+class Integer:
+    """An integer (not a float such as ``5.0``, not a boolean) within bounds."""
+
+    ge: int | None = None
+    le: int = 2**63 - 1
+    """Upper bound; the default keeps every integer representable as an int64."""
+
+    def describe(self) -> str:
+        bounds = [f">= {self.ge}"] if self.ge is not None else []
+        bounds += [f"<= {self.le}"] if self.le != 2**63 - 1 else []
+        return " ".join(["an integer", " and ".join(bounds)]).strip()
+
+    def read(self, value: Any, path: str, problems: Problems) -> int | None:
+        if not isinstance(value, numbers.Integral) or isinstance(value, bool):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        number = int(value)
+        if (self.ge is not None and number < self.ge) or number > self.le:
+            hidden = number > self.le == 2**63 - 1  # the default bound is not described
+            allowed = self.describe() + (f" and <= {self.le}" if hidden else "")
+            problems.add(path, f"got {_repr.repr(number)}; allowed: {allowed}")
+            return None
+        return number
+
+
+@dataclass(frozen=True)
+class Boolean:
+    """``true`` or ``false``."""
+
+    def describe(self) -> str:
+        return "a boolean (true or false)"
+
+    def read(self, value: Any, path: str, problems: Problems) -> bool | None:
+        if not isinstance(value, bool):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Text:
+    """A non-empty string, optionally one of fixed ``choices``."""
+
+    choices: tuple[str, ...] = ()
+
+    def describe(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        return "a non-empty string"
+
+    def read(self, value: Any, path: str, problems: Problems) -> str | None:
+        if not isinstance(value, str) or not value or (self.choices and value not in self.choices):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        return value
+
+
+@dataclass(frozen=True)
+class Numbers:
+    """An array of numbers, each checked by ``each``: exactly ``length`` of them, or
+    (``length=None``) at least one. ``what`` names the components, e.g. ``(x, y, theta)``.
+    """
+
+    length: int | None
+    each: Number = Number()
+    what: str = ""
+
+    def describe(self) -> str:
+        count = f"{self.length}" if self.length is not None else "a non-empty list of"
+        article = "a list of " if self.length is not None else ""
+        what = f" {self.what}" if self.what else ""
+        return f"{article}{count} numbers{what}, each {self.each.describe()}"
+
+    def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
+        if not _is_array(value):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        if (self.length is None and not value) or (
+            self.length is not None and len(value) != self.length
+        ):
+            problems.add(path, f"got {len(value)} numbers; allowed: {self.describe()}")
+            return None
+        before = len(problems)
+        items = [self.each.read(v, index_path(path, i), problems) for i, v in enumerate(value)]
+        return None if len(problems) > before else tuple(items)  # type: ignore[arg-type]
+
+
+REQUIRED: Any = object()
+"""Marker for :func:`read_key`: the key must be present."""
+
+
+def read_key(
+    table: Mapping[str, Any],
+    key: str,
+    path: str,
+    check: Any,
+    problems: Problems,
+    default: Any = REQUIRED,
+) -> Any:
+    """Read ``table[key]`` with ``check``; report a missing required key. Returns the
+    checked value, ``default`` when the key is absent, or ``None`` on a problem."""
+    child = key_path(path, key)
+    if key not in table:
+        if default is REQUIRED:
+            problems.add(child, f"missing required key; allowed: {check.describe()}")
+            return None
+        return default
+    return check.read(table[key], child, problems)
+
+
+def read_table(
+    value: Any, path: str, problems: Problems, allowed: Iterable[str], where: str = ""
+) -> Mapping[str, Any] | None:
+    """Check that ``value`` is a table whose keys are all in ``allowed``; report each
+    unknown key with the allowed ones. Returns the table (``None`` if not a table)."""
+    allowed = sorted(allowed)
+    listing = ", ".join(allowed) if allowed else "(none)"
+    name = where or (f"[{path}]" if path else "the top level")
+    if not isinstance(value, Mapping):
+        problems.add(path or "scene", f"got {show(value)}; allowed: a table with keys {listing}")
+        return None
+    for key in value:
+        if key not in allowed:
+            problems.add(key_path(path, key), f"unknown key; allowed keys in {name}: {listing}")
+    return value
+
+
+def read_array_of_tables(value: Any, path: str, problems: Problems) -> list[Mapping] | None:
+    """Check that ``value`` is an array of tables (``[[path]]``); returns it or ``None``."""
+    if not _is_array(value) or not all(isinstance(v, Mapping) for v in value):
+        problems.add(path, f"got {show(value)}; allowed: an array of tables ([[{path}]])")
+        return None
+    return list(value)
+
+
+def read_named_tables(value: Any, path: str, problems: Problems, read_one) -> tuple | None:
+    """An array of at least one table (``[[agents]]``), each read by ``read_one(table,
+    item_path, problems)``, whose ``name`` keys are unique; ``None`` on any problem."""
+    before = len(problems)
+    items = read_array_of_tables(value, path, problems)
+    if items is None:
+        return None
+    if not items:
+        problems.add(path, f"got no entries; allowed: at least one [[{path}]] table")
+    read = [read_one(item, index_path(path, i), problems) for i, item in enumerate(items)]
+    first_index: dict[str, int] = {}
+    for i, item in enumerate(items):
+        name = item.get("name")
+        if isinstance(name, str) and name in first_index:
+            problems.add(
+                key_path(index_path(path, i), "name"),
+                f"duplicate name {name!r} (also {path}[{first_index[name]}].name); "
+                f"allowed: a name unique among the {path}",
+            )
+        elif isinstance(name, str):
+            first_index[name] = i
+    return None if len(problems) > before else tuple(read)
+
+
+# --------------------------------------------------------------------------------------
+# Settings
+# --------------------------------------------------------------------------------------
+
+
+def _setting(default: Any, check: Any) -> Any:
+    return field(default=default, metadata={"check": check})
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """The global planner: A* over object poses, and the step size of plans."""
+
+    position_step: float = _setting(0.01, Number(gt=0, unit="m"))
+    """m. A* lattice step in x and y; > 0. Default 0.01."""
+    angle_step: float = _setting(math.pi / 16, Number(gt=0, unit="rad"))
+    """rad. A* lattice step in theta; > 0. Default pi/16 = 0.19634954084936207."""
+    rotation_weight: float = _setting(0.05, Number(ge=0, unit="m/rad"))
+    """m/rad. Edge cost of one radian of rotation, next to metres of translation; >= 0.
+    Default 0.05."""
+    clearance: float = _setting(0.005, Number(ge=0, unit="m"))
+    """m. Smallest object-obstacle distance along the path; >= 0. Default 0.005."""
+    max_expansions: int = _setting(50000, Integer(ge=1))
+    """Count. A* gives up after this many node expansions; integer > 0. Default 50000."""
+    max_replans: int = _setting(5, Integer(ge=0))
+    """Count. Global replans allowed after a segment fails locally; integer >= 0.
+    Default 5."""
+    max_step_translation: float = _setting(0.005, Number(gt=0, unit="m"))
+    """m. Largest object translation between consecutive plan steps; > 0. Default 0.005."""
+    max_step_rotation: float = _setting(0.05, Number(gt=0, unit="rad"))
+    """rad. Largest object rotation between consecutive plan steps; > 0. Default 0.05."""
+    max_joint_step: float = _setting(0.5, Number(gt=0, unit="rad"))
+    """rad. Largest change of any joint angle between consecutive plan steps (more would
+    be a jump, such as an elbow flipping, not a motion); > 0. Default 0.5."""
+
+
+@dataclass(frozen=True)
+class AnnealerSettings:
+    """The local planner: simulated annealing over relative velocity matrices."""
+
+    chains: int = _setting(128, Integer(ge=1))
+    """Count. Annealing chains run in parallel (one vmapped batch); integer > 0.
+    Default 128."""
+    iterations: int = _setting(400, Integer(ge=1))
+    """Count. Most annealing iterations per segment (it may stop earlier, see
+    ``stop_energy`` and ``patience_blocks``); integer > 0. Default 400."""
+    block_iterations: int = _setting(50, Integer(ge=1))
+    """Count. Iterations run per compiled block between host checks; integer > 0.
+    Default 50."""
+    steps_per_segment: int = _setting(8, Integer(ge=1))
+    """Count. Plan steps each candidate motion is evaluated on, per subgoal segment;
+    integer > 0. Default 8."""
+    initial_temperature: float = _setting(0.0, Number(ge=0, unit="energy units"))
+    """Energy units. Starting temperature; >= 0, and 0 chooses it automatically from the
+    initial energies. Default 0.0."""
+    final_temperature_ratio: float = _setting(1e-3, Number(gt=0, le=1))
+    """Dimensionless. Final temperature / initial temperature; in (0, 1]. Default 1e-3."""
+    mode_flip_probability: float = _setting(0.05, Number(ge=0, le=1))
+    """Probability per proposal of changing one contact's mode; in [0, 1]. Default 0.05."""
+    proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))
+    """m. Scale of the random proposal steps (shrinks with temperature); > 0.
+    Default 0.005."""
+    stop_energy: float = _setting(0.01, Number(ge=0, unit="energy units"))
+    """Energy units. A segment's annealing stops after the block in which its best energy
+    falls to this or below (nothing left worth searching for); >= 0, and 0 never stops
+    early. Default 0.01."""
+    patience_blocks: int = _setting(2, Integer(ge=0))
+    """Count. A segment's annealing stops when its best energy has improved by less than
+    1% over this many blocks and the best candidate is admissible; integer >= 0, and 0
+    runs every iteration. Default 2."""
+    parallel_tempering: bool = _setting(False, Boolean())
+    """Boolean. Run the chains at a ladder of temperatures with replica exchange instead
+    of one schedule (``method = "annealing"`` only). Default false."""
+    method: str = _setting("annealing", Text(choices=("annealing", "greedy", "random")))
+    """How each segment's candidates are searched, on the same budget of ``chains x
+    iterations`` energy evaluations: ``"annealing"`` (the schedule above), ``"greedy"``
+    (Metropolis at ``T = 0`` from the same start: descent only) or ``"random"`` (the best
+    of ``chains x iterations`` independent random candidates, the prior art's random
+    selection; it runs every draw, no early stop). Default "annealing"."""
+    seed: int = _setting(0, Integer(ge=0, le=2**32 - 1))
+    """Integer in [0, 2**32 - 1]. Seed of the random number generator. Default 0."""
+
+    def _relation_problems(self) -> list[tuple[str, str]]:
+        if self.parallel_tempering and self.method != "annealing":
+            return [
+                (
+                    "parallel_tempering",
+                    f"got true with method {self.method!r}; allowed: true only with "
+                    'method "annealing"',
+                )
+            ]
+        return []
+
+
+@dataclass(frozen=True)
+class ForceSettings:
+    """Force refinement: the host QP that replaces the annealer's forces."""
+
+    min_normal_force: float = _setting(0.1, Number(gt=0, unit="N"))
+    """N. Smallest normal force at an active contact; > 0. Default 0.1."""
+    max_normal_force: float = _setting(50.0, Number(gt=0, unit="N"))
+    """N. Largest normal force at a contact; > min_normal_force. Default 50.0."""
+    cone: str = _setting("exact", Text(choices=("exact", "pyramid")))
+    """``"exact"`` (restore the true friction cone by cutting planes) or ``"pyramid"``
+    (keep the linearised one). Default "exact"."""
+    solver: str = _setting("proxsuite", Text())
+    """Name of the qpsolvers backend that solves the QP; a non-empty string.
+    Default "proxsuite"."""
+    eps_abs: float = _setting(1e-9, Number(gt=0))
+    """Absolute accuracy passed to the QP solver (units of the residuals, N or N m);
+    > 0. Default 1e-9."""
+    torque_limits: bool = _setting(True, Boolean())
+    """Boolean. Enforce agents' ``max_torque`` (when given) in the QP. Default true."""
+
+    def _relation_problems(self) -> list[tuple[str, str]]:
+        if self.max_normal_force <= self.min_normal_force:
+            return [
+                (
+                    "max_normal_force",
+                    f"got {self.max_normal_force:g}; allowed: a number > min_normal_force "
+                    f"({self.min_normal_force:g} N)",
+                )
+            ]
+        return []
+
+
+Settings = TypeVar("Settings", PlannerSettings, AnnealerSettings, ForceSettings)
+
+SETTINGS_TABLES: dict[str, type] = {
+    "planner": PlannerSettings,
+    "annealer": AnnealerSettings,
+    "forces": ForceSettings,
+}
+"""Scene table name -> settings class."""
+
+
+def _check_fields(
+    cls: type, values: Mapping[str, Any], path: str, problems: Problems
+) -> dict[str, Any]:
+    """Validate ``values`` (field name -> raw value) against ``cls``'s checks; returns
+    the valid ones. Unknown names are reported."""
+    checks = {f.name: f.metadata["check"] for f in dataclasses.fields(cls)}
+    read_table(values, path, problems, checks)
+    valid = {}
+    for name, value in values.items():
+        if name in checks:
+            checked = checks[name].read(value, key_path(path, name), problems)
+            if checked is not None:
+                valid[name] = checked
+    return valid
+
+
+def _relations(settings: Any, path: str, problems: Problems) -> None:
+    for name, message in getattr(settings, "_relation_problems", list)():
+        problems.add(key_path(path, name), message)
+
+
+def read_settings(cls: type[Settings], value: Any, path: str, problems: Problems) -> Settings:
+    """Read one settings table (``value`` is ``None`` when the table is absent)."""
+    if value is None:
+        return cls()
+    before = len(problems)
+    if not isinstance(value, Mapping):
+        read_table(value, path, problems, (f.name for f in dataclasses.fields(cls)))
+        return cls()
+    settings = cls(**_check_fields(cls, value, path, problems))
+    if len(problems) == before:
+        _relations(settings, path, problems)
+    return settings
+
+
+def apply_overrides(
+    settings: Settings, overrides: Mapping[str, Any], path: str | None = None
+) -> Settings:
+    """``settings`` with the fields in ``overrides`` replaced, validated like the scene
+    table (``path``, e.g. ``"planner"``, prefixes the messages). Raises
+    :class:`SceneError` listing every bad override."""
+    cls = type(settings)
+    if path is None:
+        path = next((k for k, c in SETTINGS_TABLES.items() if c is cls), "")
+    problems = Problems()
+    valid = _check_fields(cls, overrides, path, problems)
+    if not problems:
+        settings = dataclasses.replace(settings, **valid)
+        _relations(settings, path, problems)
+    if problems:
+        raise SceneError(problems.messages, "(command-line overrides)")
+    return settings
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """Split a command-line override ``"table.key=value"`` into ``(table, key, value)``;
+    ``value`` is read as a TOML value (``0.02``, ``true``, ``"pyramid"``; a bare word is
+    taken as a string). Raises :class:`SceneError` when it has no ``table.key=`` part."""
+    target, sep, raw = text.partition("=")
+    table, dot, key = target.strip().partition(".")
+    if not sep or not dot or table not in SETTINGS_TABLES or not key:
+        raise SceneError(
+            [
+                f"override {text!r}: allowed: TABLE.KEY=VALUE with TABLE one of "
+                + ", ".join(SETTINGS_TABLES)
+            ],
+            "(command-line overrides)",
+        )
+    raw = raw.strip()
+    try:
+        parsed = tomllib.loads(f"v = {raw}")
+    except (tomllib.TOMLDecodeError, RecursionError):
+        parsed = {}
+    value = parsed["v"] if list(parsed) == ["v"] else raw
+    return table, key.strip(), value

@@ -1,0 +1,740 @@
+"""Host-side force refinement: the planned motion's contact forces, exactly (MODEL.md §4).
+
+The annealer only checks that forces exist (an NNLS residual over pyramid generators).
+Once a motion is chosen, every step of its segment gets its contact forces from a QP:
+
+    minimise 1/2 |f|^2  s.t.  G f = -w_ext, the friction law of each contact's mode,
+                              f_min <= -f_n <= f_max, optionally |tau_ij| <= tau_max,ij
+
+(:func:`refine_segment_forces`, planar; the QP is
+:func:`reconfig.forces.contact_forces.force_qp`). In
+the plane the friction cone ``|f_t| <= -mu f_n`` is already linear, so this QP is the
+exact-cone problem, with no linearisation. In space the cone is round;
+:func:`solve_cone_qp` restores it exactly by cutting planes.
+
+Joint torques: :func:`torque_maps_from` gives, per step and contact, the (L, 2) matrix
+from the contact force on the object ``(f_t, f_n)`` to the agent's joint torques.
+
+Backends (:mod:`reconfig.forces.qp_backends`, re-exported here): ``"proxsuite"`` (native
+ProxSuite, DAQP second opinion), or any installed qpsolvers backend by name.
+Every answer is re-checked whatever the solver says: equilibrium residual <= 1e-8,
+friction violation <= 1e-8 N, torque excess <= 1e-8 N m.
+
+Frames and units: SI; ``G`` and ``w_ext`` as in MODEL.md §1 and §4 (the world frame's
+axes, moments about the COM); contact forces in their contact frames, on the object.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels.lie.se2 import perp
+from kernels.planar import arm as planar_arm
+from kernels.planar import contact as planar_contact
+from reconfig.errors import ReconfigError
+from reconfig.forces.contact_forces import (
+    EQUILIBRIUM_TOLERANCE,
+    FRICTION_TOLERANCE,
+    TORQUE_TOLERANCE,
+    ContactForceQP,
+    ForceSolution,
+)
+from reconfig.forces.qp_backends import (
+    NATIVE_PROXSUITE,
+    ProxSuiteBackend,
+    QPBackend,
+    QpsolversBackend,
+    WithSecondOpinion,
+    backend_names,
+    make_backend,
+)
+
+__all__ = [
+    "ConeSolution",
+    "ProxSuiteBackend",
+    "QPBackend",
+    "QpsolversBackend",
+    "SegmentForces",
+    "WithSecondOpinion",
+    "backend_names",
+    "make_backend",
+    "refine_segment_forces",
+    "solve_cone_qp",
+    "torque_maps_from",
+]
+
+# ------------------------------------------------------------------ input checks
+
+
+def _array(value, name: str, shape: tuple, finite: bool = True) -> np.ndarray:
+    """``value`` as float64 of exactly ``shape`` (``-1`` = any length), else a clear error."""
+    array = np.asarray(value, np.float64)
+    if array.ndim != len(shape) or any(
+        s not in (-1, a) for s, a in zip(shape, array.shape, strict=True)
+    ):
+        wanted = "(" + ", ".join("any" if s == -1 else str(s) for s in shape) + ")"
+        raise ReconfigError(f"{name} has shape {array.shape}; expected {wanted}")
+    if finite and not np.all(np.isfinite(array)):
+        raise ReconfigError(f"{name} must be finite")
+    return array
+
+
+def _check_normal_bounds(f_min, f_max) -> tuple[float, float]:
+    f_min, f_max = float(f_min), float(f_max)
+    if not (np.isfinite(f_min) and f_min >= 0.0):
+        raise ReconfigError(f"f_min must be a finite number >= 0 N, got {f_min}")
+    if not f_max > f_min:
+        raise ReconfigError(f"f_max must be > f_min ({f_min} N), got {f_max}")
+    return f_min, f_max
+
+
+def _check_friction(mu) -> np.ndarray:
+    mu = _array(mu, "mu", (-1,))
+    if np.any(mu < 0):
+        raise ReconfigError(f"mu must be >= 0 at every contact, got {mu}")
+    return mu
+
+
+# ------------------------------------------------------------------ joint torques
+
+
+def _contact_torque_map(arm: planar_arm.PlanarArm, q, point, normal):
+    """(L, 2): ``(f_t, f_n)`` on the object at ``point`` -> actuator torques."""
+    J = planar_arm.jacobian(arm, q)  # (3, L): the fingertip centre's x, y and phi rows
+    centre = planar_arm.tip_pose(arm, q)[:2]
+    # The contact point as a material point of the last link: v = v_centre + omega perp(r).
+    J_point = J[:2] + perp(point - centre)[:, None] * J[2][None, :]
+    frame = jnp.stack([perp(normal), normal], axis=1)  # columns t, n (world)
+    return J_point.T @ frame
+
+
+_TORQUE_MAPS = jax.jit(jax.vmap(_contact_torque_map, in_axes=(None, 0, 0, 0)))
+
+
+def torque_maps_from(arms, q_steps, contact_points, normals) -> np.ndarray:
+    """(K+1, n, L, 2) maps from each contact's force on the object to its agent's
+    joint torques, N m per N.
+
+    ``arms``: n :class:`kernels.planar.arm.PlanarArm` (a sequence, or one stacked
+    along a leading agent axis), one link count ``L``; ``q_steps`` (K+1, n, L) joint
+    angles, rad; ``contact_points`` (K+1, n, 2) world contact points, m, and
+    ``normals`` (K+1, n, 2) the object's outward unit normals there (world); the
+    contact frame's tangent is ``t = J n`` (MODEL.md §3.1).
+
+    Derivation. Agent ``i`` pushes on the object with ``f = f_t t + f_n n`` (world) at
+    the contact point ``c``; the object pushes back on the fingertip with ``-f`` at
+    ``c``. ``c`` is taken as a material point of the last link (the force acts at the
+    contact, not at the fingertip centre ``p``: a tangential force has a moment
+    ``r f_t`` about ``p``), so its velocity Jacobian is ``J_c = J_xy + perp(c - p)
+    J_phi``, with ``J_xy`` and ``J_phi`` the position and orientation rows of
+    :func:`kernels.planar.arm.jacobian` and ``perp`` the rotation by +90 degrees. By
+    virtual work the reaction loads the joints with ``J_c^T (-f)``, and quasi-static
+    balance of the (massless, MODEL.md §9) arm needs actuator torques ``tau`` with
+    ``tau + J_c^T (-f) = 0``, so
+
+        tau_i = J_c^T [t n] (f_t, f_n) = torque_map[k, i] @ (f_t, f_n),
+
+    the convention of :func:`kernels.planar.arm.joint_torques` for a force on the
+    object (positive ``tau_j`` turns joint ``j`` counter-clockwise). The load torque
+    ``J_c^T (-f)`` is its negative; a symmetric limit ``|tau_j| <= tau_max`` bounds both.
+    """
+    if isinstance(arms, planar_arm.PlanarArm) and np.ndim(arms.links) == 2:
+        count = np.shape(arms.links)[0]
+        arms = [jax.tree_util.tree_map(lambda x, i=i: x[i], arms) for i in range(count)]
+    arms = list(arms)
+    n = len(arms)
+    links = {int(np.shape(a.links)[0]) for a in arms}
+    if len(links) != 1:
+        raise ReconfigError(f"arms have different link counts {sorted(links)}; need one")
+    L = links.pop()
+    q_steps = _array(q_steps, "q_steps", (-1, n, L))
+    steps = q_steps.shape[0]
+    contact_points = _array(contact_points, "contact_points", (steps, n, 2))
+    normals = _array(normals, "normals", (steps, n, 2))
+    if not np.allclose(np.linalg.norm(normals, axis=-1), 1.0, atol=1e-9):
+        raise ReconfigError("normals must be unit vectors")
+    maps = np.empty((steps, n, L, 2))
+    for i, arm in enumerate(arms):
+        arm64 = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), arm)
+        maps[:, i] = np.asarray(
+            _TORQUE_MAPS(arm64, q_steps[:, i], contact_points[:, i], normals[:, i])
+        )
+    return maps
+
+
+# ------------------------------------------------------------------ planar segment
+
+
+@dataclass(frozen=True)
+class SegmentForces:
+    """Refined contact forces at every step of a segment."""
+
+    status: str
+    """"solved" when every step is; else the status of the first step that is not
+    ("infeasible" or "failed", see :class:`reconfig.forces.contact_forces.ForceSolution`)."""
+    reason: str
+    """"" when solved; else which step failed first and why."""
+    steps: tuple[ForceSolution, ...]
+    """One solution per step (every step is solved, even after a failure)."""
+    first_failure: int | None
+    """Index of the first step that is not solved (None when all are)."""
+
+    @classmethod
+    def from_steps(cls, solutions, why):
+        """The segment's result from its steps' solutions: solved when all are, else the
+        status of the first that is not, and a reason naming it (``why(solution)``)."""
+        failures = [k for k, s in enumerate(solutions) if not s.solved]
+        if not failures:
+            return cls("solved", "", tuple(solutions), None)
+        first = failures[0]
+        bad = solutions[first]
+        reason = (
+            f"step {first} of {len(solutions)} (0-based; {len(failures)} step(s) not solved) "
+            f"is {bad.status}: {why(bad)}"
+        )
+        return cls(bad.status, reason, tuple(solutions), first)
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+    @property
+    def forces(self) -> np.ndarray:
+        """(K+1, n, 2) ``(f_t, f_n)`` per step and contact, N (object contact frames)."""
+        return np.stack([s.forces for s in self.steps])
+
+    @property
+    def statuses(self) -> tuple[str, ...]:
+        return tuple(s.status for s in self.steps)
+
+    @property
+    def equilibrium_residuals(self) -> np.ndarray:
+        """(K+1,) |G f + w_ext| per step, N (and N m)."""
+        return np.array([s.equilibrium_residual for s in self.steps])
+
+    @property
+    def friction_violations(self) -> np.ndarray:
+        """(K+1,) worst friction-law or normal-bound violation per step, N."""
+        return np.array([s.friction_violation for s in self.steps])
+
+    @property
+    def torque_violations(self) -> np.ndarray:
+        """(K+1,) worst joint-torque excess per step, N m (0 without limits)."""
+        return np.array([s.torque_violation for s in self.steps])
+
+    @property
+    def solve_times_s(self) -> np.ndarray:
+        """(K+1,) wall time of each step's solve, s."""
+        return np.array([s.solve_time_s for s in self.steps])
+
+    @property
+    def solvers(self) -> tuple[str, ...]:
+        """Which solver produced each step's forces."""
+        return tuple(s.solver for s in self.steps)
+
+
+def refine_segment_forces(
+    G_steps,
+    w_ext_steps,
+    mu,
+    modes_steps,
+    slip_steps,
+    f_min: float,
+    f_max: float,
+    backend: str | QPBackend = NATIVE_PROXSUITE,
+    torque_limits=None,
+    torque_maps=None,
+) -> SegmentForces:
+    """The minimum-norm contact forces at every step of a planar segment.
+
+    ``G_steps`` (K+1, 3, 2n) grasp matrices; ``w_ext_steps`` (K+1, 3) external
+    wrenches, N and N m about the COM (world axes); ``mu`` (n,); ``modes_steps``
+    (K+1, n) of FIXED, ROLL, SLIDE (:mod:`kernels.planar.contact`); ``slip_steps``
+    (K+1, n) the slip sign of each sliding contact (+-1; ignored otherwise);
+    ``f_min``, ``f_max`` normal-force bounds, N. ``torque_limits`` (n, L), N m, > 0
+    (``inf`` = that joint unlimited) with ``torque_maps`` (K+1, n, L, 2) from
+    :func:`torque_maps_from` add ``|tau_ij| <= torque_limits[i, j]``; give both or
+    neither. ``backend``: a name (:func:`backend_names`) or a
+    :class:`~reconfig.forces.qp_backends.QPBackend`.
+
+    One QP object is reused along the segment and warm-started from the previous
+    step. Every step is solved and re-checked; ``status`` and ``reason`` name the first
+    step that is not solved. All inputs are checked before any solve.
+    """
+    mu = _check_friction(mu)
+    n = mu.shape[0]
+    qp = ContactForceQP(n, backend=backend)  # an unknown backend fails here, first
+    G_steps = _array(G_steps, "G_steps", (-1, 3, 2 * n))
+    steps = G_steps.shape[0]
+    if steps < 1:
+        raise ReconfigError("G_steps has no steps; expected (K+1, 3, 2n) with K+1 >= 1")
+    w_ext_steps = _array(w_ext_steps, "w_ext_steps", (steps, 3))
+    modes_steps = _array(modes_steps, "modes_steps", (steps, n))
+    modes = (planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE)
+    if not np.all(np.isin(modes_steps, modes)):
+        raise ReconfigError(f"modes_steps must hold FIXED, ROLL or SLIDE {modes}")
+    modes_steps = modes_steps.astype(np.int64)
+    slip_steps = _array(slip_steps, "slip_steps", (steps, n))
+    sliding = modes_steps == planar_contact.SLIDE
+    if not np.all(np.isin(slip_steps[sliding], (-1.0, 1.0))):
+        raise ReconfigError("slip_steps must be +1 or -1 at every sliding contact")
+    f_min, f_max = _check_normal_bounds(f_min, f_max)
+    if (torque_limits is None) != (torque_maps is None):
+        raise ReconfigError("give both torque_limits and torque_maps, or neither")
+    if torque_limits is not None:
+        torque_limits = _array(torque_limits, "torque_limits", (n, -1), finite=False)
+        if np.any(np.isnan(torque_limits)) or np.any(torque_limits <= 0):
+            raise ReconfigError(
+                "torque_limits must be > 0 N m (inf for an unlimited joint), got "
+                f"{torque_limits.tolist()}"
+            )
+        L = torque_limits.shape[1]
+        torque_maps = _array(torque_maps, "torque_maps", (steps, n, L, 2))
+
+    solutions = []
+    for k in range(steps):
+        maps = None if torque_maps is None else torque_maps[k]
+        solutions.append(
+            qp.solve(
+                G_steps[k],
+                w_ext_steps[k],
+                mu,
+                modes_steps[k],
+                slip_steps[k],
+                f_min,
+                f_max,
+                maps,
+                None if maps is None else torque_limits,
+            )
+        )
+    return SegmentForces.from_steps(solutions, lambda s: s.message)
+
+
+# ------------------------------------------------------------ spatial exact cone
+
+DROP_SLACK = 1e-9
+"""A cut with more slack than this (N per N of normal force, at least per 1 N) at the
+current answer is dropped before the next round: the answer stays optimal without it,
+and many near-parallel cuts would ruin the QP's conditioning."""
+ACTIVE_MARGIN = 1e-7
+"""N per N: a contact this close to its cone (or to a normal bound, or a joint to its
+torque limit) counts as on it when the polish guesses the active set."""
+POLISH_RESIDUAL = 1e-11
+"""Largest accepted KKT residual of a polished answer (N, equilibrium scaled to N)."""
+SLIP_UNIT_TOLERANCE = 1e-9
+"""Largest accepted ``| |s_hat| - 1 |`` of a sliding contact's slip direction."""
+
+
+@dataclass(frozen=True)
+class ConeSolution:
+    """Contact forces of spatial point contacts within the exact friction cone."""
+
+    status: str
+    """"solved", "infeasible" (no forces in the cones balance the wrench) or
+    "failed" (solver trouble, or not converged within ``max_rounds``)."""
+    forces: np.ndarray
+    """(n, 3) ``(f_x, f_y, f_z)`` per contact in its contact frame, N (NaN when no QP
+    answered); the last round's answer when not solved."""
+    rounds: int
+    """QP solves done: 1 when the circumscribed pyramid's answer is already in the cone
+    (or polishes to the exact optimum)."""
+    cuts: int
+    """Tangent planes added in all."""
+    polished: bool
+    """True when ``forces`` is the Newton-polished, KKT-certified exact optimum; False
+    when it is a cutting-plane answer (within ``tol`` of the cones)."""
+    cone_violation: float
+    """Worst friction-law violation over the contacts, N: rolling or fixed contacts
+    ``sqrt(f_x^2 + f_y^2) + mu f_z`` clipped at 0; sliding contacts
+    ``|f_t + mu f_z s_hat|`` (off the cone boundary or off the slip direction)."""
+    equilibrium_residual: float
+    """|G f + w_ext|, N and N m."""
+    bound_violation: float
+    """Worst excess of ``-f_z`` outside ``[f_min, f_max]``, N."""
+    solve_time_s: float
+    reason: str = ""
+    """"" when solved; else why not."""
+    solver: str = ""
+    torque_violation: float = 0.0
+    """Worst excess of a joint torque over its limit, N m (0 without torque limits)."""
+
+    @property
+    def solved(self) -> bool:
+        return self.status == "solved"
+
+
+def _cone_excess(forces: np.ndarray, mu: np.ndarray) -> np.ndarray:
+    """(n,) ``|f_t| + mu f_z`` per contact, N (> 0 outside the exact cone)."""
+    return np.hypot(forces[:, 0], forces[:, 1]) + mu * forces[:, 2]
+
+
+def _friction_violation(forces, mu, sliding, slips, only_sliding=False) -> float:
+    """Worst friction-law violation, N (see :attr:`ConeSolution.cone_violation`); with
+    ``only_sliding``, of the sliding contacts' law alone."""
+    inside = ~sliding & (not only_sliding)
+    excess = np.where(inside, np.maximum(_cone_excess(forces, mu), 0.0), 0.0)
+    off_slip = forces[:, :2] + (mu * forces[:, 2])[:, None] * slips
+    law = np.where(sliding, np.linalg.norm(off_slip, axis=1), excess)
+    return float(np.max(law, initial=0.0))
+
+
+def _cone_rows(mu, f_min, f_max, cuts, rolling=None):
+    """``l <= C f <= u`` for the circumscribed pyramid ``|f_x|, |f_y| <= -mu f_z`` (only
+    at the contacts where ``rolling``, default all), the normal bounds and the tangent
+    planes ``d . (f_x, f_y) + mu f_z <= 0`` in ``cuts``."""
+    n = mu.shape[0]
+    rolling = np.ones(n, bool) if rolling is None else rolling
+    rows, lower, upper = [], [], []
+
+    def row(i, coefficients, lo, hi):
+        r = np.zeros(3 * n)
+        r[3 * i : 3 * i + 3] = coefficients
+        rows.append(r)
+        lower.append(lo)
+        upper.append(hi)
+
+    for i in range(n):
+        if rolling[i]:
+            for sx, sy in ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)):
+                row(i, (sx, sy, mu[i]), -np.inf, 0.0)
+        row(i, (0.0, 0.0, 1.0), -f_max, -f_min)
+    for i, d in cuts:
+        row(i, (d[0], d[1], mu[i]), -np.inf, 0.0)
+    return np.array(rows), np.array(lower), np.array(upper)
+
+
+def _sliding_rows(mu, sliding, slips):
+    """(2 s, 3n) equality rows ``f_t + mu f_z s_hat = 0`` of the sliding contacts, N."""
+    n = mu.shape[0]
+    rows = []
+    for i in np.flatnonzero(sliding):
+        for axis in (0, 1):
+            r = np.zeros(3 * n)
+            r[3 * i + axis] = 1.0
+            r[3 * i + 2] = mu[i] * slips[i, axis]
+            rows.append(r)
+    return np.array(rows).reshape(-1, 3 * n)
+
+
+def _torque_rows(torque_maps, max_torque):
+    """``R f <= h``: ``+-tau_ij <= max_torque[i, j]`` for every finite limit, each row
+    divided by its largest coefficient (m) so it reads in newtons."""
+    n, links = max_torque.shape
+    rows, limits = [], []
+    for i in range(n):
+        for j in range(links):
+            if not np.isfinite(max_torque[i, j]):
+                continue
+            r = np.zeros(3 * n)
+            r[3 * i : 3 * i + 3] = torque_maps[i, j]
+            scale = np.max(np.abs(r))
+            scale = scale if scale > 1e-12 else 1.0
+            rows += [r / scale, -r / scale]
+            limits += [max_torque[i, j] / scale] * 2
+    return np.array(rows).reshape(-1, 3 * n), np.array(limits)
+
+
+def _torque_excess(forces, torque_maps, max_torque) -> float:
+    """Worst ``|tau_ij| - max_torque[i, j]``, clipped at 0, N m."""
+    if torque_maps is None:
+        return 0.0
+    tau = np.einsum("ilk,ik->il", torque_maps, forces)
+    return float(max(np.max(np.abs(tau) - max_torque, initial=0.0), 0.0))
+
+
+def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20, rolling=None, linear=None):
+    """The exact-cone optimum near a cutting-plane answer, or None.
+
+    A cutting-plane answer sits on a corner of two cuts, so its tangential direction
+    is only known to the angle between them: its forces are within about
+    ``sqrt(2 |f| tol)`` of the optimum (1e-4 N for tol 1e-9 and 5 N), although within
+    ``tol`` of the cones. Taking the contacts on their cones (only those where
+    ``rolling``, default all), the normal bounds and the linear rows ``R f <= h`` of
+    ``linear = (R, h)`` (joint torques, in N) that the answer touches as the active
+    set, Newton's method on the KKT equations
+
+        f + A^T lam + sum nu_i grad c_i + sum beta_j grad g_j = 0,  A f = b,
+        c_i(f) = |f_t,i| + mu_i f_z,i = 0,  g_j(f) = 0 (active linear rows)
+
+    converges in a few steps. The result is returned only with a KKT certificate
+    (residual, every cone within ``tol``, bounds and linear rows, multipliers ``nu,
+    beta >= 0``), which makes it the global optimum of the convex problem; a wrong
+    active-set guess fails the certificate and the caller keeps cutting.
+    """
+    n = mu.shape[0]
+    rolling = np.ones(n, bool) if rolling is None else rolling
+    R, h_lin = linear if linear is not None else (np.zeros((0, 3 * n)), np.zeros(0))
+    scale = max(1.0, float(np.max(np.abs(forces))))
+    margin = ACTIVE_MARGIN * scale
+    cone_active = np.flatnonzero((_cone_excess(forces, mu) >= -margin) & rolling)
+    if np.any(np.hypot(forces[cone_active, 0], forces[cone_active, 1]) <= margin):
+        return None  # the apex: the cone is not smooth there
+    # Linear inequalities r . f <= c: normal bounds f_z <= -f_min and -f_z <= f_max,
+    # then the given rows.
+    lin_rows, lin_limits = [], []
+    for i in range(n):
+        for sign, limit in ((1.0, -f_min), (-1.0, f_max)):
+            r = np.zeros(3 * n)
+            r[3 * i + 2] = sign
+            lin_rows.append(r)
+            lin_limits.append(limit)
+    lin_rows = np.concatenate([np.array(lin_rows), R])
+    lin_limits = np.concatenate([np.array(lin_limits), h_lin])
+    f = forces.reshape(-1).copy()
+    active = np.flatnonzero(lin_rows @ f >= lin_limits - margin)
+    B, c = lin_rows[active], lin_limits[active]
+    m_eq, m_cone = A.shape[0], cone_active.size
+    m = m_eq + m_cone + active.size
+    if m > 3 * n:
+        return None  # degenerate: more active constraints than unknowns
+
+    def constraints(f):
+        F = f.reshape(n, 3)
+        values = [A @ f - b, _cone_excess(F[cone_active], mu[cone_active]), B @ f - c]
+        J = np.zeros((m, 3 * n))
+        J[:m_eq] = A
+        J[m_eq + m_cone :] = B
+        curvature = np.zeros((3 * n, 3 * n, m_cone))
+        for k, i in enumerate(cone_active):
+            t = F[i, :2]
+            norm = np.linalg.norm(t)
+            d = t / norm
+            J[m_eq + k, 3 * i : 3 * i + 3] = (d[0], d[1], mu[i])
+            curvature[3 * i : 3 * i + 2, 3 * i : 3 * i + 2, k] = (np.eye(2) - np.outer(d, d)) / norm
+        return np.concatenate(values), J, curvature
+
+    try:
+        h, J, curvature = constraints(f)
+        y = np.linalg.lstsq(J.T, -f, rcond=None)[0]
+        for _ in range(iterations):
+            W = np.eye(3 * n) + curvature @ y[m_eq : m_eq + m_cone]
+            stationarity = f + J.T @ y
+            if max(np.max(np.abs(stationarity)), np.max(np.abs(h))) <= POLISH_RESIDUAL * scale:
+                break
+            K = np.block([[W, J.T], [J, np.zeros((m, m))]])
+            step = np.linalg.solve(K, -np.concatenate([stationarity, h]))
+            f, y = f + step[: 3 * n], y + step[3 * n :]
+            h, J, curvature = constraints(f)
+        else:
+            return None
+    except np.linalg.LinAlgError:
+        return None
+    F = f.reshape(n, 3)
+    duals_ok = np.all(y[m_eq:] >= -POLISH_RESIDUAL * scale)
+    inside = np.all(np.where(rolling, _cone_excess(F, mu), 0.0) <= tol)
+    within_rows = np.all(lin_rows @ f <= lin_limits + tol)
+    return F if duals_ok and inside and within_rows else None
+
+
+def _check_modes(modes, slips, n):
+    """``(modes (n,) int, slips (n, 2), sliding (n,) bool)``; default: all rolling."""
+    if modes is None:
+        modes = np.full(n, planar_contact.ROLL)
+    modes = _array(modes, "modes", (n,))
+    allowed = (planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE)
+    if not np.all(np.isin(modes, allowed)):
+        raise ReconfigError(f"modes must hold FIXED, ROLL or SLIDE {allowed}, got {modes}")
+    modes = modes.astype(np.int64)
+    sliding = modes == planar_contact.SLIDE
+    slips = np.zeros((n, 2)) if slips is None else _array(slips, "slips", (n, 2))
+    lengths = np.linalg.norm(slips[sliding], axis=1)
+    if np.any(np.abs(lengths - 1.0) > SLIP_UNIT_TOLERANCE):
+        raise ReconfigError(
+            "slips must be unit 2-vectors (contact-frame x, y) at every sliding contact, "
+            f"got lengths {lengths.tolist()}"
+        )
+    return modes, slips, sliding
+
+
+def _check_torques(torque_maps, max_torque, n):
+    """``(torque_maps (n, L, 3), max_torque (n, L))`` or ``(None, None)``."""
+    if (torque_maps is None) != (max_torque is None):
+        raise ReconfigError("give both torque_maps and max_torque, or neither")
+    if torque_maps is None:
+        return None, None
+    max_torque = _array(max_torque, "max_torque", (n, -1), finite=False)
+    if np.any(np.isnan(max_torque)) or np.any(max_torque <= 0):
+        raise ReconfigError(
+            f"max_torque must be > 0 N m (inf for an unlimited joint), got {max_torque.tolist()}"
+        )
+    torque_maps = _array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
+    return torque_maps, max_torque
+
+
+def solve_cone_qp(
+    G,
+    w_ext,
+    mu,
+    f_min: float,
+    f_max: float,
+    backend: str | QPBackend = "daqp",
+    tol: float = 1e-9,
+    max_rounds: int = 20,
+    polish: bool = True,
+    modes=None,
+    slips=None,
+    torque_maps=None,
+    max_torque=None,
+) -> ConeSolution:
+    """Minimum-norm forces of spatial point contacts within the EXACT friction cone.
+
+    ``G`` (6, 3n) maps stacked contact forces ``(f_x, f_y, f_z)`` (each in its contact
+    frame, z the object's outward normal, forces on the object) to the wrench about the
+    COM; ``w_ext`` (6,), N and N m; ``mu`` (n,); ``f_min``, ``f_max``, N. Solves
+
+        minimise 1/2 |f|^2  s.t.  G f = -w_ext,  f_min <= -f_z <= f_max,
+                                  sqrt(f_x^2 + f_y^2) <= -mu f_z   (rolling, fixed)
+                                  f_t = -mu f_z s_hat              (sliding)
+                                  |tau_ij| <= max_torque[i, j]     (optional)
+
+    ``modes`` (n,) of FIXED, ROLL, SLIDE (:mod:`kernels.planar.contact`; default all
+    ROLL) with ``slips`` (n, 2) the agent's unit slip direction relative to the object
+    at each sliding contact (contact-frame x, y; ignored elsewhere): a sliding contact's
+    two linear equalities put its force on the cone along the slip (MODEL.md §2.4).
+    ``torque_maps`` (n, L, 3), N m per N, with ``max_torque`` (n, L), N m (> 0, ``inf``
+    = unlimited), give both or neither: agent i's joint torques are ``torque_maps[i] @
+    f_i``; each limit row is divided by its largest coefficient (m) so it reads in N.
+
+    Cutting planes (MODEL.md §4): first with the circumscribed 4-face pyramid
+    ``|f_x|, |f_y| <= -mu f_z`` (it contains the cone), then, at every rolling or fixed
+    contact whose answer lies more than ``tol`` (N) outside the true cone, adding the
+    cone's tangent plane ``d . (f_x, f_y) <= -mu f_z`` along the answer's tangential
+    direction ``d`` and solving again, until every contact is within ``tol`` of its
+    cone or ``max_rounds`` QPs have been solved. Each cut removes only forces outside
+    the true cone, so an infeasible round proves the exact problem infeasible. Cuts the
+    answer no longer touches are dropped (:data:`DROP_SLACK`).
+
+    With ``polish`` (default), every round's answer is also handed to :func:`_polish`:
+    a cutting-plane answer's forces are only within about ``sqrt(2 |f| tol)`` of the
+    optimum, and Newton's method on the KKT equations of the active set it reveals
+    gives the exact optimum, accepted only with a KKT certificate. It usually
+    succeeds within 2-4 rounds instead of the 10-17 that pure cuts need for tol 1e-9.
+    ``polished`` says which kind of answer came back.
+
+    ``backend`` defaults to DAQP (exact active set, with the tight ``primal_tol`` of
+    :mod:`reconfig.forces.qp_backends`): near-parallel cuts make the QPs ill-conditioned, and
+    ProxSuite's ``eps_abs = 1e-9`` cannot certify a 1e-9 N cone tolerance without the
+    polish. Every answer is re-checked: equilibrium residual <= 1e-8, normal bounds and
+    the sliding law within 1e-8 N, torques within 1e-8 N m. The torque equation is
+    divided by the largest lever arm in ``G`` (m) before solving (see
+    :func:`reconfig.forces.contact_forces.force_qp`); the residual is checked unscaled.
+
+    In the plane the cone ``|f_t| <= -mu f_n`` is already linear and exact: use
+    :func:`refine_segment_forces` (or :class:`reconfig.forces.contact_forces.ContactForceQP`), which
+    needs no cuts.
+    """
+    mu = _check_friction(mu)
+    n = mu.shape[0]
+    G = _array(G, "G", (6, 3 * n))
+    w_ext = _array(w_ext, "w_ext", (6,))
+    f_min, f_max = _check_normal_bounds(f_min, f_max)
+    if not (np.isfinite(tol) and tol > 0):
+        raise ReconfigError(f"tol must be a finite number > 0 N, got {tol}")
+    if int(max_rounds) < 1:
+        raise ReconfigError(f"max_rounds must be >= 1, got {max_rounds}")
+    modes, slips, sliding = _check_modes(modes, slips, n)
+    rolling = ~sliding
+    torque_maps, max_torque = _check_torques(torque_maps, max_torque, n)
+    qp = make_backend(backend)
+
+    lever = max(float(np.max(np.abs(G[3:]))), 1e-6)
+    scale = np.concatenate([np.ones(3), np.full(3, 1.0 / lever)])
+    H, g = np.eye(3 * n), np.zeros(3 * n)
+    slide_rows = _sliding_rows(mu, sliding, slips)
+    A = np.concatenate([scale[:, None] * G, slide_rows])
+    b = np.concatenate([-scale * w_ext, np.zeros(slide_rows.shape[0])])
+    if torque_maps is None:
+        linear = None
+    else:
+        linear = _torque_rows(torque_maps, max_torque)
+    cuts: list[tuple[int, np.ndarray]] = []
+    added = 0
+    forces = np.full((n, 3), np.nan)
+    start = time.perf_counter()
+
+    def result(status, rounds, reason="", polished=False):
+        if np.all(np.isfinite(forces)):
+            excess = _friction_violation(forces, mu, sliding, slips)
+            residual = float(np.linalg.norm(G @ forces.reshape(-1) + w_ext))
+            bounds = np.maximum(f_min + forces[:, 2], -forces[:, 2] - f_max)
+            bound = float(max(np.max(bounds), 0.0))
+            torque = _torque_excess(forces, torque_maps, max_torque)
+            slide_law = _friction_violation(forces, mu, sliding, slips, only_sliding=True)
+        else:
+            excess = residual = bound = torque = slide_law = float("inf")
+        if status == "solved" and (
+            residual > EQUILIBRIUM_TOLERANCE
+            or bound > FRICTION_TOLERANCE
+            or slide_law > FRICTION_TOLERANCE
+            or torque > TORQUE_TOLERANCE
+        ):
+            status = "failed"
+            reason = (
+                f"the answer fails the re-check ({qp.solver}): equilibrium residual "
+                f"{residual:.2e}, normal-bound violation {bound:.2e} N, friction-law "
+                f"violation {excess:.2e} N, torque excess {torque:.2e} N m"
+            )
+        elapsed = time.perf_counter() - start
+        return ConeSolution(
+            status=status,
+            forces=forces,
+            rounds=rounds,
+            cuts=added,
+            polished=polished,
+            cone_violation=excess,
+            equilibrium_residual=residual,
+            bound_violation=bound,
+            solve_time_s=elapsed,
+            reason=reason,
+            solver=qp.solver,
+            torque_violation=torque,
+        )
+
+    for rounds in range(1, int(max_rounds) + 1):
+        C, lower, upper = _cone_rows(mu, f_min, f_max, cuts, rolling)
+        if linear is not None:
+            C = np.concatenate([C, linear[0]])
+            lower = np.concatenate([lower, np.full(linear[1].shape, -np.inf)])
+            upper = np.concatenate([upper, linear[1]])
+        x = qp.solve(H, g, A, b, C, lower, upper, warm=False)
+        if x is None:
+            if qp.status == "infeasible":
+                laws = "friction cones" if linear is None else "friction cones and torque limits"
+                reason = (
+                    f"no contact forces within the {laws} balance the wrench "
+                    f"({qp.solver}: infeasible after {added} cut(s), round {rounds})"
+                )
+                return result("infeasible", rounds, reason)
+            return result("failed", rounds, f"{qp.solver} failed: {qp.detail}")
+        forces = x.reshape(n, 3).copy()
+        if polish:
+            exact = _polish(forces, A, b, mu, f_min, f_max, tol, rolling=rolling, linear=linear)
+            if exact is not None:
+                forces = exact
+                return result("solved", rounds, polished=True)
+        excess = np.where(rolling, _cone_excess(forces, mu), -np.inf)
+        outside = np.flatnonzero(excess > tol)
+        if outside.size == 0:
+            return result("solved", rounds)
+        kept = []
+        for i, d in cuts:
+            slack = -(d @ forces[i, :2] + mu[i] * forces[i, 2])
+            if slack <= DROP_SLACK * max(1.0, -forces[i, 2]):
+                kept.append((i, d))
+        cuts = kept
+        for i in outside:
+            tangential = forces[i, :2]
+            cuts.append((int(i), tangential / np.linalg.norm(tangential)))
+            added += 1
+    excess = np.where(rolling, _cone_excess(forces, mu), -np.inf)
+    worst = int(np.argmax(excess))
+    reason = (
+        f"not converged after {max_rounds} rounds ({added} cuts): contact {worst} is "
+        f"{excess[worst]:.2e} N outside its friction cone (tol {tol:g} N)"
+    )
+    return result("failed", int(max_rounds), reason)

@@ -1,0 +1,915 @@
+"""The local planner: how every agent rolls or slides between two subgoals (MODEL.md §6-7).
+
+From a state (object pose, contacts, joint angles) and a target pose, :class:`LocalPlanner`
+anneals ``chains`` relative velocity matrices at once with the chain kernel
+(``kernels.planar.chain.annealer``, float32 by default), takes the best chain's candidate, rolls
+it out again in float64 with the readable kernels (``planar_rollout``, ``planar_energy``)
+to judge admissibility step by step, and refines the contact forces on the host
+(``reconfig.forces.refinement``). A result always says what it reached and, when no admissible
+motion was found, why.
+
+Compilation: one executable per scene shape (agents, steps, chains, shape type, obstacle
+count, dtype) and block length, compiled ahead of time and kept for the process.
+Temperatures, proposal scales, weights, poses and seeds are traced arguments, so a new
+schedule, segment or seed never recompiles (``compile_count`` counts compilations).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+from kernels.lie import se2
+from kernels.planar import contact as planar_contact
+from kernels.planar import energy as planar_energy
+from kernels.planar import rollout as planar_rollout
+from kernels.planar.chain import annealer as chain_annealer
+from kernels.planar.chain import energy as chain_energy
+from reconfig.config import scene as sc
+from reconfig.config.settings import AnnealerSettings
+from reconfig.errors import ReconfigError
+from reconfig.forces.qp_backends import backend_names
+from reconfig.forces.refinement import (
+    SegmentForces,
+    refine_segment_forces,
+    torque_maps_from,
+)
+from reconfig.planar import model as geometry
+from reconfig.planar.placement import initial_state
+from reconfig.planar.start_candidates import world_still_rolling
+
+# Admissibility tolerances of the float64 re-rollout (per step and agent).
+REACH_TOLERANCE = 1e-4  # m of fingertip miss
+JOINT_LIMIT_TOLERANCE = 1e-6  # rad beyond a limit
+PENETRATION_TOLERANCE = 1e-6  # m of overlap between any pair of bodies
+# The temperature that makes this fraction of the first uphill moves acceptable is T_0.
+INITIAL_ACCEPTANCE = 0.8
+# Re-evaluations of the start that converge its NNLS force checks before annealing.
+START_REFINEMENTS = 10
+# Proposals shrink with the temperature: scale * max((T / T_0)**exponent, fraction).
+SCALE_EXPONENT = 0.5
+MIN_SCALE_FRACTION = 0.05
+# Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
+TEMPERING_RUNGS = 8
+
+compile_count = {"count": 0}
+_CHAIN_PROBLEM = jax.jit(chain_energy.chain_problem, static_argnames="steps")
+
+
+@dataclass(frozen=True)
+class LocalState:
+    """Where a segment starts: object pose (x, y, theta), world; contact parameters
+    ``u`` (n,) and fingertip orientations relative to the object ``phi_rel`` (n,), rad;
+    joint angles ``q`` (n, L), rad."""
+
+    pose: np.ndarray
+    u: np.ndarray
+    phi_rel: np.ndarray
+    q: np.ndarray
+
+    @staticmethod
+    def initial(scene: sc.Scene) -> LocalState:
+        """The scene's start: agents placed at their contacts (``placement``)."""
+        contacts, q = initial_state(scene)
+        return LocalState(
+            np.asarray(scene.object.start, np.float64),
+            np.asarray(contacts.u),
+            np.asarray(contacts.phi_rel),
+            np.asarray(q),
+        )
+
+
+@dataclass(frozen=True)
+class BaselineResult:
+    """A baseline's best candidate, judged like the annealer's (float64 rollout,
+    geometry, refined forces)."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    """"" when admissible; else the first violated constraint."""
+    X: np.ndarray
+    """(n, K) contact advances per step, m."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE."""
+    energy: float
+    """Float64 energy of the candidate."""
+    kernel_energy: float
+    """Its energy as the kernel saw it when the baseline chose it."""
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"
+
+
+@dataclass(frozen=True)
+class Baselines:
+    """The same energy searched by the prior art and by greedy descent."""
+
+    random_energies: np.ndarray
+    """(iterations * chains,) energies of random selection's draws in draw order
+    (``chains`` draws per iteration: the same evaluation budget as the annealer)."""
+    greedy_traces: np.ndarray
+    """(iterations, chains) energies of greedy descent (``T = 0``) from the same start."""
+    random_s: float
+    """Seconds of random selection's search (its judgement excluded)."""
+    greedy_s: float
+    """Seconds of greedy descent's search (its judgement excluded)."""
+    random_result: BaselineResult | None = None
+    """Random selection's best draw, judged."""
+    greedy_result: BaselineResult | None = None
+    """Greedy descent's best candidate over all its chains, judged."""
+
+
+@dataclass(frozen=True)
+class LocalPlanResult:
+    """The best motion found for one segment, and how it was found."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    """"" when admissible; else the first violated constraint (step, agent, amount)."""
+    X: np.ndarray
+    """(n, K) contact advances along the object boundary per step, m."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE (``kernels.planar.contact``)."""
+    energy: float
+    """The best candidate's energy re-evaluated in float64."""
+    kernel_energy: float
+    """Its energy as the annealing kernel saw it (the kernel's dtype)."""
+    terms: dict
+    """Float64 energy parts (reach, joint_limits, penetration, force, ...)."""
+    rollout: planar_rollout.Rollout
+    """Float64 states at every step (NumPy), index 0 the start."""
+    forces: SegmentForces | None
+    """Refined contact forces per step (None when the geometry is already inadmissible)."""
+    end_state: LocalState
+    traces: np.ndarray
+    """(iterations, chains) every chain's energy after each iteration."""
+    temperatures: np.ndarray
+    """(iterations,) schedule (times each chain's ladder rung under parallel tempering)."""
+    best_chain: int
+    acceptance: float
+    """Fraction of proposals accepted over all chains."""
+    timings: dict = field(default_factory=dict)
+    """Seconds: compile_s, anneal_s, rollout_s, refine_s, baselines_s, total_s."""
+    baselines: Baselines | None = None
+    nonfinite_proposals: int = 0
+    """Candidates whose kernel energy was NaN or infinite: never accepted, never chosen."""
+    nonfinite_chains: int = 0
+    """Chains (random selection: draw columns) that met at least one of them."""
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"
+
+
+class _Executables:
+    """Ahead-of-time compiled kernels keyed by their arguments' structure and shapes."""
+
+    def __init__(self):
+        self._cache: dict = {}
+
+    def get(self, name, function, static, *args):
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        key = (name, static, tree, tuple((np.shape(x), jnp.asarray(x).dtype) for x in leaves))
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit, 0.0
+        t0 = time.perf_counter()
+        compiled = jax.jit(function).lower(*args).compile()
+        compile_count["count"] += 1
+        self._cache[key] = compiled
+        return compiled, time.perf_counter() - t0
+
+
+_EXECUTABLES = _Executables()
+
+
+class LocalPlanner:
+    """Annealing local planner of a planar scene (see the module docstring)."""
+
+    def __init__(
+        self,
+        scene: sc.Scene,
+        settings: AnnealerSettings | None = None,
+        dtype=jnp.float32,
+        weights: planar_energy.EnergyWeights | None = None,
+        options: chain_annealer.EnergyOptions | None = None,
+        lever: float | None = None,
+    ):
+        if scene.dimension != 2:
+            raise ReconfigError("the local planner handles planar scenes (dimension = 2) only")
+        bad = [a.name for a in scene.agents if len(a.links) != 3]
+        if bad:
+            raise ReconfigError(
+                f"the annealing kernel needs 3-link arms (closed-form IK); agents {bad} "
+                "have other link counts"
+            )
+        if scene.forces.solver not in backend_names():
+            allowed = ", ".join(repr(n) for n in backend_names())
+            raise ReconfigError(
+                f"forces.solver: unknown QP backend {scene.forces.solver!r}; allowed: {allowed}"
+            )
+        self.scene = scene
+        self.settings = settings if settings is not None else scene.annealer
+        self.dtype = jnp.dtype(dtype)
+        if self.dtype not in (jnp.float32, jnp.float64):
+            raise ReconfigError(f"dtype must be float32 or float64, got {self.dtype}")
+        self.weights64 = (
+            weights if weights is not None else planar_energy.default_weights(jnp.float64)
+        )._replace(joint_step=jnp.asarray(scene.planner.max_joint_step, jnp.float64))
+        self.options = options if options is not None else chain_annealer.EnergyOptions()
+        self.model = geometry.force_model(scene, lever)
+        self.n = len(scene.agents)
+        self._mesh = chain_mesh(self.settings.chains)
+
+    # ------------------------------------------------------------------ devices
+
+    def _by_chain(self, tree):
+        """``tree``'s arrays split along their last (chain) axis over every device (no-op
+        on one device). Applied to every chain-state argument before each compiled call,
+        so the executables always see the layout they were compiled for."""
+        if self._mesh is None:
+            return tree
+
+        def put(x):
+            spec = PartitionSpec(*([None] * (x.ndim - 1)), "chains")
+            return jax.device_put(x, NamedSharding(self._mesh, spec))
+
+        return jax.tree_util.tree_map(put, tree)
+
+    def _replicated(self, tree):
+        """``tree`` copied to every device (no-op on one)."""
+        if self._mesh is None:
+            return tree
+        sharding = NamedSharding(self._mesh, PartitionSpec())
+        return jax.tree_util.tree_map(lambda x: jax.device_put(jnp.asarray(x), sharding), tree)
+
+    # ------------------------------------------------------------------ annealing
+
+    def _problem(self, state: LocalState, target) -> tuple[planar_rollout.Segment, object]:
+        segment = geometry.segment(self.scene, state.pose, target)
+        contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
+        problem = _CHAIN_PROBLEM(
+            segment, self.model, contacts, jnp.asarray(state.q), self.settings.steps_per_segment
+        )
+        return segment, problem
+
+    def _run_blocks(
+        self,
+        problem,
+        weights,
+        state,
+        seed,
+        temperatures,
+        ladder,
+        scales,
+        flip,
+        tempering,
+        timings,
+        stop=None,
+        on_block=None,
+    ):
+        """Anneal block after block; ``stop(state, bests)`` (bests: the best energy after
+        each block so far) ends the run early when it returns True.
+        ``on_block(block, blocks, best_energy)`` is called after each block."""
+        s = self.settings
+        B = s.block_iterations
+        blocks = len(temperatures) // B
+        traces, bests = [], []
+        for block in range(blocks):
+            window = slice(block * B, (block + 1) * B)
+            args = (
+                problem,
+                weights,
+                self._by_chain(state),
+                *self._replicated(
+                    (
+                        seed,
+                        jnp.int32(block * B),
+                        jnp.asarray(temperatures[window], self.dtype),
+                    )
+                ),
+                ladder,
+                *self._replicated((jnp.asarray(scales[window], self.dtype), flip)),
+            )
+            run, compile_s = _EXECUTABLES.get(
+                "block", _block_function(self.options), self.options, *args
+            )
+            timings["compile_s"] += compile_s
+            state, trace = run(*args)
+            traces.append(trace)
+            if tempering is not None:
+                partners, rung_of = tempering
+                partner = partners[block % 2]
+                current = jnp.asarray(temperatures[window][-1] * rung_of, self.dtype)
+                swap_args = (
+                    self._by_chain(state),
+                    self._by_chain(current),
+                    partner,
+                    *self._replicated((seed, jnp.int32(block))),
+                )
+                swap, compile_s = _EXECUTABLES.get(
+                    "exchange", chain_annealer.replica_exchange, None, *swap_args
+                )
+                timings["compile_s"] += compile_s
+                state = swap(*swap_args)
+            if stop is not None or on_block is not None:
+                bests.append(float(jnp.min(state.best_energy)))
+                if on_block is not None:
+                    on_block(block + 1, blocks, bests[-1])
+                if stop is not None and block + 1 < blocks and stop(state, bests):
+                    break
+        return state, jnp.concatenate(traces, axis=0)
+
+    def plan(
+        self, state: LocalState, target, baselines: bool = False, on_block=None
+    ) -> LocalPlanResult:
+        """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
+        rotation is taken as given (not wrapped). Annealing may stop early (settings
+        ``stop_energy``, ``patience_blocks``); ``on_block(block, blocks, best_energy)``
+        reports progress after each block."""
+        total_start = time.perf_counter()
+        target = np.asarray(target, np.float64)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ReconfigError(f"target pose must be 3 finite numbers (x, y, theta), got {target}")
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        B = s.block_iterations
+        if C % 2 and s.parallel_tempering:
+            raise ReconfigError("parallel tempering needs an even number of chains")
+        blocks = max(1, math.ceil(s.iterations / B))
+        iterations = blocks * B
+        timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
+
+        segment, problem64 = self._problem(state, target)
+        problem = self._replicated(geometry.cast_floats(problem64, self.dtype))
+        weights = self._replicated(geometry.cast_floats(self.weights64, self.dtype))
+        seed = jnp.uint32(s.seed)
+        flip = jnp.asarray(s.mode_flip_probability, self.dtype)
+        X0 = self._by_chain(
+            jnp.asarray(self._start_candidates(segment, problem64.poses, state, C), self.dtype)
+        )
+        modes0 = self._by_chain(jnp.full((K, n, C), planar_contact.ROLL, jnp.int32))
+        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
+        start_args = (problem, weights, X0, modes0, lam0)
+        start_fn, compile_s = _EXECUTABLES.get(
+            "start", _start_function(self.options), self.options, *start_args
+        )
+        timings["compile_s"] += compile_s
+        t_anneal, compiled_before = time.perf_counter(), timings["compile_s"]
+        chains = self._by_chain(start_fn(*start_args))
+        # Converge the start's force checks (each evaluation runs only a few NNLS
+        # iterations from the last weights): a cold start's residual would make the first
+        # moves look downhill and spoil the automatic T_0.
+        for _ in range(START_REFINEMENTS):
+            chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
+
+        if s.method == "random":
+            return self._plan_random(
+                segment, state, target, problem, weights, seed, iterations, timings, total_start
+            )
+        ones = self._by_chain(jnp.ones((C,), self.dtype))
+        if s.method == "greedy":
+            temperatures = np.zeros(iterations)
+            scales = np.full(iterations, s.proposal_scale)
+        else:
+            T0 = float(s.initial_temperature)
+            if T0 <= 0.0:
+                T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
+            fraction = np.arange(iterations) / max(iterations - 1, 1)
+            temperatures = T0 * s.final_temperature_ratio**fraction
+            scales = s.proposal_scale * np.maximum(
+                (temperatures / T0) ** SCALE_EXPONENT, MIN_SCALE_FRACTION
+            )
+        tempering = None
+        ladder = ones
+        judged: dict = {}
+        if s.parallel_tempering:
+            rungs = min(TEMPERING_RUNGS, C)
+            rung_values = (1.0 / s.final_temperature_ratio) ** (
+                np.arange(rungs) / max(rungs - 1, 1)
+            )
+            rung_of = np.resize(rung_values, C)
+            ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
+            partners = [chain_annealer.exchange_partners(C, rungs, offset) for offset in (0, 1)]
+            tempering = ([self._replicated(jnp.asarray(p)) for p in partners], rung_of)
+        final, traces = self._run_blocks(
+            problem,
+            weights,
+            chains,
+            seed,
+            temperatures,
+            ladder,
+            scales,
+            flip,
+            tempering,
+            timings,
+            stop=lambda chains_now, bests: self._done(
+                segment, state, target, chains_now, bests, judged, timings
+            ),
+            on_block=on_block,
+        )
+        traces = np.asarray(jax.block_until_ready(traces))
+        temperatures = temperatures[: traces.shape[0]]
+        iterations = traces.shape[0]
+        compiled_while_annealing = timings["compile_s"] - compiled_before
+        timings["anneal_s"] = time.perf_counter() - t_anneal - compiled_while_annealing
+
+        best, X, modes = _best_candidate(final)
+        key = (X.tobytes(), modes.tobytes())
+        result = judged.get(key) or self._judge(segment, state, target, X, modes, timings)
+        acceptance = float(np.sum(np.asarray(final.accepted))) / (C * iterations)
+        result_baselines = None
+        if baselines:
+            t0 = time.perf_counter()
+            result_baselines = self._baselines(
+                problem,
+                weights,
+                chains,
+                seed,
+                iterations,
+                flip,
+                timings,
+                judge=lambda X, modes: self._judge(segment, state, target, X, modes, {}),
+            )
+            timings["baselines_s"] = time.perf_counter() - t0
+        timings["total_s"] = time.perf_counter() - total_start
+        return LocalPlanResult(
+            **result,  # the judgement: status, reason, energy, terms, rollout, forces, end_state
+            X=X,
+            modes=modes,
+            kernel_energy=float(np.asarray(final.best_energy)[best]),
+            traces=traces,
+            temperatures=temperatures,
+            best_chain=best,
+            acceptance=acceptance,
+            timings=timings,
+            baselines=result_baselines,
+            nonfinite_proposals=int(np.sum(np.asarray(final.nonfinite))),
+            nonfinite_chains=int(np.count_nonzero(np.asarray(final.nonfinite))),
+        )
+
+    def _plan_random(
+        self, segment, state, target, problem, weights, seed, iterations, timings, total_start
+    ) -> LocalPlanResult:
+        """``method = "random"``: the best of ``iterations x chains`` random candidates,
+        judged like the annealer's best. Its traces are the draws' energies, (iterations,
+        chains), non-finite ones as inf; the schedule is zero."""
+        t0 = time.perf_counter()
+        compiled_before = timings["compile_s"]
+        search = self._random_search(problem, weights, seed, iterations, timings)
+        timings["anneal_s"] = time.perf_counter() - t0 - (timings["compile_s"] - compiled_before)
+        result = self._judge(segment, state, target, search.X, search.modes, timings)
+        timings["total_s"] = time.perf_counter() - total_start
+        return LocalPlanResult(
+            **result,  # the judgement, as in plan()
+            X=search.X,
+            modes=search.modes,
+            kernel_energy=search.kernel_energy,
+            traces=search.energies.reshape(iterations, -1),
+            temperatures=np.zeros(iterations),
+            best_chain=search.chain,
+            acceptance=0.0,
+            timings=timings,
+            nonfinite_proposals=search.nonfinite,
+            nonfinite_chains=search.nonfinite_chains,
+        )
+
+    def _start_candidates(self, segment, poses, state, C: int) -> np.ndarray:
+        """(K, n, C) where the chains start: the first half with every contact fixed on
+        the object (zero advance), the rest rolling so that every fingertip stays where it
+        is in the world (``reconfig.planar.start_candidates``); ``poses`` (K+1, 3) the segment's
+        object poses (the chain problem's)."""
+        still = world_still_rolling(segment.shape, np.asarray(poses), state.u)  # (n, K)
+        K = still.shape[1]
+        X0 = np.zeros((K, self.n, C))
+        X0[:, :, C // 2 :] = still.T[:, :, None]
+        return X0
+
+    def _done(self, segment, state, target, chains, bests, judged, timings) -> bool:
+        """Early stop: the best energy is down to ``stop_energy``, or it has improved by
+        less than 1% over ``patience_blocks`` blocks and the best candidate is admissible
+        in the float64 judgement (kept in ``judged``, so it is not judged twice)."""
+        s = self.settings
+        if bests[-1] <= s.stop_energy:
+            return True
+        patience = s.patience_blocks
+        if not patience or len(bests) <= patience or bests[-1] < 0.99 * bests[-1 - patience]:
+            return False
+        _, X, modes = _best_candidate(chains)
+        key = (X.tobytes(), modes.tobytes())
+        if key not in judged:
+            judged[key] = self._judge(segment, state, target, X, modes, dict(timings))
+        return judged[key]["status"] == "admissible"
+
+    def _calibrate(self, problem, weights, chains, seed, ones, flip, timings) -> float:
+        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
+        whose first iteration accepts everything (``T = inf``) and the rest nothing, run
+        from the start and thrown away; ``-median(uphill dE) / ln(acceptance)``. The
+        median, not the mean: a few proposals that break a hard constraint cost orders of
+        magnitude more than the typical one and would set a temperature at which the
+        chains never settle."""
+        B = self.settings.block_iterations
+        temperatures = np.zeros(B)
+        temperatures[0] = np.inf
+        scales = np.full(B, self.settings.proposal_scale)
+        args = (
+            problem,
+            weights,
+            self._by_chain(chains),
+            *self._replicated(
+                (
+                    jnp.uint32(int(seed) ^ 0x5A5A5A5A),
+                    jnp.int32(0),
+                    jnp.asarray(temperatures, self.dtype),
+                )
+            ),
+            ones,
+            *self._replicated((jnp.asarray(scales, self.dtype), flip)),
+        )
+        run, compile_s = _EXECUTABLES.get(
+            "block", _block_function(self.options), self.options, *args
+        )
+        timings["compile_s"] += compile_s
+        _, trace = run(*args)
+        with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
+            dE = np.asarray(trace[0], np.float64) - np.asarray(chains.energy, np.float64)
+        uphill = dE[np.isfinite(dE) & (dE > 0)]
+        if uphill.size == 0:
+            return max(1e-6, 1e-3 * float(np.min(np.asarray(chains.energy))))
+        return float(np.median(uphill) / -math.log(INITIAL_ACCEPTANCE))
+
+    # ------------------------------------------------------------------ judgement
+
+    def _judge(self, segment, state, target, X, modes, timings) -> dict:
+        """Float64 rollout, energy, admissibility and refined forces of one candidate, as
+        the :class:`LocalPlanResult` fields status, reason, energy, terms, rollout,
+        forces and end_state."""
+        t0 = time.perf_counter()
+        contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
+        rollout, terms = geometry.evaluate(
+            _exact_evaluation,
+            segment,
+            self.model,
+            self.weights64,
+            contacts,
+            jnp.asarray(state.q),
+            jnp.asarray(X),
+            jnp.asarray(modes),
+        )
+        timings["rollout_s"] = time.perf_counter() - t0
+        names = [a.name for a in self.scene.agents]
+        reason = _geometric_violation(
+            rollout,
+            names,
+            self.scene.planner.max_joint_step,
+            np.asarray(X, np.float64),
+            np.asarray(modes),
+            np.asarray(segment.arms.tip_radius, np.float64),
+        )
+        term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
+        if not reason and not math.isfinite(term_values["energy"]):
+            reason = f"the candidate's float64 energy is {term_values['energy']} (not finite)"
+        end_state = LocalState(
+            np.asarray(target), rollout.contacts.u[-1], rollout.contacts.phi_rel[-1], rollout.q[-1]
+        )
+        forces = None
+        if not reason:
+            t0 = time.perf_counter()
+            forces = self._refine(segment, rollout, X, modes)
+            timings["refine_s"] = time.perf_counter() - t0
+            if not forces.solved:
+                reason = f"forces: {forces.reason}"
+        return dict(
+            status="inadmissible" if reason else "admissible",
+            reason=reason,
+            energy=term_values.pop("energy"),
+            terms=term_values,
+            rollout=rollout,
+            forces=forces,
+            end_state=end_state,
+        )
+
+    def _refine(self, segment, rollout, X, modes) -> SegmentForces:
+        """The segment's forces: each step's wrench from the motion it starts (the last
+        keeps the previous motion), each contact's slip sign from its advance."""
+        w_ext = np.asarray(planar_energy.external_wrenches(jnp.asarray(rollout.poses), self.model))
+        leaving_modes = np.concatenate([modes, modes[:, -1:]], axis=1).T
+        slips = np.concatenate([X, X[:, -1:]], axis=1).T
+        return self.refine_forces(
+            rollout.poses, rollout.contacts.u, rollout.q, leaving_modes, slips, w_ext
+        )
+
+    def refine_forces(self, poses, u, q, modes, advances, w_ext) -> SegmentForces:
+        """Minimum-norm contact forces at N states: object ``poses`` (N, 3), contact
+        parameters ``u`` (N, n), joint angles ``q`` (N, n, L), the ``modes`` (N, n) of the
+        motion each state starts, the contacts' ``advances`` (N, n) along the boundary in
+        that motion (m; their sign is a sliding contact's slip direction) and external
+        wrenches ``w_ext`` (N, 3), world, about the COM."""
+        f = self.scene.forces
+        shape = geometry.object_shape(self.scene.object.shape)
+        G, points, normals = geometry.evaluate(
+            _grasp_matrices, jnp.asarray(poses), shape, jnp.asarray(u), self.model.com_object
+        )
+        slips = np.sign(np.asarray(advances, np.float64))
+        slips = np.where(slips == 0.0, 1.0, slips)
+        torque_limits = torque_maps = None
+        limited = [a.max_torque is not None for a in self.scene.agents]
+        if f.torque_limits and any(limited):
+            torque_limits = np.array(
+                [
+                    a.max_torque if a.max_torque is not None else [np.inf] * len(a.links)
+                    for a in self.scene.agents
+                ],
+                np.float64,
+            )
+            arms = geometry.stacked_arms(self.scene.agents)
+            torque_maps = torque_maps_from(arms, np.asarray(q), points, normals)
+        return refine_segment_forces(
+            G,
+            np.asarray(w_ext),
+            np.asarray(self.model.friction),
+            np.asarray(modes),
+            slips,
+            f.min_normal_force,
+            f.max_normal_force,
+            backend=f.solver,
+            torque_limits=torque_limits,
+            torque_maps=torque_maps,
+        )
+
+    # ------------------------------------------------------------------ baselines
+
+    def _baselines(
+        self, problem, weights, start, seed, iterations, flip, timings, judge
+    ) -> Baselines:
+        """Random selection (``chains`` random candidates per iteration, best so far) and
+        greedy descent (``T = 0``) from the annealer's ``start`` chains, on the same energy
+        and budget. Each one's best candidate goes through ``judge(X, modes)`` (the
+        annealer's float64 judgement), outside its timing."""
+        s = self.settings
+        C = s.chains
+        t0 = time.perf_counter()
+        search = self._random_search(problem, weights, seed, iterations, timings)
+        random_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        zeros = np.zeros(iterations)
+        scales = np.full(iterations, s.proposal_scale)
+        greedy_final, greedy = self._run_blocks(
+            problem,
+            weights,
+            start,
+            jnp.uint32(int(seed) ^ 0x0F0F0F0F),
+            zeros,
+            self._by_chain(jnp.ones((C,), self.dtype)),
+            scales,
+            flip,
+            None,
+            timings,
+        )
+        greedy = np.asarray(jax.block_until_ready(greedy))
+        greedy_s = time.perf_counter() - t0
+
+        random_result = _baseline_result(
+            judge(search.X, search.modes), search.X, search.modes, search.kernel_energy
+        )
+        best, X, modes = _best_candidate(greedy_final)
+        kernel_energy = float(np.asarray(greedy_final.best_energy)[best])
+        greedy_result = _baseline_result(judge(X, modes), X, modes, kernel_energy)
+        return Baselines(search.energies, greedy, random_s, greedy_s, random_result, greedy_result)
+
+    def _random_search(self, problem, weights, seed, iterations, timings) -> _RandomSearch:
+        """Random selection: ``chains`` random candidates per draw, ``iterations`` draws;
+        the best one drawn again from its (seed, draw) counter."""
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        energies = []
+        lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
+        scale = jnp.asarray(s.proposal_scale, self.dtype)
+        for draw in range(iterations):
+            args = (problem, weights, *self._replicated((seed, jnp.int32(draw), scale)), lam0)
+            run, compile_s = _EXECUTABLES.get(
+                "random", _random_function(self.options, (K, n, C)), self.options, *args
+            )
+            timings["compile_s"] += compile_s
+            energies.append(run(*args))
+        energies = np.asarray(jnp.concatenate(energies), np.float64)
+        finite = np.isfinite(energies)
+        energies = np.where(finite, energies, np.inf)
+        index = int(np.argmin(energies))
+        draw, chain = divmod(index, C)
+        args = (seed, jnp.int32(draw), scale)
+        regenerate, compile_s = _EXECUTABLES.get(
+            "random_candidates", _random_candidates_function((K, n, C)), (K, n, C), *args
+        )
+        timings["compile_s"] += compile_s
+        X, modes = regenerate(*args)
+        X = np.asarray(X[:, :, chain], np.float64).T
+        modes = np.where(X == 0.0, planar_contact.FIXED, np.asarray(modes[:, :, chain]).T)
+        return _RandomSearch(
+            energies=energies,
+            X=X,
+            modes=modes,
+            chain=chain,
+            kernel_energy=float(energies[index]),
+            nonfinite=int(np.count_nonzero(~finite)),
+            nonfinite_chains=int(np.count_nonzero(~finite.reshape(iterations, C).all(axis=0))),
+        )
+
+
+@dataclass(frozen=True)
+class _RandomSearch:
+    energies: np.ndarray
+    """(iterations * chains,) every draw's energy in draw order; non-finite as inf."""
+    X: np.ndarray
+    modes: np.ndarray
+    chain: int
+    kernel_energy: float
+    nonfinite: int
+    nonfinite_chains: int
+
+
+def _baseline_result(judged: dict, X, modes, kernel_energy) -> BaselineResult:
+    return BaselineResult(
+        judged["status"], judged["reason"], X, modes, judged["energy"], float(kernel_energy)
+    )
+
+
+# ---------------------------------------------------------------------- kernels
+
+
+def _start_function(options):
+    def start(problem, weights, X, modes, lam):
+        return chain_annealer.start(problem, weights, X, modes, lam, options)
+
+    return start
+
+
+def _block_function(options):
+    def block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
+        return chain_annealer.anneal_block(
+            problem,
+            weights,
+            state,
+            seed,
+            first,
+            temperatures,
+            ladder,
+            scales,
+            flip,
+            width=2,
+            options=options,
+        )
+
+    return block
+
+
+def _random_function(options, shape):
+    def random_energies(problem, weights, seed, draw, scale, lam):
+        X, modes = chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+        return chain_annealer.evaluate(problem, weights, X, modes, lam, options).energy
+
+    return random_energies
+
+
+def _random_candidates_function(shape):
+    def candidates(seed, draw, scale):
+        return chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+
+    return candidates
+
+
+def _exact_evaluation(segment, model, weights, contacts, q, X, modes):
+    rollout = planar_rollout.rollout(segment, contacts, q, X, modes)
+    terms = planar_energy.candidate_energy(
+        segment,
+        model,
+        weights,
+        contacts,
+        q,
+        X,
+        modes,
+        jnp.zeros(2 * X.shape[0], X.dtype),
+        force_iterations=300,
+    )
+    return rollout, terms
+
+
+def _grasp_matrices(poses, shape, u, com_object):
+    def one(T, u_step):
+        points, normals, _ = jax.vmap(lambda ui: planar_contact.contact_frame(T, shape, ui))(u_step)
+        com = T[:2] + se2.rotation(T[2]) @ com_object
+        return planar_contact.grasp_matrix(points - com, normals), points, normals
+
+    return jax.vmap(one)(poses, u)
+
+
+def chain_mesh(chains: int):
+    """A one-axis device mesh ("chains") over every JAX device when the chains split
+    evenly over them, else None (one device). Each chain's arithmetic is independent of
+    the others', so a chain gives the same numbers on any device: the same seed gives the
+    same plan whatever the device count. On a CPU, JAX shows one device unless
+    ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before it starts
+    (``reconfig`` commands set it to the core count)."""
+    devices = jax.devices()
+    if len(devices) == 1 or chains % len(devices):
+        return None
+    return Mesh(np.array(devices), ("chains",))
+
+
+def _best_candidate(chains: chain_annealer.ChainState):
+    """(chain index, X (n, K) float64, modes (n, K)) of the lowest best energy."""
+    best = int(np.argmin(np.asarray(chains.best_energy)))
+    X = np.asarray(chains.best_X[:, :, best], np.float64).T
+    modes = np.asarray(chains.best_modes[:, :, best]).T
+    # Rolling or sliding without moving is no relative motion: call it fixed.
+    modes = np.where(X == 0.0, planar_contact.FIXED, modes)
+    return best, X, modes
+
+
+def _fingertip_turn_violation(rollout, names, X, modes, tip_radius) -> str:
+    """The first step whose fingertip turn the joints do not realise, or ""; steps are
+    named by the state they reach (like every other check).
+
+    The IK meets the fingertip's orientation only modulo 2 pi, so a step that asks for a
+    turn beyond pi can be met by joints that go the short way round, each by less than
+    ``max_joint_step``: the joint-step check passes while the arm does not perform the
+    roll (``reconfig verify`` then finds the rolling kinematics off by a fingertip
+    circumference). Two checks close that gap (``planar_rollout.fingertip_turn_residuals``
+    is the energy's form of both):
+
+    - the fingertip's world turn fixed by the contact state (unwrapped) against the arm's
+      FK turn ``sum(dq)``: they must agree to a whole number of turns, which must be 0;
+    - a rolling contact's travel on the fingertip disc, ``|ds_o| / r_f``, must stay within
+      half a turn (pi rad) per step: sampled states show that angle only modulo 2 pi.
+    """
+    contact_turn = np.diff(np.asarray(rollout.tip_poses)[..., 2], axis=0)  # (K, n)
+    joint_turn = np.diff(np.sum(np.asarray(rollout.q), axis=-1), axis=0)
+    lost = 2.0 * math.pi * np.abs(np.round((contact_turn - joint_turn) / (2.0 * math.pi)))
+    bad = np.argwhere(~(lost <= JOINT_LIMIT_TOLERANCE))
+    if bad.size:
+        k, i = bad[0]
+        return (
+            f"step {k + 1}: agent {names[i]!r} turns its fingertip by {joint_turn[k, i]:.3f} "
+            f"rad with its joints where its contact turns it by {contact_turn[k, i]:.3f} rad "
+            f"(the IK met the orientation modulo 2 pi: {lost[k, i]:.2e} rad lost in the step "
+            f"from {k})"
+        )
+    rolled = np.where(np.asarray(modes) == planar_contact.ROLL, np.abs(X), 0.0).T
+    rolled = rolled / np.asarray(tip_radius)[None]  # (K, n) rad of the fingertip disc
+    bad = np.argwhere(~(rolled <= math.pi))
+    if bad.size:
+        k, i = bad[0]
+        return (
+            f"step {k + 1}: agent {names[i]!r} rolls {abs(X[i, k]):.2e} m in the step from "
+            f"{k}, {rolled[k, i]:.2f} rad of its fingertip: more than half a turn (pi rad), "
+            "which sampled states cannot tell from a shorter roll the other way"
+        )
+    return ""
+
+
+def _geometric_violation(rollout, names, max_joint_step: float, X, modes, tip_radius) -> str:
+    """The first violated geometric constraint of a float64 rollout of the candidate
+    ``X`` (n, K) m, ``modes`` (n, K), with fingertip radii ``tip_radius`` (n,) m, or ""."""
+    jumps = np.max(np.abs(np.diff(np.asarray(rollout.q), axis=0)), axis=2) - max_joint_step
+    jumps = np.concatenate([np.zeros_like(jumps[:1]), jumps])  # indexed by the step reached
+    checks = [
+        ("cannot reach its fingertip pose (miss {v:.2e} m)", rollout.reach_error, REACH_TOLERANCE),
+        ("exceeds a joint limit by {v:.2e} rad", rollout.joint_limit_excess, JOINT_LIMIT_TOLERANCE),
+        (
+            f"turns a joint by {{v:.2e}} rad more than max_joint_step ({max_joint_step} rad) "
+            "in one step",
+            jumps,
+            JOINT_LIMIT_TOLERANCE,
+        ),
+        ("penetrates the object by {v:.2e} m", -rollout.object_clearance, PENETRATION_TOLERANCE),
+        ("penetrates an obstacle by {v:.2e} m", -rollout.obstacle_clearance, PENETRATION_TOLERANCE),
+    ]
+    # Written as "not within tolerance", so a NaN residual is a violation too.
+    for message, values, tolerance in checks:
+        bad = np.argwhere(~(np.asarray(values) <= tolerance))
+        if bad.size:
+            k, i = bad[0]
+            return f"step {k}: agent {names[i]!r} " + message.format(v=values[k, i])
+    turn = _fingertip_turn_violation(rollout, names, X, modes, tip_radius)
+    if turn:
+        return turn
+    pairs = np.argwhere(~(-np.asarray(rollout.agent_clearance) <= PENETRATION_TOLERANCE))
+    if pairs.size:
+        k, i, j = pairs[0]
+        depth = -rollout.agent_clearance[k, i, j]
+        return f"step {k}: agents {names[i]!r} and {names[j]!r} overlap by {depth:.2e} m"
+    bad = np.argwhere(~(-np.asarray(rollout.object_obstacle_clearance) <= PENETRATION_TOLERANCE))
+    if bad.size:
+        k = bad[0][0]
+        depth = -rollout.object_obstacle_clearance[k]
+        return f"step {k}: the object penetrates an obstacle by {depth:.2e} m"
+    return ""

@@ -1,0 +1,873 @@
+"""``reconfig verify`` for spatial plans (dimension 3): every MODEL.md §2 constraint from
+the plan and its scene alone.
+
+The model to follow is :mod:`reconfig.verify` (planar); this module returns the same
+:class:`~reconfig.verify.VerifyReport` of :class:`~reconfig.verify.ConstraintCheck`, so
+:func:`reconfig.verify.format_report` prints it. It uses the scene loader, the geometric
+kernels (``kernels.spatial.arm`` for frames and Jacobians, ``kernels.spatial.distance``
+for segment distances, ``reconfig.spatial.mesh`` for meshes and object surface samples)
+and NumPy, never the planner (``reconfig.spatial.local_planner``,
+``reconfig.spatial.document``, ``kernels.spatial.rollout``,
+``kernels.spatial.energy``).
+
+Every check runs over every step and contact and reports its worst residual and where.
+Equality checks report ``|error|``; inequalities the signed excess over their limit
+(negative: the tightest margin); a check passes when ``worst <= tolerance``.
+
+Notation per step ``k`` and contact: the object pose ``(R_O, p_O)``; the fingertip frame
+``(R_F, p_F)`` = the last DH frame by forward kinematics of ``q`` (``p_F`` the fingertip
+sphere's centre); ``R_rel = R_O^T R_F``; the contact point in the object frame
+``p_o = R_O^T (point - p_O)`` and in the fingertip frame ``p_f = R_F^T (point - p_F)``;
+``n_o`` the true outward normal at ``p_o`` (object frame); ``r`` the tip radius. The
+rotation of a motion is ``w``, the rotation vector of ``R_rel,k+1 R_rel,k^T`` (object
+frame); ``n_mid`` the normalised mean of ``n_o`` at ``k`` and ``k + 1``; ``c_o = R_O^T
+(p_F - p_O)`` the fingertip centre in the object frame. Rotations enter kinematic
+residuals as the arc ``r * angle`` they move the fingertip's surface, m.
+
+Checks, with residual and tolerance constant:
+
+- scene identity: mismatches of sha256, name, dimension, agents in order, joint counts
+  (0; :func:`reconfig.verify._identity`).
+- start pose: position (max |d|, m) and rotation angle (rad, quaternion sign ignored) of
+  ``steps[0].object_pose`` vs the scene's start (POSE_TOLERANCE); start contacts: step-0
+  points vs the chart points of the agents' scene ``contact = [u, v]`` at the start pose,
+  m (START_CONTACT_TOLERANCE); goal pose: a solved plan's last pose (POSE_TOLERANCE).
+- step translation ``|dp_O|`` (m), step rotation (angle of ``R_O,k^T R_O,k+1``, rad),
+  against the planner limits times ``1 + STEP_RELATIVE_TOLERANCE``; joint step: largest
+  ``|dq|`` against ``planner.max_joint_step``, rad.
+- contact on object: ``|signed distance|`` of ``p_o`` from the surface (sphere and
+  cylinder's lateral surface exact, ellipsoid by a converged closest-point solve), m
+  (ON_OBJECT_TOLERANCE); contact normal: ``|normal - R_O n_o|`` (NORMAL_TOLERANCE);
+  contact on band (cylinder): ``|z_o| - length / 2``, m (ON_OBJECT_TOLERANCE).
+- fingertip on contact: ``|p_F - (point + r normal)|``, m (REACH_TOLERANCE).
+- fixed kinematics: ``max(|dp_o|, |dp_f|, r angle(dR_rel))``; sliding kinematics:
+  ``r angle(dR_rel)`` (no relative rotation); rolling kinematics (no slip):
+  ``max(|dc_o - r w x n_mid|, | |ds_o| - |ds_f| |)`` where ``ds`` are the arc lengths
+  the contact moves on the object (``p_o``) and on the fingertip (``p_f``), each its
+  chord times ``(theta / 2) / sin(theta / 2)`` with ``theta`` the angle between the
+  normals at its ends; rolling spin: ``r |w . n_mid|`` (all m, KINEMATICS_TOLERANCE).
+- last step at rest: last-step contacts whose mode is not "fixed" (0).
+- external wrench: ``|plan's - recomputed|`` (gravity ``(m g, 0)`` at the COM, the object
+  frame's origin), N or N m (WRENCH_TOLERANCE); equilibrium: ``|sum f + F_ext|`` (N) and
+  ``|sum (point - p_O) x f + tau_ext|`` (N m) with the recomputed wrench
+  (EQUILIBRIUM_TOLERANCE).
+- normal force: excess of ``-f_n`` outside ``[min_normal_force, max_normal_force]``;
+  friction (roll/fixed): ``|f_t| + mu f_n``; friction (slide): ``| |f_t| + mu f_n |``;
+  slip direction: sliding contacts that slip by more than KINEMATICS_TOLERANCE,
+  ``-f_t . s_hat`` with ``s_hat`` the unit slip of the fingertip's material point
+  relative to the object, ``R_O,k (R_O,k+1^T (R_F,k+1 p_f,k + p_F,k+1 - p_O,k+1) - p_o,k)``
+  projected on the tangent plane (< 0: ``f_t`` along the slip); ``f_n = f . normal``,
+  ``f_t = f - f_n normal`` with the plan's normal; all N (FORCE_TOLERANCE).
+- joint limits: excess of ``q`` over ``joint_limits``, rad (JOINT_LIMIT_TOLERANCE);
+  torque limits: with ``forces.torque_limits``, ``|J_lin^T f| - max_torque`` (J at the
+  fingertip centre), N m (TORQUE_TOLERANCE).
+- collisions, ``planner.clearance - distance``, m (PENETRATION_TOLERANCE). Bodies: link
+  capsules (``link_radius`` about consecutive frame origins) and the fingertip sphere.
+  agent-agent: every body of one agent against every body of another (exact segment
+  distances); agent-obstacle: every body against every obstacle (spheres exact; boxes and
+  meshes by minimising the obstacle's signed distance along the capsule's axis, see
+  :func:`_segment_field_minimum`; meshes by exact point-triangle distances, inside by
+  winding number); agent-object: the links against the object, the last one shortened
+  by the tip radius at the fingertip (as ``planar_arm.clearance_segments``; the
+  fingertip touches by design); object-obstacle: a sphere object exactly against sphere
+  and box obstacles, otherwise OBJECT_SAMPLES surface points
+  (``reconfig.spatial.mesh.surface_samples``) against each obstacle.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels.spatial import arm as spatial_arm
+from kernels.spatial import distance as sd
+from reconfig.config import scene as sc
+from reconfig.io.plan_file import PlanError, plan_problems
+from reconfig.spatial import scene as sp
+from reconfig.spatial.mesh import load_mesh, point_triangle_distances, surface_samples
+from reconfig.verify import ConstraintCheck, VerifyReport, _identity
+
+__all__ = ["verify_spatial_plan", "external_wrenches"]
+
+# ------------------------------------------------------------------------ tolerances
+
+POSE_TOLERANCE = 1e-9
+"""m and rad: steps[0] against the scene's start; a solved plan's last step its goal."""
+START_CONTACT_TOLERANCE = 1e-6
+"""m: a step-0 contact point against the chart point of the agent's scene ``contact``."""
+STEP_RELATIVE_TOLERANCE = 1e-6
+"""Dimensionless: relative slack on the planner's step limits."""
+ON_OBJECT_TOLERANCE = 1e-6
+"""m: |signed distance| of a contact point from the object's surface (and its excess
+beyond a cylinder's lateral band)."""
+NORMAL_TOLERANCE = 1e-6
+"""Dimensionless: |plan normal - the true outward unit normal at the point|."""
+REACH_TOLERANCE = 1e-4
+"""m: the fingertip centre (forward kinematics) against ``point + r normal``; the
+spatial planner's IK acceptance (``reconfig.spatial.local_planner.REACH_TOLERANCE``,
+position plus tip radius times rotation)."""
+KINEMATICS_TOLERANCE = 2.0 * REACH_TOLERANCE
+"""m: contact kinematics per mode. The residuals use the fingertip frames of forward
+kinematics, and each step's fingertip pose may miss by REACH_TOLERANCE (m, or
+REACH_TOLERANCE / r rad, which moves ``p_f`` by REACH_TOLERANCE): two steps' misses add.
+An exactly integrated plan leaves far less: every rolling residual is evaluated at the
+motion's midpoint (``n_mid``) so its truncation error is third order, e.g.
+``(R + r) alpha^3 / 24 ~ 3e-6 m`` for a 12 mm fingertip rolling 5 mm on a 50 mm sphere
+(``alpha = 0.1`` rad), and fixed and sliding residuals are exactly zero."""
+WRENCH_TOLERANCE = 1e-9
+"""N and N m: the plan's external wrench against gravity recomputed from the scene."""
+EQUILIBRIUM_TOLERANCE = 1e-6
+"""N (force balance) and N m (moment balance about the COM)."""
+FORCE_TOLERANCE = 1e-6
+"""N: friction law per mode, slip direction and normal-force bounds (the refinement QP
+certifies its forces to ~1e-9 N)."""
+JOINT_LIMIT_TOLERANCE = 1e-6
+"""rad: excess of a joint angle over its limits."""
+TORQUE_TOLERANCE = 1e-6
+"""N m: excess of a joint torque over the agent's ``max_torque``."""
+PENETRATION_TOLERANCE = 1e-6
+"""m: a distance below ``planner.clearance`` (the planner's ``PENETRATION_TOLERANCE``)."""
+
+OBJECT_SAMPLES = 2000
+"""Object surface points checked against obstacles (non-sphere objects, meshes): about
+2.7 mm apart on a 5 cm sphere, so a convex obstacle can come closer than the samples
+show by ~ spacing^2 / (8 R) ~ 2e-5 m."""
+SEGMENT_SAMPLES = 33
+"""Evenly spaced axis points that seed :func:`_segment_field_minimum`."""
+GOLDEN_ITERATIONS = 48
+"""Golden-section steps after the seeding: the bracket (two sample gaps) shrinks by
+0.618^48 ~ 1e-10."""
+ELLIPSOID_BISECTIONS = 200
+"""Bisection steps of the ellipsoid closest-point solve (then Newton polishes)."""
+
+# The checks after "scene identity", with their tolerance and unit (order of the report).
+_AGENT_CHECKS = (
+    ("start pose", POSE_TOLERANCE, "m | rad"),
+    ("start contacts", START_CONTACT_TOLERANCE, "m"),
+    ("goal pose", POSE_TOLERANCE, "m | rad"),
+    ("step translation", "planner.max_step_translation", "m"),
+    ("step rotation", "planner.max_step_rotation", "rad"),
+    ("joint step", "planner.max_joint_step", "rad"),
+    ("contact on object", ON_OBJECT_TOLERANCE, "m"),
+    ("contact normal", NORMAL_TOLERANCE, "1"),
+    ("contact on band", ON_OBJECT_TOLERANCE, "m"),
+    ("fingertip on contact", REACH_TOLERANCE, "m"),
+    ("fixed kinematics", KINEMATICS_TOLERANCE, "m"),
+    ("rolling kinematics", KINEMATICS_TOLERANCE, "m"),
+    ("rolling spin", KINEMATICS_TOLERANCE, "m"),
+    ("sliding kinematics", KINEMATICS_TOLERANCE, "m"),
+    ("last step at rest", 0.0, "contacts"),
+    ("external wrench", WRENCH_TOLERANCE, "N | N m"),
+    ("equilibrium", EQUILIBRIUM_TOLERANCE, "N | N m"),
+    ("normal force", FORCE_TOLERANCE, "N"),
+    ("friction (roll/fixed)", FORCE_TOLERANCE, "N"),
+    ("friction (slide)", FORCE_TOLERANCE, "N"),
+    ("slip direction", FORCE_TOLERANCE, "N"),
+    ("joint limits", JOINT_LIMIT_TOLERANCE, "rad"),
+    ("torque limits", TORQUE_TOLERANCE, "N m"),
+    ("collision: agent-agent", PENETRATION_TOLERANCE, "m"),
+    ("collision: agent-obstacle", PENETRATION_TOLERANCE, "m"),
+    ("collision: agent-object", PENETRATION_TOLERANCE, "m"),
+    ("collision: object-obstacle", PENETRATION_TOLERANCE, "m"),
+)
+_SPECS = {name: (tolerance, unit) for name, tolerance, unit in _AGENT_CHECKS}
+
+STEP_BUCKET = 16
+"""Per-step arrays are padded to a multiple of this before the jitted kernels."""
+
+
+def _tolerance(tolerance: float | str, scene: sc.Scene) -> float:
+    if isinstance(tolerance, str):
+        value = getattr(scene.planner, tolerance.removeprefix("planner."))
+        return value * (1 + STEP_RELATIVE_TOLERANCE)
+    return tolerance
+
+
+# ------------------------------------------------------------------------ entry point
+
+
+def verify_spatial_plan(
+    plan: dict, scene: sc.Scene, plan_path: str = "", scene_path: str | None = None
+) -> VerifyReport:
+    """Check a spatial ``plan`` (FORMATS.md, dimension 3) against ``scene``; see the module
+    docstring. Raises :class:`~reconfig.io.plan_file.PlanError` when ``plan`` does not follow
+    FORMATS.md (a constraint violation is a failed check, never an error)."""
+    problems = plan_problems(plan)
+    if problems:
+        raise PlanError(problems, plan_path or None)
+    if scene_path is None:
+        scene_path = scene.source or ""
+    identity, reason = _identity(plan, scene)
+    if not reason and scene.dimension != 3:
+        reason = "the scene is not spatial"
+    checks = [identity]
+    if reason:
+        checks += [
+            ConstraintCheck(name, math.inf, _tolerance(tol, scene), unit, f"not checked: {reason}")
+            for name, tol, unit in _AGENT_CHECKS
+        ]
+    else:
+        checks += _Checker(plan, scene).checks()
+    return VerifyReport(
+        plan_path=str(plan_path),
+        scene_path=str(scene_path),
+        status=plan["status"],
+        steps=len(plan["steps"]),
+        checks=tuple(checks),
+        message=plan.get("message", ""),
+    )
+
+
+def external_wrenches(poses: np.ndarray, scene: sc.Scene) -> np.ndarray:
+    """(N, 6) external wrench per step, world frame about the COM (the object frame's
+    origin): gravity only, ``(m g, 0, 0, 0)`` (MODEL.md §5; no support plane in space)."""
+    gravity = scene.object.mass * np.asarray(scene.environment.gravity, np.float64)
+    return np.tile(np.concatenate([gravity, np.zeros(3)]), (len(poses), 1))
+
+
+# ------------------------------------------------------------------------ rotations (NumPy)
+
+
+def quat_matrices(q: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotation matrices of unit quaternions (..., 4), scalar first."""
+    q = np.asarray(q, np.float64)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    rows = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def rotation_vectors(R: np.ndarray) -> np.ndarray:
+    """(..., 3) rotation vectors (rad, angle in [0, pi]) of rotation matrices (..., 3, 3),
+    accurate for small angles (the axis from the skew part)."""
+    skew = 0.5 * np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]],
+        axis=-1,
+    )
+    s = np.linalg.norm(skew, axis=-1)
+    c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    angle = np.arctan2(s, c)
+    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 1.0)
+    out = scale[..., None] * skew
+    # Near pi the skew part vanishes: take the axis from R + I (the largest column).
+    near_pi = (s <= 1e-6) & (c < 0)
+    if np.any(near_pi):
+        for index in zip(*np.nonzero(near_pi), strict=True):
+            B = R[index] + np.eye(3)
+            column = B[:, int(np.argmax(np.linalg.norm(B, axis=0)))]
+            out[index] = angle[index] * column / np.linalg.norm(column)
+    return out
+
+
+def rotation_angles(R: np.ndarray) -> np.ndarray:
+    """(...) angles (rad, [0, pi]) of rotation matrices (..., 3, 3)."""
+    return np.linalg.norm(rotation_vectors(R), axis=-1)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.where(norm > 0, norm, 1.0)
+
+
+def _pose_error(pose, target) -> float:
+    """Largest of the position components' |d| (m) and the rotation angle (rad)."""
+    pose, target = np.asarray(pose, np.float64), np.asarray(target, np.float64)
+    R = quat_matrices(pose[3:]).T @ quat_matrices(target[3:])
+    return float(max(np.max(np.abs(pose[:3] - target[:3])), rotation_angles(R)))
+
+
+# ------------------------------------------------------------------------ object geometry
+
+
+def chart_points(shape: sp.SpatialShape, uv: np.ndarray) -> np.ndarray:
+    """(n, 3) object-frame points of chart 0 at ``uv`` (n, 2) (MODEL.md §3.2)."""
+    u, v = np.asarray(uv, np.float64).T
+    if isinstance(shape, sp.Cylinder):
+        r = shape.radius
+        return np.stack([r * np.cos(u), r * np.sin(u), v], axis=1)
+    a, b, c = _semi_axes(shape)
+    return np.stack([a * np.cos(u) * np.cos(v), -b * np.cos(u) * np.sin(v), c * np.sin(u)], 1)
+
+
+def _semi_axes(shape) -> np.ndarray:
+    if isinstance(shape, sp.Sphere):
+        return np.full(3, float(shape.radius))
+    return np.asarray(shape.semi_axes, np.float64)
+
+
+def _ellipsoid_closest(axes: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(distance (...), closest point (..., 3))``: the exact signed distance of object
+    points ``p`` (..., 3) from the ellipsoid surface and the closest surface point, by
+    solving ``x = p a^2 / (a^2 + t)`` on the surface for the Lagrange multiplier ``t``
+    (bisection on the monotone ``g(t) = sum (p a / (a^2 + t))^2 - 1`` over
+    ``(-a_min^2, ...)``, then Newton). Valid near the surface (every contact point): deep
+    inside, the nearest point may lie on the other root branch."""
+    a2 = axes**2
+    lo = np.full(p.shape[:-1], -np.min(a2) * (1 - 1e-15))
+    hi = np.full(p.shape[:-1], np.max(axes) * np.linalg.norm(p, axis=-1) + np.max(a2))
+
+    def g(t):
+        return np.sum((p * axes / (a2 + t[..., None])) ** 2, axis=-1) - 1.0
+
+    for _ in range(ELLIPSOID_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        positive = g(mid) > 0
+        lo = np.where(positive, mid, lo)
+        hi = np.where(positive, hi, mid)
+        if np.all(hi - lo <= 1e-15 * np.max(a2)):
+            break
+    t = 0.5 * (lo + hi)
+    for _ in range(3):
+        dg = -2.0 * np.sum((p * axes) ** 2 / (a2 + t[..., None]) ** 3, axis=-1)
+        t = t - g(t) / dg
+    x = p * a2 / (a2 + t[..., None])
+    level = np.sum((p / axes) ** 2, axis=-1) - 1.0
+    return np.sign(level) * np.linalg.norm(p - x, axis=-1), x
+
+
+def surface_geometry(shape: sp.SpatialShape, p: np.ndarray):
+    """``(distance (...), outward normal (..., 3))`` of object-frame points ``p`` (..., 3):
+    the signed distance from the contact surface (a cylinder's lateral surface) and the
+    outward unit normal at the closest surface point."""
+    if isinstance(shape, sp.Sphere):
+        return np.linalg.norm(p, axis=-1) - shape.radius, _unit(p)
+    if isinstance(shape, sp.Cylinder):
+        radial = p * np.array([1.0, 1.0, 0.0])
+        return np.linalg.norm(radial, axis=-1) - shape.radius, _unit(radial)
+    axes = _semi_axes(shape)
+    distance, x = _ellipsoid_closest(axes, p)
+    return distance, _unit(x / axes**2)
+
+
+def object_field(shape: sp.SpatialShape, p: np.ndarray) -> np.ndarray:
+    """Signed distance (...) of object-frame points ``p`` (..., 3) from the solid object
+    (exact; the ellipsoid's by :func:`_ellipsoid_closest`, where deep inside points fall
+    back to the conservative kernel value)."""
+    if isinstance(shape, sp.Sphere):
+        return np.linalg.norm(p, axis=-1) - shape.radius
+    if isinstance(shape, sp.Cylinder):
+        radial = np.linalg.norm(p[..., :2], axis=-1) - shape.radius
+        axial = np.abs(p[..., 2]) - shape.length / 2
+        excess = np.stack([radial, axial], axis=-1)
+        outside = np.linalg.norm(np.maximum(excess, 0.0), axis=-1)
+        return outside + np.minimum(np.max(excess, axis=-1), 0.0)
+    axes = _semi_axes(shape)
+    distance, _ = _ellipsoid_closest(axes, p)
+    k0 = np.linalg.norm(p / axes, axis=-1)
+    deep = k0 < 0.5
+    return np.where(deep, np.minimum(distance, -(1 - k0) * np.min(axes)), distance)
+
+
+# ------------------------------------------------------------------------ obstacle fields
+
+
+def _box_field(obstacle: sp.BoxObstacle):
+    center = np.asarray(obstacle.center, np.float64)
+    half = np.asarray(obstacle.half_extents, np.float64)
+    R = quat_matrices(np.asarray(obstacle.quat))
+
+    def field(p):
+        excess = np.abs((p - center) @ R) - half
+        outside = np.linalg.norm(np.maximum(excess, 0.0), axis=-1)
+        return outside + np.minimum(np.max(excess, axis=-1), 0.0)
+
+    return field
+
+
+@functools.lru_cache(maxsize=8)
+def _mesh_triangles(obstacle: sp.MeshObstacle) -> np.ndarray:
+    """(F, 3, 3) the mesh's triangles in the WORLD frame."""
+    mesh = load_mesh(obstacle.resolved.name, obstacle.resolved.parent)
+    pose = np.asarray(obstacle.pose, np.float64)
+    triangles = np.asarray(mesh.triangles, np.float64)
+    return triangles @ quat_matrices(pose[3:]).T + pose[:3]
+
+
+def _winding_numbers(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """(P,) generalised winding numbers (solid angles over 4 pi, Van Oosterom and
+    Strackee) of closed ``triangles`` (F, 3, 3) around ``points`` (P, 3): +-1 inside, 0
+    outside."""
+    out = np.empty(len(points))
+    step = max(1, 2_000_000 // len(triangles))
+    for start in range(0, len(points), step):
+        rel = triangles[None] - points[start : start + step, None, None, :]
+        a, b, c = rel[:, :, 0], rel[:, :, 1], rel[:, :, 2]
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+        det = np.einsum("pfi,pfi->pf", a, np.cross(b, c))
+        dots = (
+            la * lb * lc
+            + np.einsum("pfi,pfi->pf", a, b) * lc
+            + np.einsum("pfi,pfi->pf", a, c) * lb
+            + np.einsum("pfi,pfi->pf", b, c) * la
+        )
+        out[start : start + step] = np.sum(2.0 * np.arctan2(det, dots), axis=1) / (4 * np.pi)
+    return out
+
+
+def _mesh_field(obstacle: sp.MeshObstacle):
+    triangles = _mesh_triangles(obstacle)
+
+    def field(p):
+        flat = p.reshape(-1, 3)
+        distance = np.empty(len(flat))
+        step = max(1, 2_000_000 // len(triangles))
+        for start in range(0, len(flat), step):
+            chunk = flat[start : start + step]
+            distance[start : start + step] = point_triangle_distances(chunk, triangles).min(1)
+        inside = np.abs(_winding_numbers(flat, triangles)) > 0.5
+        return np.where(inside, -distance, distance).reshape(p.shape[:-1])
+
+    return field
+
+
+def _segment_field_minimum(field, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(...) the least of ``field`` (a signed distance of world points (..., 3)) over the
+    segments ``a``-``b`` (..., 3): SEGMENT_SAMPLES evenly spaced seeds, then golden-section
+    search within two gaps around the best seed. Exact (to ~1e-10 of the length) for a
+    convex set, whose signed distance is convex along a line (boxes, the object shapes,
+    convex meshes); for a non-convex mesh a minimum narrower than a gap could be missed."""
+    t = np.linspace(0.0, 1.0, SEGMENT_SAMPLES)
+    d = b - a
+    seeds = field(a[..., None, :] + t[:, None] * d[..., None, :])  # (..., S)
+    best = np.argmin(seeds, axis=-1)
+    gap = 1.0 / (SEGMENT_SAMPLES - 1)
+    lo = np.clip(best * gap - gap, 0.0, 1.0)
+    hi = np.clip(best * gap + gap, 0.0, 1.0)
+    ratio = (math.sqrt(5.0) - 1.0) / 2.0
+
+    def at(s):
+        return field(a + s[..., None] * d)
+
+    x1, x2 = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    f1, f2 = at(x1), at(x2)
+    for _ in range(GOLDEN_ITERATIONS):
+        left = f1 < f2
+        hi = np.where(left, x2, hi)
+        lo = np.where(left, lo, x1)
+        new_x1 = hi - ratio * (hi - lo)
+        new_x2 = lo + ratio * (hi - lo)
+        f_new = at(np.where(left, new_x1, new_x2))
+        x2, f2, x1, f1 = (
+            np.where(left, x1, new_x2),
+            np.where(left, f1, f_new),
+            np.where(left, new_x1, x2),
+            np.where(left, f_new, f2),
+        )
+    return np.minimum(np.min(seeds, axis=-1), np.minimum(f1, f2))
+
+
+# ------------------------------------------------------------------------ kernels (jitted)
+
+
+@jax.jit
+def _arm_kinematics(arm, q, forces):
+    """Per step: the arm's frames (N, L+1, 4, 4) and joint torques ``J_lin^T f`` (N, L)."""
+
+    def one(qk, fk):
+        T = spatial_arm.frames(arm, qk)
+        return T, spatial_arm.jacobian(arm, qk)[:3].T @ fk
+
+    return jax.vmap(one)(q, forces)
+
+
+@jax.jit
+def _segment_distances(a0, a1, b0, b1):
+    return jax.vmap(sd.segment_segment_distance)(a0, a1, b0, b1)
+
+
+@jax.jit
+def _point_segment_distances(p, a, b):
+    return jax.vmap(sd.point_segment_distance)(p, a, b)
+
+
+def _pad(x: np.ndarray) -> np.ndarray:
+    pad = -len(x) % STEP_BUCKET
+    return np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]) if pad else x
+
+
+def _padded_call(function, *arrays):
+    """``function`` on flat arrays padded to a multiple of STEP_BUCKET, cut back."""
+    count = len(arrays[0])
+    result = function(*(jnp.asarray(_pad(np.asarray(x, np.float64))) for x in arrays))
+    return np.asarray(result)[:count]
+
+
+# ------------------------------------------------------------------------ the checks
+
+
+class _Checker:
+    """The checks after "scene identity", for a plan whose contacts match the agents."""
+
+    def __init__(self, plan: dict, scene: sc.Scene):
+        self.plan, self.scene = plan, scene
+        self.agents = scene.agents
+        self.names = [a.name for a in scene.agents]
+        steps = plan["steps"]
+        self.N = len(steps)
+        self.poses = np.array([s["object_pose"] for s in steps], np.float64)
+        self.wrenches = np.array([s["external_wrench"] for s in steps], np.float64)
+        contacts = [s["contacts"] for s in steps]
+        self.points = np.array([[c["point"] for c in cs] for cs in contacts], np.float64)
+        self.normals = np.array([[c["normal"] for c in cs] for cs in contacts], np.float64)
+        self.forces = np.array([[c["force"] for c in cs] for cs in contacts], np.float64)
+        self.modes = np.array([[c["mode"] for c in cs] for cs in contacts], dtype=object)
+        self.q = [
+            np.array([cs[i]["q"] for cs in contacts], np.float64) for i in range(len(self.agents))
+        ]
+        self.R_O = quat_matrices(self.poses[:, 3:])  # (N, 3, 3)
+        self.p_O = self.poses[:, :3]
+        self.frames, self.torques = [], []
+        for agent, q_i, i in zip(self.agents, self.q, range(len(self.agents)), strict=True):
+            arm = spatial_arm.spatial_arm(
+                agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
+            )
+            T, tau = self._kinematics(arm, q_i, self.forces[:, i])
+            self.frames.append(T)
+            self.torques.append(tau)
+
+    @staticmethod
+    def _kinematics(arm, q, forces):
+        count = len(q)
+        T, tau = _arm_kinematics(arm, jnp.asarray(_pad(q)), jnp.asarray(_pad(forces)))
+        return np.asarray(T)[:count], np.asarray(tau)[:count]
+
+    # -- reporting helpers
+
+    def _agent_where(self, motion: bool):
+        def where(index):
+            k = int(index[0])
+            step = f"step {k} (to {k + 1})" if motion else f"step {k}"
+            if len(index) > 1:
+                return f"{step}, agent {self.names[int(index[1])]!r}"
+            return step
+
+        return where
+
+    def _check(self, name, residual, where) -> ConstraintCheck:
+        tolerance, unit = _SPECS[name]
+        tolerance = _tolerance(tolerance, self.scene)
+        residual = np.asarray(residual, np.float64)
+        if residual.size == 0 or np.all(np.isnan(residual)):
+            return ConstraintCheck(name, 0.0, tolerance, unit, "")
+        index = np.unravel_index(int(np.nanargmax(residual)), residual.shape)
+        return ConstraintCheck(name, float(residual[index]), tolerance, unit, where(index))
+
+    # -- all checks
+
+    def checks(self) -> list[ConstraintCheck]:
+        out: list[ConstraintCheck] = []
+        out += self._pose_checks()
+        out += self._contact_checks()
+        out += self._force_checks()
+        out += self._collision_checks()
+        return out
+
+    def _pose_checks(self) -> list[ConstraintCheck]:
+        scene, N, n = self.scene, self.N, len(self.agents)
+        at_step, in_motion = self._agent_where(False), self._agent_where(True)
+        out = [
+            self._check(
+                "start pose",
+                np.array([_pose_error(self.poses[0], scene.object.start)]),
+                lambda _: "step 0",
+            )
+        ]
+        start = np.asarray(scene.object.start, np.float64)
+        local = chart_points(scene.object.shape, np.array([a.contact for a in self.agents]))
+        expected = start[:3] + local @ quat_matrices(start[3:]).T
+        out.append(
+            self._check(
+                "start contacts", np.linalg.norm(self.points[0] - expected, axis=1)[None], at_step
+            )
+        )
+        if self.plan["status"] == "solved":
+            goal = np.array([_pose_error(self.poses[-1], scene.object.goal)])
+        else:
+            goal = np.full(1, np.nan)
+        out.append(self._check("goal pose", goal, lambda _: f"step {N - 1}"))
+        translation = np.linalg.norm(np.diff(self.p_O, axis=0), axis=1)
+        relative = np.einsum("kji,kjl->kil", self.R_O[:-1], self.R_O[1:])
+        out.append(self._check("step translation", translation, in_motion))
+        out.append(self._check("step rotation", rotation_angles(relative), in_motion))
+        joint_step = np.full((max(N - 1, 0), n), np.nan)
+        if N > 1:
+            for i, q_i in enumerate(self.q):
+                joint_step[:, i] = np.max(np.abs(np.diff(q_i, axis=0)), axis=1)
+        out.append(self._check("joint step", joint_step, in_motion))
+        return out
+
+    def _contact_checks(self) -> list[ConstraintCheck]:
+        shape, N = self.scene.object.shape, self.N
+        at_step, in_motion = self._agent_where(False), self._agent_where(True)
+        R_O, p_O = self.R_O, self.p_O
+        # Object frame (N, n, 3).
+        p_o = np.einsum("kji,knj->kni", R_O, self.points - p_O[:, None])
+        distance, n_o = surface_geometry(shape, p_o)
+        out = [self._check("contact on object", np.abs(distance), at_step)]
+        n_world = np.einsum("kij,knj->kni", R_O, n_o)
+        out.append(
+            self._check("contact normal", np.linalg.norm(self.normals - n_world, axis=2), at_step)
+        )
+        if isinstance(shape, sp.Cylinder):
+            band = np.abs(p_o[..., 2]) - shape.length / 2
+        else:
+            band = np.full(distance.shape, np.nan)
+        out.append(self._check("contact on band", band, at_step))
+
+        R_F = np.stack([T[:, -1, :3, :3] for T in self.frames], axis=1)  # (N, n, 3, 3)
+        p_F = np.stack([T[:, -1, :3, 3] for T in self.frames], axis=1)  # (N, n, 3)
+        r = np.array([a.tip_radius for a in self.agents])
+        centres = self.points + r[None, :, None] * self.normals
+        out.append(
+            self._check("fingertip on contact", np.linalg.norm(p_F - centres, axis=2), at_step)
+        )
+        self.R_F, self.p_F, self.p_o = R_F, p_F, p_o
+
+        nan = np.full((max(N - 1, 0), len(self.agents)), np.nan)
+        if N < 2:
+            fixed = rolling = spin = sliding = nan
+            self.slips = np.zeros((0, len(self.agents), 3))
+        else:
+            R_rel = np.einsum("kji,knjl->knil", R_O, R_F)  # (N, n, 3, 3)
+            p_f = np.einsum("knji,knj->kni", R_F, self.points - p_F)
+            c_o = np.einsum("kji,knj->kni", R_O, p_F - p_O[:, None])
+            dR = np.einsum("knij,knlj->knil", R_rel[1:], R_rel[:-1])  # R_rel,k+1 R_rel,k^T
+            w = rotation_vectors(dR)  # object frame, rad
+            turn = r[None] * np.linalg.norm(w, axis=-1)
+            dp_o = np.linalg.norm(np.diff(p_o, axis=0), axis=-1)
+            dp_f = np.linalg.norm(np.diff(p_f, axis=0), axis=-1)
+            leaving = self.modes[:-1]
+            fixed = np.where(leaving == "fixed", np.maximum.reduce([dp_o, dp_f, turn]), np.nan)
+            sliding = np.where(leaving == "slide", turn, np.nan)
+            n_mid = _unit(n_o[:-1] + n_o[1:])
+            slip = np.diff(c_o, axis=0) - r[None, :, None] * np.cross(w, n_mid)
+            arc_o = _arc(dp_o, n_o[:-1], n_o[1:])
+            arc_f = _arc(dp_f, _unit(p_f[:-1]), _unit(p_f[1:]))
+            rolling = np.where(
+                leaving == "roll",
+                np.maximum(np.linalg.norm(slip, axis=-1), np.abs(arc_o - arc_f)),
+                np.nan,
+            )
+            spin = np.where(leaving == "roll", r[None] * np.abs(np.sum(w * n_mid, -1)), np.nan)
+            # The fingertip's material point at the contact of step k, one step later,
+            # relative to the object (object frame of k + 1), minus where it started.
+            moved = np.einsum(
+                "kji,knj->kni",
+                R_O[1:],
+                np.einsum("knij,knj->kni", R_F[1:], p_f[:-1]) + p_F[1:] - p_O[1:, None],
+            )
+            material = moved - p_o[:-1]
+            tangent = material - np.sum(material * n_o[:-1], -1, keepdims=True) * n_o[:-1]
+            self.slips = np.einsum("kij,knj->kni", R_O[:-1], tangent)  # world, m
+        out.append(self._check("fixed kinematics", fixed, in_motion))
+        out.append(self._check("rolling kinematics", rolling, in_motion))
+        out.append(self._check("rolling spin", spin, in_motion))
+        out.append(self._check("sliding kinematics", sliding, in_motion))
+        not_fixed = [
+            name for name, m in zip(self.names, self.modes[-1], strict=True) if m != "fixed"
+        ]
+        listed = f", not fixed: {', '.join(map(repr, not_fixed))}" if not_fixed else ""
+        out.append(
+            self._check(
+                "last step at rest", np.array([len(not_fixed)]), lambda _: f"step {N - 1}{listed}"
+            )
+        )
+        return out
+
+    def _force_checks(self) -> list[ConstraintCheck]:
+        scene, N, n = self.scene, self.N, len(self.agents)
+        at_step, in_motion = self._agent_where(False), self._agent_where(True)
+        expected = external_wrenches(self.poses, scene)
+        out = [
+            self._check(
+                "external wrench", np.max(np.abs(self.wrenches - expected), axis=1), at_step
+            )
+        ]
+        force_sum = np.sum(self.forces, axis=1) + expected[:, :3]
+        lever = self.points - self.p_O[:, None]
+        moment_sum = np.sum(np.cross(lever, self.forces), axis=1) + expected[:, 3:]
+        out.append(
+            self._check(
+                "equilibrium",
+                np.maximum(np.linalg.norm(force_sum, axis=1), np.linalg.norm(moment_sum, axis=1)),
+                at_step,
+            )
+        )
+        f_n = np.sum(self.forces * self.normals, axis=-1)
+        f_t = self.forces - f_n[..., None] * self.normals
+        mu = np.array([a.friction for a in self.agents])[None]
+        fs = scene.forces
+        out.append(
+            self._check(
+                "normal force",
+                np.maximum(fs.min_normal_force + f_n, -f_n - fs.max_normal_force),
+                at_step,
+            )
+        )
+        cone = np.linalg.norm(f_t, axis=-1) + mu * f_n
+        sliding = self.modes == "slide"
+        out.append(self._check("friction (roll/fixed)", np.where(sliding, np.nan, cone), at_step))
+        out.append(
+            self._check("friction (slide)", np.where(sliding, np.abs(cone), np.nan), at_step)
+        )
+        slip_length = np.linalg.norm(self.slips, axis=-1)
+        slipping = sliding[:-1] & (slip_length > KINEMATICS_TOLERANCE)
+        along = -np.sum(f_t[:-1] * _unit(self.slips), axis=-1)
+        out.append(self._check("slip direction", np.where(slipping, along, np.nan), in_motion))
+        limit_excess = np.full((N, n), np.nan)
+        torque_excess = np.full((N, n), np.nan)
+        for i, (agent, q_i) in enumerate(zip(self.agents, self.q, strict=True)):
+            limits = np.asarray(agent.joint_limits, np.float64)
+            limit_excess[:, i] = np.max(np.maximum(limits[:, 0] - q_i, q_i - limits[:, 1]), 1)
+            if fs.torque_limits and agent.max_torque is not None:
+                over = np.abs(self.torques[i]) - np.asarray(agent.max_torque, np.float64)
+                torque_excess[:, i] = np.max(over, axis=1)
+        out.append(self._check("joint limits", limit_excess, at_step))
+        out.append(self._check("torque limits", torque_excess, at_step))
+        return out
+
+    # -- collisions
+
+    def _bodies(self, i: int):
+        """Agent ``i``'s bodies per step: axes ``(N, L+1, 2, 3)`` (the links, then the
+        fingertip sphere as a zero-length axis) and radii (L+1,)."""
+        origins = self.frames[i][:, :, :3, 3]  # (N, L+1, 3)
+        links = np.stack([origins[:, :-1], origins[:, 1:]], axis=2)
+        tip = np.repeat(origins[:, -1:, None], 2, axis=2)
+        agent = self.agents[i]
+        radii = np.array([agent.link_radius] * links.shape[1] + [agent.tip_radius])
+        return np.concatenate([links, tip], axis=1), radii
+
+    def _collision_checks(self) -> list[ConstraintCheck]:
+        scene, N, n = self.scene, self.N, len(self.agents)
+        clearance = scene.planner.clearance
+        bodies = [self._bodies(i) for i in range(n)]
+        out = []
+
+        pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+        pair_distance = np.full((N, len(pairs)), np.nan)
+        for j, (a, b) in enumerate(pairs):
+            (axes_a, radii_a), (axes_b, radii_b) = bodies[a], bodies[b]
+            A = np.broadcast_to(axes_a[:, :, None], (N, len(radii_a), len(radii_b), 2, 3))
+            B = np.broadcast_to(axes_b[:, None], (N, len(radii_a), len(radii_b), 2, 3))
+            d = _padded_call(
+                _segment_distances,
+                A[..., 0, :].reshape(-1, 3),
+                A[..., 1, :].reshape(-1, 3),
+                B[..., 0, :].reshape(-1, 3),
+                B[..., 1, :].reshape(-1, 3),
+            ).reshape(N, len(radii_a), len(radii_b))
+            d = d - radii_a[None, :, None] - radii_b[None, None, :]
+            pair_distance[:, j] = d.reshape(N, -1).min(axis=1)
+
+        def pair_where(index):
+            a, b = pairs[int(index[1])]
+            return f"step {int(index[0])}, agents {self.names[a]!r} and {self.names[b]!r}"
+
+        out.append(self._check("collision: agent-agent", clearance - pair_distance, pair_where))
+
+        obstacles = scene.environment.obstacles
+        to_obstacles = np.full((N, n, len(obstacles)), np.nan)
+        for m, obstacle in enumerate(obstacles):
+            for i, (axes, radii) in enumerate(bodies):
+                if isinstance(obstacle, sp.SphereObstacle):
+                    centre = np.broadcast_to(
+                        np.asarray(obstacle.center, np.float64), axes[..., 0, :].shape
+                    )
+                    d = _padded_call(
+                        _point_segment_distances,
+                        centre.reshape(-1, 3),
+                        axes[..., 0, :].reshape(-1, 3),
+                        axes[..., 1, :].reshape(-1, 3),
+                    ).reshape(axes.shape[:2])
+                    d = d - obstacle.radius
+                else:
+                    field = (
+                        _box_field(obstacle)
+                        if isinstance(obstacle, sp.BoxObstacle)
+                        else (_mesh_field(obstacle))
+                    )
+                    d = _segment_field_minimum(field, axes[..., 0, :], axes[..., 1, :])
+                to_obstacles[:, i, m] = np.min(d - radii[None], axis=1)
+
+        def obstacle_where(index):
+            k, i, m = (int(x) for x in index)
+            return f"step {k}, agent {self.names[i]!r}, obstacle {m}"
+
+        out.append(
+            self._check("collision: agent-obstacle", clearance - to_obstacles, obstacle_where)
+        )
+
+        shape = scene.object.shape
+        to_object = np.full((N, n), np.nan)
+        for i, (axes, _) in enumerate(bodies):
+            links = axes[:, :-1].copy()  # (N, L, 2, 3): no fingertip sphere
+            last = links[:, -1]
+            direction = last[:, 1] - last[:, 0]
+            length = np.linalg.norm(direction, axis=-1)
+            keep = np.maximum(length - self.agents[i].tip_radius, 0.0) / np.maximum(length, 1e-12)
+            links[:, -1, 1] = last[:, 0] + keep[:, None] * direction
+            # Into the object frame of each step.
+            local = np.einsum("kji,kasj->kasi", self.R_O, links - self.p_O[:, None, None])
+            d = _segment_field_minimum(
+                lambda p: object_field(shape, p), local[..., 0, :], local[..., 1, :]
+            )
+            to_object[:, i] = np.min(d, axis=1) - self.agents[i].link_radius
+        out.append(
+            self._check("collision: agent-object", clearance - to_object, self._agent_where(False))
+        )
+
+        object_distance = np.full((N, len(obstacles)), np.nan)
+        samples = None
+        for m, obstacle in enumerate(obstacles):
+            if isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.SphereObstacle):
+                centre = np.asarray(obstacle.center, np.float64)
+                d = np.linalg.norm(self.p_O - centre, axis=1) - obstacle.radius - shape.radius
+            elif isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.BoxObstacle):
+                d = _box_field(obstacle)(self.p_O) - shape.radius
+            else:
+                if samples is None:
+                    name, dims = _shape_dims(shape)
+                    local = surface_samples(name, dims, OBJECT_SAMPLES)
+                    samples = np.einsum("kij,sj->ksi", self.R_O, local) + self.p_O[:, None]
+                if isinstance(obstacle, sp.SphereObstacle):
+                    centre = np.asarray(obstacle.center, np.float64)
+                    values = np.linalg.norm(samples - centre, axis=-1) - obstacle.radius
+                elif isinstance(obstacle, sp.BoxObstacle):
+                    values = _box_field(obstacle)(samples)
+                else:
+                    values = _mesh_field(obstacle)(samples)
+                d = values.min(axis=1)
+            object_distance[:, m] = d
+        out.append(
+            self._check(
+                "collision: object-obstacle",
+                clearance - object_distance,
+                lambda index: f"step {int(index[0])}, obstacle {int(index[1])}",
+            )
+        )
+        return out
+
+
+def _arc(chord: np.ndarray, n_a: np.ndarray, n_b: np.ndarray) -> np.ndarray:
+    """Arc lengths (m) of chords ``chord`` whose ends have unit normals ``n_a``, ``n_b``:
+    ``chord (theta / 2) / sin(theta / 2)``, ``theta`` the angle between the normals (exact
+    on a circle; the curvature's variation along the arc enters at third order)."""
+    half = 0.5 * np.arctan2(np.linalg.norm(np.cross(n_a, n_b), axis=-1), np.sum(n_a * n_b, axis=-1))
+    return chord * np.where(half > 1e-8, half / np.where(half > 1e-8, np.sin(half), 1.0), 1.0)
+
+
+def _shape_dims(shape: sp.SpatialShape) -> tuple[str, dict]:
+    if isinstance(shape, sp.Sphere):
+        return "sphere", {"radius": shape.radius}
+    if isinstance(shape, sp.Ellipsoid):
+        return "ellipsoid", {"semi_axes": shape.semi_axes}
+    return "cylinder", {"radius": shape.radius, "length": shape.length}

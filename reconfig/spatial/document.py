@@ -1,0 +1,96 @@
+"""A spatial plan's states as the FORMATS.md plan document (``dimension = 3``).
+
+Per step, world frame: ``object_pose`` (x, y, z, qw, qx, qy, qz); ``external_wrench``
+gravity's ``(f, tau)`` about the COM (the object frame's origin), N and N m; per contact
+the joint angles ``q``, the contact ``point`` and the object's outward unit ``normal``
+there, and the ``force`` (3,) the agent applies on the object, N: the contact-frame
+force ``f`` turned into the world by the object's contact frame ``C_o`` (columns x, y, z,
+z the outward normal).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels.spatial import rollout as spatial_rollout
+from reconfig.config import scene as sc
+from reconfig.io.plan_file import FORMAT
+from reconfig.planar.document import MODE_NAMES, _floats
+from reconfig.spatial import model as sg
+
+
+def world_contacts(scene: sc.Scene, poses: np.ndarray, contacts) -> tuple[np.ndarray, np.ndarray]:
+    """``(points (S, n, 3), frames (S, n, 3, 3))``: world contact points and object
+    contact frames for contact states ``contacts`` (fields (S, n, ...))."""
+    surface = sg.object_surface(scene.object.shape)
+
+    @jax.jit
+    def frames(poses, contacts):
+        def one(T, c):
+            return jax.vmap(lambda ci: spatial_rollout.contact_in_world(surface, ci, T))(c)
+
+        return jax.vmap(one)(poses, contacts)
+
+    contacts = jax.tree_util.tree_map(jnp.asarray, contacts)
+    points, C = frames(jnp.asarray(poses, jnp.float64), contacts)
+    return np.asarray(points), np.asarray(C)
+
+
+def spatial_plan_document(
+    scene: sc.Scene,
+    *,
+    poses: np.ndarray,
+    contacts,
+    q: np.ndarray,
+    modes: np.ndarray,
+    forces: np.ndarray,
+    status: str,
+    message: str,
+    seed: int,
+    subgoals: np.ndarray,
+    stats: dict[str, Any],
+) -> dict:
+    """The document of S steps: ``poses`` (S, 7); ``contacts`` contact states (fields
+    (S, n, ...)); ``q`` (S, n, L); ``modes`` (S, n) of the motion from each step (the last
+    step's is written "fixed"); ``forces`` (S, n, 3) in the object contact frames, N."""
+    poses = np.asarray(poses, np.float64)
+    points, frames = world_contacts(scene, poses, contacts)
+    world = np.einsum("snij,snj->sni", frames, np.asarray(forces, np.float64))
+    wrenches = sg.external_wrenches(scene, poses)
+    names = [a.name for a in scene.agents]
+    steps = []
+    for k in range(len(poses)):
+        last = k == len(poses) - 1
+        steps.append(
+            {
+                "object_pose": _floats(poses[k]),
+                "external_wrench": _floats(wrenches[k]),
+                "contacts": [
+                    {
+                        "agent": names[i],
+                        "mode": "fixed" if last else MODE_NAMES[int(modes[k, i])],
+                        "q": _floats(q[k, i]),
+                        "point": _floats(points[k, i]),
+                        "normal": _floats(frames[k, i, :, 2]),
+                        "force": _floats(world[k, i]),
+                    }
+                    for i in range(len(names))
+                ],
+            }
+        )
+    return {
+        "format": FORMAT,
+        "scene": scene.name,
+        "scene_sha256": scene.sha256,
+        "dimension": 3,
+        "status": status,
+        "message": message,
+        "seed": int(seed),
+        "subgoals": [_floats(p) for p in np.asarray(subgoals, np.float64).reshape(-1, 7)],
+        "steps": steps,
+        "stats": stats,
+    }

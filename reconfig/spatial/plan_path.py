@@ -1,0 +1,59 @@
+"""``path.png`` of a spatial plan: the scene at the plan's last step, with the path.
+
+The arms, object, contacts and forces are drawn at the last step
+(``reconfig.spatial.scene_view.draw_spatial_scene``); the object centre's path over
+every step is a line, the subgoals are dots and the start's centre a ring. World frame, m.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from reconfig.config import scene as sc
+from reconfig.figures.plan_path import check_output_path
+from reconfig.io.atomic_files import atomic_path
+from reconfig.spatial.animation import spatial_plan_arrays
+from reconfig.spatial.scene_view import DPI, FIGURE_SIZE, draw_spatial_scene
+
+PATH_COLOUR = "#222222"
+
+
+def save_spatial_plan_figure(
+    path: str | os.PathLike[str], scene: sc.Scene, plan: Mapping, dpi: int = DPI
+) -> Path:
+    """Write the figure of ``plan`` (a spatial FORMATS.md document) as a PNG, atomically."""
+    target = check_output_path(path, "figure")
+    data = spatial_plan_arrays(scene, plan)
+    last = data.steps - 1
+    q = np.stack([q_i[last] for q_i in data.q])
+    figure = Figure(figsize=FIGURE_SIZE, layout="constrained")
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot(projection="3d")
+    try:
+        draw_spatial_scene(
+            ax,
+            scene,
+            data.poses[last],
+            q,
+            forces=data.forces[last],
+            points=data.points[last],
+            modes=list(data.modes[last]),
+        )
+        centres = data.poses[:, :3]
+        ax.plot(*centres.T, color=PATH_COLOUR, linewidth=1.6, zorder=50, gid="path")
+        ax.scatter(*centres[0], s=40, facecolors="none", edgecolors=PATH_COLOUR, zorder=51)
+        if len(data.subgoals):
+            ax.scatter(*data.subgoals[:, :3].T, s=10, color=PATH_COLOUR, zorder=51, gid="subgoals")
+        status = plan.get("status", "")
+        ax.set_title(f"{scene.name}: {status}, {data.steps} steps (shown: the last)")
+        with atomic_path(target) as temporary:
+            figure.savefig(temporary, format="png", dpi=dpi)
+    finally:
+        figure.clear()
+    return target

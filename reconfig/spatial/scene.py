@@ -1,0 +1,411 @@
+"""Spatial scenes (``dimension = 3``): the object, obstacles and arms of FORMATS.md.
+
+:func:`read_spatial` is called by :mod:`reconfig.config.scene` for a scene whose ``dimension``
+is 3; like the planar reader it collects every problem, each naming its key as a dotted
+path and what is allowed. Poses are ``(x, y, z, qw, qx, qy, qz)`` with a unit quaternion
+(scalar first; ``|q|`` within :data:`UNIT_TOLERANCE` of 1, then normalised). Lengths m,
+masses kg, angles rad. A mesh obstacle's path is resolved against the scene file's folder
+and the file is checked (readable, a closed triangle mesh) here, before any planning.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from reconfig.config.settings import (
+    Number,
+    Numbers,
+    Problems,
+    Text,
+    index_path,
+    key_path,
+    read_array_of_tables,
+    read_key,
+    read_named_tables,
+    read_table,
+    show,
+)
+
+UNIT_TOLERANCE = 1e-6
+"""Largest accepted ``| |q| - 1 |`` of a quaternion in a scene file."""
+
+
+@dataclass(frozen=True)
+class Sphere:
+    radius: float
+    """m. > 0."""
+
+
+@dataclass(frozen=True)
+class Ellipsoid:
+    semi_axes: tuple[float, float, float]
+    """m. ``(a, b, c)`` along the object's x, y, z; each > 0."""
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """A solid cylinder about the object's z axis, centred at the origin; contacts lie on
+    its lateral surface."""
+
+    radius: float
+    """m. > 0."""
+    length: float
+    """m. Along z; > 0."""
+
+
+SpatialShape = Sphere | Ellipsoid | Cylinder
+
+
+@dataclass(frozen=True)
+class SpatialObject:
+    """The rigid object to move, uniform density; its frame is the shape's centre (COM)."""
+
+    shape: SpatialShape
+    mass: float
+    """kg. > 0."""
+    start: tuple[float, ...]
+    """World pose ``(x, y, z, qw, qx, qy, qz)`` of the object frame at the start."""
+    goal: tuple[float, ...]
+    """World pose at the goal."""
+
+
+@dataclass(frozen=True)
+class BoxObstacle:
+    center: tuple[float, float, float]
+    """m. World centre."""
+    half_extents: tuple[float, float, float]
+    """m. Half sizes along the box's own axes; each > 0."""
+    quat: tuple[float, float, float, float]
+    """The box axes' world orientation (unit quaternion, scalar first)."""
+
+
+@dataclass(frozen=True)
+class SphereObstacle:
+    center: tuple[float, float, float]
+    """m. World centre."""
+    radius: float
+    """m. > 0."""
+
+
+@dataclass(frozen=True)
+class MeshObstacle:
+    path: str
+    """The file name as written in the scene (STL or OBJ)."""
+    resolved: Path
+    """The file, resolved against the scene's folder."""
+    pose: tuple[float, ...]
+    """World pose ``(x, y, z, qw, qx, qy, qz)`` of the mesh's frame."""
+
+
+SpatialObstacle = BoxObstacle | SphereObstacle | MeshObstacle
+
+
+@dataclass(frozen=True)
+class SpatialEnvironment:
+    gravity: tuple[float, float, float]
+    """m/s^2. World gravity, e.g. ``(0, 0, -9.81)``."""
+    obstacles: tuple[SpatialObstacle, ...] = ()
+
+
+@dataclass(frozen=True)
+class SpatialArmSpec:
+    """A serial arm of revolute joints from standard DH parameters, spherical fingertip."""
+
+    name: str
+    base: tuple[float, ...]
+    """World pose of the arm's frame 0 ``(x, y, z, qw, qx, qy, qz)``."""
+    dh: tuple[tuple[float, float, float, float], ...]
+    """Per joint ``(a m, alpha rad, d m, theta_offset rad)``: joint i contributes
+    ``Rz(q_i + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``."""
+    joint_limits: tuple[tuple[float, float], ...]
+    """rad. ``(lower, upper)`` per joint."""
+    tip_radius: float
+    """m. The fingertip sphere, centred at the last frame's origin."""
+    link_radius: float
+    """m. Links are capsules between consecutive frame origins."""
+    friction: float
+    """Dimensionless mu at this agent's contact."""
+    contact: tuple[float, float]
+    """Initial contact ``(u, v)`` in the object's chart 0 (MODEL.md §3.2)."""
+    max_torque: tuple[float, ...] | None = None
+    """N m per joint, or ``None``."""
+    kind: str = "spatial_arm"
+
+    @property
+    def links(self) -> tuple[float, ...]:
+        """One entry per joint (so code that counts an agent's joints by ``links`` works
+        for both kinds): the DH link's length ``sqrt(a^2 + d^2)``, m."""
+        return tuple(math.hypot(a, d) for a, _, d, _ in self.dh)
+
+
+OBJECT_KEYS = ("shape", "mass", "start", "goal")
+SHAPE_KEYS = {"sphere": ("radius",), "ellipsoid": ("semi_axes",), "cylinder": ("radius", "length")}
+"""Spatial ``object.shape`` values and the keys each one adds to ``[object]``."""
+ENVIRONMENT_KEYS = ("gravity", "obstacles")
+OBSTACLE_KINDS = {
+    "box": ("center", "half_extents", "quat"),
+    "sphere": ("center", "radius"),
+    "mesh": ("path", "pose"),
+}
+ARM_KEYS = (
+    "name",
+    "kind",
+    "base",
+    "dh",
+    "joint_limits",
+    "tip_radius",
+    "link_radius",
+    "friction",
+    "contact",
+    "max_torque",
+)
+
+_LENGTH = Number(gt=0, unit="m")
+_POINT = Numbers(3, Number(unit="m"), "(x, y, z)")
+
+
+class _Pose:
+    """Check for a spatial pose ``[x, y, z, qw, qx, qy, qz]`` with a unit quaternion."""
+
+    what = "[x, y, z, qw, qx, qy, qz]: a position (m) and a unit quaternion, scalar first"
+
+    def describe(self) -> str:
+        return self.what
+
+    def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
+        numbers = Numbers(7, Number(), self.what).read(value, path, problems)
+        if numbers is None:
+            return None
+        q = _unit(numbers[3:], path, problems)
+        return None if q is None else (*numbers[:3], *q)
+
+
+class _Quaternion:
+    what = "[qw, qx, qy, qz]: a unit quaternion, scalar first"
+
+    def describe(self) -> str:
+        return self.what
+
+    def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
+        numbers = Numbers(4, Number(), self.what).read(value, path, problems)
+        return None if numbers is None else _unit(numbers, path, problems)
+
+
+def _unit(q, path: str, problems: Problems) -> tuple[float, ...] | None:
+    norm = math.sqrt(sum(x * x for x in q))
+    if abs(norm - 1.0) > UNIT_TOLERANCE:
+        problems.add(
+            path,
+            f"the quaternion has norm {norm:.9g}; allowed: a unit quaternion (norm within "
+            f"{UNIT_TOLERANCE:g} of 1)",
+        )
+        return None
+    return tuple(x / norm for x in q)
+
+
+def read_spatial(top: Mapping[str, Any], problems: Problems, base_dir: Path | None) -> dict:
+    """``object``, ``environment`` and ``agents`` of a spatial scene (``None`` where a
+    part had problems, which are in ``problems``)."""
+    out: dict[str, Any] = {"object": None, "environment": None, "agents": None}
+    if _present(top, "object", problems, "a table [object]"):
+        out["object"] = _read_object(top["object"], "object", problems)
+    if _present(top, "environment", problems, "a table [environment]"):
+        out["environment"] = _read_environment(
+            top["environment"], "environment", problems, base_dir
+        )
+    if _present(top, "agents", problems, "an array of tables [[agents]], at least one"):
+        out["agents"] = _read_agents(top["agents"], "agents", problems)
+    return out
+
+
+def _present(table: Mapping[str, Any], key: str, problems: Problems, allowed: str) -> bool:
+    if key not in table:
+        problems.add(key, f"missing required key; allowed: {allowed}")
+        return False
+    return True
+
+
+def _read_object(value: Any, path: str, problems: Problems) -> SpatialObject | None:
+    before = len(problems)
+    shape_name = value.get("shape") if isinstance(value, Mapping) else None
+    known = isinstance(shape_name, str) and shape_name in SHAPE_KEYS
+    allowed = OBJECT_KEYS + (SHAPE_KEYS[shape_name] if known else ())
+    if not known:
+        allowed += tuple({k for keys in SHAPE_KEYS.values() for k in keys})
+    where = f"[{path}] with shape = {shape_name!r}" if known else f"[{path}]"
+    table = read_table(value, path, problems, allowed, where)
+    if table is None:
+        return None
+    read_key(table, "shape", path, Text(choices=tuple(SHAPE_KEYS)), problems)
+    mass = read_key(table, "mass", path, Number(gt=0, unit="kg"), problems)
+    start = read_key(table, "start", path, _Pose(), problems)
+    goal = read_key(table, "goal", path, _Pose(), problems)
+    shape: SpatialShape | None = None
+    if shape_name == "sphere":
+        shape = Sphere(read_key(table, "radius", path, _LENGTH, problems))
+    elif shape_name == "ellipsoid":
+        axes = read_key(table, "semi_axes", path, Numbers(3, _LENGTH, "(a, b, c)"), problems)
+        shape = Ellipsoid(axes)
+    elif shape_name == "cylinder":
+        radius = read_key(table, "radius", path, _LENGTH, problems)
+        length = read_key(table, "length", path, _LENGTH, problems)
+        shape = Cylinder(radius, length)
+    if len(problems) > before:
+        return None
+    return SpatialObject(shape=shape, mass=mass, start=start, goal=goal)
+
+
+def _read_environment(
+    value: Any, path: str, problems: Problems, base_dir: Path | None
+) -> SpatialEnvironment | None:
+    before = len(problems)
+    table = read_table(value, path, problems, ENVIRONMENT_KEYS)
+    if table is None:
+        return None
+    gravity = read_key(
+        table, "gravity", path, Numbers(3, Number(unit="m/s^2"), "(g_x, g_y, g_z)"), problems
+    )
+    obstacles = []
+    obstacles_path = key_path(path, "obstacles")
+    items = read_array_of_tables(table.get("obstacles", []), obstacles_path, problems) or []
+    for i, item in enumerate(items):
+        obstacle = _read_obstacle(item, index_path(obstacles_path, i), problems, base_dir)
+        if obstacle is not None:
+            obstacles.append(obstacle)
+    if len(problems) > before:
+        return None
+    return SpatialEnvironment(gravity, tuple(obstacles))
+
+
+def _read_obstacle(item: Mapping, path: str, problems: Problems, base_dir: Path | None):
+    kinds = [k for k in OBSTACLE_KINDS if k in item]
+    allowed = ", ".join(OBSTACLE_KINDS)
+    read_table(item, path, problems, OBSTACLE_KINDS)
+    if len(kinds) != 1:
+        problems.add(
+            path, f"got {len(kinds)} obstacle kinds; allowed: exactly one key of {allowed}"
+        )
+        return None
+    kind = kinds[0]
+    spec_path = key_path(path, kind)
+    spec = read_table(item[kind], spec_path, problems, OBSTACLE_KINDS[kind], f"{kind} obstacle")
+    if spec is None:
+        return None
+    before = len(problems)
+    if kind == "box":
+        center = read_key(spec, "center", spec_path, _POINT, problems)
+        half = read_key(spec, "half_extents", spec_path, Numbers(3, _LENGTH), problems)
+        quat = read_key(spec, "quat", spec_path, _Quaternion(), problems, (1.0, 0.0, 0.0, 0.0))
+        return None if len(problems) > before else BoxObstacle(center, half, quat)
+    if kind == "sphere":
+        center = read_key(spec, "center", spec_path, _POINT, problems)
+        radius = read_key(spec, "radius", spec_path, _LENGTH, problems)
+        return None if len(problems) > before else SphereObstacle(center, radius)
+    name = read_key(spec, "path", spec_path, Text(), problems)
+    pose = read_key(spec, "pose", spec_path, _Pose(), problems, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    if name is None or pose is None:
+        return None
+    resolved = Path(name) if base_dir is None else Path(base_dir) / name
+    problem = mesh_problem(resolved)
+    if problem:
+        problems.add(
+            key_path(spec_path, "path"),
+            f"{name!r}: {problem}; allowed: the path, relative to the scene file, of a closed "
+            "triangle mesh (STL or OBJ)",
+        )
+        return None
+    return MeshObstacle(name, resolved, pose)
+
+
+def mesh_problem(path: Path) -> str:
+    """What is wrong with a mesh obstacle's file ("" when it loads as a closed mesh)."""
+    from reconfig.errors import SceneError
+    from reconfig.spatial.mesh import load_mesh  # trimesh loads lazily
+
+    try:
+        load_mesh(path.name, path.parent)
+    except SceneError as e:
+        return "; ".join(e.problems)
+    return ""
+
+
+def _read_agents(value: Any, path: str, problems: Problems) -> tuple[SpatialArmSpec, ...] | None:
+    return read_named_tables(value, path, problems, _read_arm)
+
+
+def _read_arm(table: Mapping[str, Any], path: str, problems: Problems) -> SpatialArmSpec | None:
+    read_table(table, path, problems, ARM_KEYS, "[[agents]] with kind = 'spatial_arm'")
+    before = len(problems)
+    name = read_key(table, "name", path, Text(), problems)
+    read_key(table, "kind", path, Text(choices=("spatial_arm",)), problems)
+    base = read_key(table, "base", path, _Pose(), problems)
+    dh = _read_dh(table, path, problems)
+    joints = len(dh) if dh else None
+    limits = _read_limits(table, path, joints, problems)
+    tip_radius = read_key(table, "tip_radius", path, _LENGTH, problems)
+    link_radius = read_key(table, "link_radius", path, _LENGTH, problems)
+    friction = read_key(table, "friction", path, Number(ge=0), problems)
+    contact = read_key(table, "contact", path, Numbers(2, Number(), "(u, v)"), problems)
+    torque = Numbers(None, Number(gt=0, unit="N m"), "(one per joint)")
+    max_torque = read_key(table, "max_torque", path, torque, problems, default=None)
+    if max_torque is not None and joints is not None and len(max_torque) != joints:
+        problems.add(
+            key_path(path, "max_torque"),
+            f"got {len(max_torque)} numbers for {joints} joints; allowed: one limit > 0 "
+            f"(N m) per joint ({joints})",
+        )
+    if len(problems) > before:
+        return None
+    return SpatialArmSpec(
+        name, base, dh, limits, tip_radius, link_radius, friction, contact, max_torque
+    )
+
+
+def _read_dh(table: Mapping[str, Any], path: str, problems: Problems):
+    path = key_path(path, "dh")
+    allowed = "a list of [a, alpha, d, theta_offset] rows (m, rad, m, rad), one per joint"
+    value = table.get("dh")
+    if "dh" not in table:
+        problems.add(path, f"missing required key; allowed: {allowed}")
+        return None
+    if not isinstance(value, (list, tuple)) or not value:
+        problems.add(path, f"got {show(value)}; allowed: {allowed}")
+        return None
+    before = len(problems)
+    rows = [
+        Numbers(4, Number(), "[a, alpha, d, theta_offset]").read(row, index_path(path, i), problems)
+        for i, row in enumerate(value)
+    ]
+    return None if len(problems) > before else tuple(rows)
+
+
+def _read_limits(table: Mapping[str, Any], path: str, joints: int | None, problems: Problems):
+    path = key_path(path, "joint_limits")
+    count = f" ({joints})" if joints is not None else ""
+    allowed = f"one [lower, upper] pair (rad, lower < upper) per joint{count}"
+    value = table.get("joint_limits")
+    if "joint_limits" not in table:
+        problems.add(path, f"missing required key; allowed: {allowed}")
+        return None
+    if not isinstance(value, (list, tuple)) or not value:
+        problems.add(path, f"got {show(value)}; allowed: {allowed}")
+        return None
+    if joints is not None and len(value) != joints:
+        problems.add(path, f"got {len(value)} pairs for {joints} joints; allowed: {allowed}")
+    before = len(problems)
+    limits = []
+    for i, pair in enumerate(value):
+        item = index_path(path, i)
+        checked = Numbers(2, Number(unit="rad"), "[lower, upper]").read(pair, item, problems)
+        if checked is not None and not checked[0] < checked[1]:
+            problems.add(
+                item,
+                f"lower limit {checked[0]:g} is not below upper limit {checked[1]:g}; "
+                "allowed: [lower, upper] with lower < upper (rad)",
+            )
+        limits.append(checked)
+    return None if len(problems) > before else tuple(limits)

@@ -1,0 +1,1 @@
+"""Benchmark sweeps: sweep files, one run per worker, resumable results, reports."""
