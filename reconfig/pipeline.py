@@ -31,8 +31,8 @@ from kernels.planar import contact as planar_contact
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
 from reconfig.planar import lattice as global_planner
-from reconfig.planar.check import validate_grasp
 from reconfig.planar.document import plan_document, plan_external_wrenches
+from reconfig.planar.grasp_check import validate_grasp
 from reconfig.planar.local_planner import LocalPlanner, LocalPlanResult, LocalState
 
 # A failing segment is halved at most this many times before its motion is blocked.

@@ -250,7 +250,7 @@ def verify_plan(
     if problems:
         raise PlanError(problems, plan_path or None)
     if plan["dimension"] == 3 and scene.dimension == 3:
-        from reconfig.spatial.checks import verify_spatial_plan
+        from reconfig.spatial.plan_checks import verify_spatial_plan
 
         return verify_spatial_plan(plan, scene, plan_path, scene_path)
     if scene_path is None:

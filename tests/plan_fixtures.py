@@ -16,8 +16,8 @@ import numpy as np
 
 from reconfig.config.scene import load_scene
 from reconfig.io.plan_file import write_plan
-from reconfig.planar.check import check_grasp
 from reconfig.planar.document import plan_document, plan_external_wrenches
+from reconfig.planar.grasp_check import check_grasp
 from tests.scenes import ellipse_scene, toml_text
 
 

@@ -23,12 +23,12 @@ def _check(args: argparse.Namespace) -> int:
 
     scene = load_scene(args.scene)
     if scene.dimension == 3:
-        from reconfig.spatial.check import check_spatial_grasp, format_spatial_report
+        from reconfig.spatial.grasp_check import check_spatial_grasp, format_spatial_report
 
         report = check_spatial_grasp(scene)
         print(format_spatial_report(report))
         return EXIT_OK if report.valid else EXIT_INVALID
-    from reconfig.planar.check import check_grasp, format_report
+    from reconfig.planar.grasp_check import check_grasp, format_report
 
     report = check_grasp(scene)
     print(format_report(report))
@@ -37,7 +37,7 @@ def _check(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from reconfig.config.scene import load_scene
-    from reconfig.planar.check import check_grasp
+    from reconfig.planar.grasp_check import check_grasp
     from reconfig.planar.scene_view import save_scene_figure
 
     output = _output_file(args.output, ".png")
@@ -56,7 +56,7 @@ def _show(args: argparse.Namespace) -> int:
 
 
 def _show_spatial(scene, output: Path) -> int:
-    from reconfig.spatial.check import check_spatial_grasp
+    from reconfig.spatial.grasp_check import check_spatial_grasp
     from reconfig.spatial.scene_view import save_spatial_scene_figure
 
     report = check_spatial_grasp(scene)

@@ -29,8 +29,8 @@ from reconfig.config import scene as sc
 from reconfig.pipeline import STEP_BUDGET, PlanResult, Progress, _Silent, _stats, plan_segments
 from reconfig.spatial import lattice as sgp
 from reconfig.spatial import model as sg
-from reconfig.spatial.check import validate_spatial_grasp
 from reconfig.spatial.document import spatial_plan_document
+from reconfig.spatial.grasp_check import validate_spatial_grasp
 from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialPlanResult, SpatialState
 
 POINT_STEP = 0.005  # m: how far any object point moves between A* validity samples

@@ -7,7 +7,7 @@ from kernels.planar import shapes as planar_shapes
 from reconfig.config.scene import load_scene, parse_scene
 from reconfig.errors import SceneError
 from reconfig.planar import model as geometry
-from reconfig.planar.check import check_grasp, format_report, validate_grasp
+from reconfig.planar.grasp_check import check_grasp, format_report, validate_grasp
 from tests.paths import ROOT
 from tests.scenes import disc_scene, ellipse_scene, with_key
 

@@ -1,5 +1,5 @@
 """The spatial pipeline end to end through the CLI, and the spatial rollout's contact
-kinematics judged by the independent checker (``reconfig.spatial.checks``)."""
+kinematics judged by the independent checker (``reconfig.spatial.plan_checks``)."""
 
 from __future__ import annotations
 
@@ -18,9 +18,9 @@ from kernels.spatial import rollout as spatial_rollout
 from reconfig.app.cli import main
 from reconfig.config.scene import load_scene
 from reconfig.spatial import model as sg
-from reconfig.spatial.checks import verify_spatial_plan
 from reconfig.spatial.document import spatial_plan_document
 from reconfig.spatial.placement import initial_state
+from reconfig.spatial.plan_checks import verify_spatial_plan
 from tests.paths import ROOT
 
 EXAMPLES = ROOT / "examples"

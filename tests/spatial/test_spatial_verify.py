@@ -1,4 +1,4 @@
-"""reconfig.spatial.checks: the independent checker of spatial plans.
+"""reconfig.spatial.plan_checks: the independent checker of spatial plans.
 
 Plans are built here without the planner: the arms of ``examples/spatial-sphere.toml``
 at their start contacts (``spatial_placement.initial_state``), fingertip poses placed in
@@ -24,7 +24,7 @@ from kernels.planar.contact import FIXED, ROLL, SLIDE
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial.force_feasibility import grasp_matrix
 from reconfig.config import scene as sc
-from reconfig.spatial import checks as sv
+from reconfig.spatial import plan_checks as sv
 from reconfig.spatial import scene as sp
 from reconfig.spatial.forces import refine_spatial_forces
 from reconfig.verify import format_report
