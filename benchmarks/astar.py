@@ -1,13 +1,14 @@
-"""Time of the global planner's A* search (``reconfig.planar.lattice.search``).
+"""Time of the global planner's A* search (``reconfig.planar.lattice.PlanarLattice.search``).
 
 The problem: ``examples/three-arms-ellipse-obstacle.toml`` with its own ``[planner]``
 settings (1 cm, pi/16 lattice), where the straight start-goal motion sweeps through the box
 so the search has to go around it. The first search of the process compiles the validity
 kernels (cheap tests at two batch sizes, the exact shape-polygon distance, the screw
-interpolation) and builds the scene's arrays; ``astar.compile_s`` is that first search's
-time minus a warm one's. Warm searches are timed ``repeats`` times (median); the
-expansion rate is expansions over the median warm time, for A* and for the same search as
-Dijkstra (heuristic weight 0: thousands of expansions, mostly interior nodes).
+interpolation) and the lattice builds the scene's arrays; ``astar.compile_s`` is that first
+search's time (with the lattice's construction) minus a warm one's. Warm searches of the
+same lattice are timed ``repeats`` times (median); the expansion rate is expansions over
+the median warm time, for A* and for the same search as Dijkstra (heuristic weight 0:
+thousands of expansions, mostly interior nodes).
 """
 
 from __future__ import annotations
@@ -17,19 +18,19 @@ from pathlib import Path
 
 import numpy as np
 
-from reconfig.config.scene import load_scene
-from reconfig.planar import lattice as global_planner
+from reconfig.config.loading import load_scene
+from reconfig.planar.lattice import PlanarLattice
 
 NAME = "three-arms-ellipse-obstacle"
 SCENE = Path(__file__).parent.parent / "examples" / f"{NAME}.toml"
 
 
-def _timed(scene, repeats: int, **kwargs):
+def _timed(lattice: PlanarLattice, repeats: int, **kwargs):
     """``(median seconds, last result)`` of ``repeats`` searches."""
     times, result = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
-        result = global_planner.search(scene, **kwargs)
+        result = lattice.search(**kwargs)
         times.append(time.perf_counter() - t0)
     return float(np.median(times)), result
 
@@ -38,10 +39,11 @@ def measure(repeats: int = 3):
     """Rows ``(name, value, unit, notes)``."""
     scene = load_scene(SCENE)
     t0 = time.perf_counter()
-    first = global_planner.search(scene)
+    lattice = PlanarLattice(scene)
+    first = lattice.search()
     cold = time.perf_counter() - t0
-    seconds, result = _timed(scene, repeats)
-    dijkstra_seconds, dijkstra = _timed(scene, repeats, heuristic_weight=0.0)
+    seconds, result = _timed(lattice, repeats)
+    dijkstra_seconds, dijkstra = _timed(lattice, repeats, heuristic_weight=0.0)
     where = f"{NAME} ({result.status}, cost {result.cost:.4g} m, {len(result.poses)} poses)"
     return [
         (

@@ -13,49 +13,27 @@ time (the median of warm calls). Baselines measured in the same run: the straigh
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from benchmarks import numpy_energy, python_energy
+from benchmarks.problem import (
+    BLOCK,
+    OPTIONS,
+    STEPS,
+    anneal_block,
+    benchmark_problem,
+    benchmark_segment,
+    warm_block_seconds,
+)
 from kernels import annealer
-from kernels.planar import contact as planar_contact
+from kernels.energy_weights import default_weights
+from kernels.modes import ROLL
 from kernels.planar import energy as planar_energy
 from kernels.planar.chain import annealer as chain_annealer
-from kernels.planar.chain import energy as chain_energy
-from reconfig.config.scene import load_scene
 from reconfig.planar import model as geometry
-from reconfig.planar.placement import initial_state
-
-SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
-STEPS = 8
-BLOCK = 20
-OPTIONS = chain_annealer.EnergyOptions(force_iterations=10, clearance_iterations=12, substeps=1)
-
-
-def benchmark_problem(steps: int = STEPS):
-    """The benchmark segment as the chain kernel sees it: ``(ChainProblem, EnergyWeights)``
-    in float64 (the NumPy and pure-Python baselines convert it)."""
-    segment, model, contacts, q0, _ = _segment()
-    problem = chain_energy.chain_problem(segment, model, contacts, q0, steps)
-    return problem, planar_energy.default_weights(jnp.float64)
-
-
-def _segment():
-    scene = load_scene(SCENE)
-    start = np.asarray(scene.object.start)
-    segment = geometry.segment(scene, start, start + np.array([0.01, 0.0, 0.1]))
-    model = geometry.force_model(scene, lever=0.05)
-    contacts, q0 = initial_state(scene)
-    return segment, model, contacts, q0, len(scene.agents)
-
-
-def _block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
-    return chain_annealer.anneal_block(
-        problem, weights, state, seed, first, temperatures, ladder, scales, flip, 2, OPTIONS
-    )
 
 
 def _split(tree, devices: int):
@@ -76,7 +54,7 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices:
     problem, weights = geometry.cast_floats(benchmark_problem(), dtype)
     n = problem.base.shape[0]
     X = jnp.zeros((STEPS, n, chains), dtype)
-    modes = jnp.full((STEPS, n, chains), planar_contact.ROLL, jnp.int32)
+    modes = jnp.full((STEPS, n, chains), ROLL, jnp.int32)
     lam = jnp.zeros((STEPS + 1, 2 * n, chains), dtype)
     state = jax.jit(lambda p, w, X, m, lam: chain_annealer.start(p, w, X, m, lam, OPTIONS))(
         problem, weights, X, modes, lam
@@ -96,36 +74,22 @@ def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices:
         args[2] = _split(args[2], devices)
         args[3] = jnp.arange(1, devices + 1, dtype=jnp.uint32)
         args[6] = _split(args[6], devices)
-        mapped = jax.pmap(_block, in_axes=(None, None, 0, 0, None, None, 0, None, None))
+        mapped = jax.pmap(anneal_block, in_axes=(None, None, 0, 0, None, None, 0, None, None))
         t0 = time.perf_counter()
         compiled = mapped.lower(*args).compile()
     else:
         t0 = time.perf_counter()
-        compiled = jax.jit(_block).lower(*args).compile()
+        compiled = jax.jit(anneal_block).lower(*args).compile()
     compile_s = time.perf_counter() - t0
     seconds = warm_block_seconds(compiled, args, repeats)
     return chains * BLOCK * STEPS / seconds, compile_s
 
 
-def warm_block_seconds(compiled, args: list, repeats: int, place=lambda x: x) -> float:
-    """Median seconds of ``repeats`` warm calls of a compiled annealing block, after one
-    warm-up call; each call continues from the last state (``args[2]``) at the next
-    iteration (``args[4]``, put where ``place`` says)."""
-    state, _ = jax.block_until_ready(compiled(*args))  # warm-up
-    times = []
-    for r in range(repeats):
-        args[2], args[4] = state, place(jnp.int32(BLOCK * (r + 1)))
-        t0 = time.perf_counter()
-        state, _ = jax.block_until_ready(compiled(*args))
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
-
-
 def straightforward_rate(chains: int, repeats: int = 3):
     """Step evaluations per second of the straightforward ``vmap`` kernel (float32)."""
-    *tree, n = _segment()
+    *tree, n = benchmark_segment()
     segment, model, contacts, q0 = geometry.cast_floats(tuple(tree), jnp.float32)
-    weights = planar_energy.default_weights(jnp.float32)
+    weights = default_weights(jnp.float32)
     energy = planar_energy.annealer_energy(
         segment, model, weights, contacts, q0, force_iterations=OPTIONS.force_iterations
     )

@@ -89,7 +89,7 @@ class Problem(NamedTuple):
     joint_limits: np.ndarray  # (n, 3, 2)
     tip_radius: np.ndarray  # (n,)
     link_radius: np.ndarray  # (n,)
-    friction: np.ndarray  # (n,)
+    mu: np.ndarray  # (n,) friction coefficients
     com_object: np.ndarray  # (2,)
     inv_lever: np.ndarray  # ()
     weight_floor: np.ndarray  # ()
@@ -100,7 +100,7 @@ class Problem(NamedTuple):
 
 
 class Weights(NamedTuple):
-    """``planar_energy.EnergyWeights`` as NumPy scalars."""
+    """``kernels.energy_weights.EnergyWeights`` as NumPy scalars."""
 
     hard: np.ndarray
     sliding: np.ndarray
@@ -381,7 +381,7 @@ def generator_matrix(problem: Problem, T, px, py, nx, ny, mode, slip):
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu = problem.friction
+    mu = problem.mu
     sliding = mode == SLIDE
     first = np.where(sliding, mu * slip, mu)
     second = np.where(sliding, mu * slip, -mu)
@@ -720,7 +720,7 @@ def measure_rate(
 
 
 if __name__ == "__main__":
-    from benchmarks.kernel import benchmark_problem
+    from benchmarks.problem import benchmark_problem
 
     problem, weights = benchmark_problem()
     for dtype in (np.float64, np.float32):

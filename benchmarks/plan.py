@@ -29,9 +29,10 @@ SCENES = ("three-arms-ellipse", "three-arms-ellipse-obstacle", "disc-vertical", 
 def _one(scene_name: str, repeats: int) -> dict:
     """Run in a child process: plan the scene ``repeats + 1`` times."""
     t0 = time.perf_counter()
-    from reconfig.config.scene import load_scene
-    from reconfig.pipeline import plan_scene
     from reconfig.spatial.pipeline import plan_spatial_scene
+
+    from reconfig.config.loading import load_scene
+    from reconfig.pipeline import plan_scene
 
     import_s = time.perf_counter() - t0
     scene = load_scene(EXAMPLES / f"{scene_name}.toml")
@@ -59,7 +60,7 @@ def _child(scene_name: str, repeats: int, cache: str) -> dict:
     env = {"RECONFIG_CACHE_DIR": cache}
     code = (
         "import json, sys\n"
-        "from reconfig.app.cli import enable_compilation_cache\n"
+        "from reconfig.app.runtime import enable_compilation_cache\n"
         "enable_compilation_cache()\n"
         "from benchmarks.plan import _one\n"
         f"print('RESULT ' + json.dumps(_one({scene_name!r}, {repeats})))\n"

@@ -61,7 +61,7 @@ class Problem(NamedTuple):
     joint_limits: list  # n x 3 x [lo, hi]
     tip_radius: list
     link_radius: list
-    friction: list
+    mu: list  # friction coefficients
     com_object: list  # [x, y]
     inv_lever: float
     weight_floor: float
@@ -334,7 +334,7 @@ def generator_matrix(problem, T, points, normals, modes, slips):
     comy = s * problem.com_object[0] + c * problem.com_object[1]
     rows = [[], [], []]
     for (px, py), (nx, ny), mu, mode, slip in zip(
-        points, normals, problem.friction, modes, slips, strict=True
+        points, normals, problem.mu, modes, slips, strict=True
     ):
         rx, ry = px - (T[0] + comx), py - (T[1] + comy)
         tx, ty = -ny, nx
@@ -691,7 +691,7 @@ def measure_rate(
 
 
 if __name__ == "__main__":
-    from benchmarks.kernel import benchmark_problem
+    from benchmarks.problem import benchmark_problem
 
     problem, weights = benchmark_problem()
     print(f"pure Python, 20 candidates: {measure_rate(problem, weights):.4g} step evaluations/s")

@@ -31,9 +31,10 @@ import numpy as np
 import qpsolvers
 
 from kernels.lie import se2
+from kernels.modes import ROLL
 from kernels.planar import contact as planar_contact
 from kernels.planar import energy as planar_energy
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.forces import contact_forces as forces
 from reconfig.forces.qp_backends import ProxSuiteBackend, QpsolversBackend
 from reconfig.planar import model as geometry
@@ -71,7 +72,7 @@ def problems(count: int = PROBLEMS, seed: int = SEED):
     com_object = np.asarray(model.com_object)
     mu = np.array([a.friction for a in scene.agents])
     n = mu.size
-    modes, slip = np.full(n, planar_contact.ROLL), np.ones(n)
+    modes, slip = np.full(n, ROLL), np.ones(n)
     f_min, f_max = scene.forces.min_normal_force, scene.forces.max_normal_force
     grasp = jax.jit(planar_contact.grasp_matrix)
     qps, checks = [], []

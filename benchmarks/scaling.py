@@ -3,7 +3,7 @@
 
 Each device count runs in its own process (XLA fixes the CPU device count when it
 starts). The kernel is the one the local planner runs: ``BLOCK`` fused Metropolis
-iterations (``benchmarks.kernel``'s block and benchmark segment), jitted with the chains
+iterations (``benchmarks.problem``'s block and benchmark segment), jitted with the chains
 split over a one-axis device mesh by ``NamedSharding``, exactly as
 ``reconfig.planar.local_planner`` places them (``chain_mesh``). Compile time (ahead-of-time
 ``lower().compile()``) is reported apart from run time (the median of warm calls).
@@ -34,15 +34,15 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
     from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
     import reconfig  # noqa: F401  (x64 on the host; the kernel runs float32)
-    from benchmarks.kernel import (
+    from benchmarks.problem import (
         BLOCK,
         OPTIONS,
         STEPS,
-        _block,
+        anneal_block,
         benchmark_problem,
         warm_block_seconds,
     )
-    from kernels.planar import contact as planar_contact
+    from kernels.modes import ROLL
     from kernels.planar.chain import annealer as chain_annealer
     from reconfig.planar import model as geometry
 
@@ -61,7 +61,7 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
         if chains % len(devices):
             continue
         X = jnp.zeros((STEPS, n, chains), jnp.float32)
-        modes = jnp.full((STEPS, n, chains), planar_contact.ROLL, jnp.int32)
+        modes = jnp.full((STEPS, n, chains), ROLL, jnp.int32)
         lam = jnp.zeros((STEPS + 1, 2 * n, chains), jnp.float32)
         state = jax.jit(lambda p, w, X, m, lam: chain_annealer.start(p, w, X, m, lam, OPTIONS))(
             problem, weights, X, modes, lam
@@ -84,7 +84,7 @@ def _measure_here(chain_counts, repeats: int) -> list[dict]:
             ),
         ]
         t0 = time.perf_counter()
-        compiled = jax.jit(_block).lower(*args).compile()
+        compiled = jax.jit(anneal_block).lower(*args).compile()
         compile_s = time.perf_counter() - t0
         seconds = warm_block_seconds(compiled, args, repeats, lambda x: place(x, replicated))
         rows.append(

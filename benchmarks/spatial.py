@@ -1,7 +1,7 @@
 """The spatial kernel's throughput and the spatial examples' whole plans.
 
 - ``spatial.kernel.<C>.step_evals_per_s``: contact-step evaluations per second of the
-  spatial annealing block (``reconfig.spatial.local_planner._block``: ``BLOCK``
+  spatial annealing block (``reconfig.spatial.local_planner.anneal_block``: ``BLOCK``
   Metropolis iterations of ``C`` chains, each a rollout of ``K`` steps of three arms:
   Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
   on the sphere example's first segment. Compile time (ahead of time) is reported apart
@@ -34,11 +34,11 @@ def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
     import jax.numpy as jnp
 
     from kernels import annealer
-    from kernels.planar.contact import FIXED
-    from reconfig.config.scene import load_scene
-    from reconfig.planar.local_planner import _EXECUTABLES
+    from kernels.modes import FIXED
+    from reconfig.annealing import EXECUTABLES
+    from reconfig.config.loading import load_scene
     from reconfig.spatial import model as sg
-    from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState, _block
+    from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState, anneal_block
 
     scene = load_scene(EXAMPLES / "spatial-sphere.toml")
     state = SpatialState.initial(scene)
@@ -62,7 +62,7 @@ def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
         scales = jnp.full(BLOCK, 1e-3)
         args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
         args.append(jnp.float64(0.05))
-        compiled, compile_s = _EXECUTABLES.get(f"bench{C}", _block, None, *args)
+        compiled, compile_s = EXECUTABLES.get(f"bench{C}", anneal_block, None, *args)
         jax.block_until_ready(compiled(*args))
         times = []
         for _ in range(repeats):

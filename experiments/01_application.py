@@ -15,10 +15,10 @@ import json
 import sys
 from pathlib import Path
 
-from reconfig.config.scene import load_scene, override_settings
+from reconfig import pipeline
+from reconfig.config.loading import load_scene, override_settings
 from reconfig.io.atomic_files import atomic_write_text
 from reconfig.io.plan_outputs import write_plan_outputs
-from reconfig.pipeline import plan_scene
 from reconfig.planar.animation import save_plan_animation
 from reconfig.verify import verify_file
 
@@ -31,7 +31,7 @@ def run(scene_path: Path, folder: Path, seed: int | None) -> dict:
     scene = load_scene(scene_path)
     if seed is not None:
         scene = override_settings(scene, {"annealer.seed": seed})
-    result = plan_scene(scene)
+    result = pipeline.plan(scene)
     folder.mkdir(parents=True, exist_ok=True)
     write_plan_outputs(result, scene, folder)
     save_plan_animation(folder / "plan.gif", scene, result.document)

@@ -4,7 +4,7 @@
 [--seeds N] [--scenes NAME ...] [--pipeline-set TABLE.KEY=VALUE ...]`` benchmarks one
 segment per example scene:
 
-- the segment: ``plan_scene`` runs once with the scene's own settings and seed 0; its
+- the segment: ``plan`` runs once with the scene's own settings and seed 0; its
   accepted attempt that needed the most iterations (ties: the higher final energy, then
   the first) is the hardest segment the planner solved; when the plan failed, its last
   (failing) attempt. Its start state and target are recorded;
@@ -38,11 +38,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import reconfig  # noqa: F401  (float64 on the host)
-from reconfig.config.scene import Scene, load_scene, override_settings
+from reconfig import pipeline
+from reconfig.config.loading import load_scene, override_settings
+from reconfig.config.scene import Scene
 from reconfig.config.settings import parse_override
 from reconfig.errors import SceneError
 from reconfig.io.atomic_files import atomic_path, atomic_write_text
-from reconfig.pipeline import SegmentAttempt, plan_scene
+from reconfig.pipeline import SegmentAttempt
 from reconfig.planar.local_planner import LocalPlanner, LocalState
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
@@ -173,7 +175,7 @@ def benchmark_segment(scene: Scene) -> tuple[int, list[SegmentAttempt], str]:
     (seed 0) hardest accepted attempt, the one that needed the most iterations (ties: the
     higher final energy, then the first); when the plan failed, its failing (last)
     attempt."""
-    plan = plan_scene(override_settings(scene, {"annealer.seed": 0}))
+    plan = pipeline.plan(override_settings(scene, {"annealer.seed": 0}))
     attempts = plan.attempts
     if not attempts:
         raise SystemExit(f"{scene.name}: the pipeline made no local-planner attempt")

@@ -53,7 +53,7 @@ re-checked to 1e-8).
 
 Data sets.
 
-1. ``plans``: every step of the plan of each scene (``reconfig.pipeline.plan_scene``,
+1. ``plans``: every step of the plan of each scene (``reconfig.pipeline.plan``,
    seed 0; or a plan file given with ``--plans``, matched to its scene by name), with
    its modes, external wrench, contact points and normals taken from the plan document
    (world frame) and converted to contact frames: ``f_n = f.n``, ``f_t = f.t``,
@@ -105,10 +105,11 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import ScalarFormatter
 
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import contact as planar_contact
 from kernels.planar import shapes as planar_shapes
 from reconfig.config import scene as sc
-from reconfig.config.scene import load_scene, override_settings
+from reconfig.config.loading import load_scene, override_settings
 from reconfig.forces.contact_forces import ContactForceQP, friction_rows
 from reconfig.io.atomic_files import atomic_path, atomic_write_text
 from reconfig.io.plan_file import read_plan
@@ -123,9 +124,9 @@ MODELS = ("cone", "pyramid_face", "pyramid_sampled")
 SLIDE_SCALED = "pyramid_face_slide_scaled"
 PYRAMID_MODELS = ("pyramid_face", "pyramid_sampled", SLIDE_SCALED)
 MODE_CODES = {
-    "fixed": planar_contact.FIXED,
-    "roll": planar_contact.ROLL,
-    "slide": planar_contact.SLIDE,
+    "fixed": FIXED,
+    "roll": ROLL,
+    "slide": SLIDE,
 }
 SQRT2 = math.sqrt(2.0)
 
@@ -159,7 +160,7 @@ class Problems:
 
     @property
     def sliding(self) -> np.ndarray:
-        return self.modes == planar_contact.SLIDE
+        return self.modes == SLIDE
 
 
 def pyramid_section_friction(mu, angle):
@@ -217,7 +218,7 @@ def plan_step_problems(scene: sc.Scene, document: dict, rng: np.random.Generator
         G.append(G_step)
         w.append(w_step)
         modes.append(step_modes)
-        slips.append(np.where(step_modes == planar_contact.SLIDE, slip, 1.0))
+        slips.append(np.where(step_modes == SLIDE, slip, 1.0))
     count, n = len(G), len(scene.agents)
     problems = Problems(
         G=np.stack(G),
@@ -267,7 +268,7 @@ def random_problems(scene: sc.Scene, count: int, rng: np.random.Generator) -> Pr
         G=G,
         w_ext=w,
         mu=np.broadcast_to(mu, (count, n)).copy(),
-        modes=np.full((count, n), planar_contact.ROLL),
+        modes=np.full((count, n), ROLL),
         slips=np.ones((count, n)),
         angles=rng.uniform(0.0, 0.5 * np.pi, (count, n)),
         f_min=scene.forces.min_normal_force,
@@ -663,10 +664,10 @@ def main(argv=None) -> int:
                 source, document = given[scene.name]
                 source = str(source)
             else:
-                from reconfig.pipeline import plan_scene  # only when planning
+                from reconfig import pipeline  # only when planning
 
                 print(f"{scene.name}: planning ...", flush=True)
-                document, source = plan_scene(scene).document, "plan_scene (seed 0)"
+                document, source = pipeline.plan(scene).document, "plan (seed 0)"
             plan_s = time.perf_counter() - t0
             problems, residual = plan_step_problems(
                 scene, document, np.random.default_rng([*key, 0])

@@ -37,20 +37,15 @@ import numpy as np
 import qpsolvers
 import scipy.sparse as sparse
 
-from kernels.planar.contact import FIXED, SLIDE
+from kernels.modes import SLIDE
 from kernels.spatial import energy as spatial_energy
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
+from reconfig.pipeline import plan, subgoals_along
 from reconfig.spatial import lattice as sgp
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_forces
 from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState
-from reconfig.spatial.pipeline import (
-    POINT_STEP,
-    _join,
-    plan_spatial_scene,
-    pose_validity,
-    subgoals_along,
-)
+from reconfig.spatial.plan_steps import join_segments
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCENES = ("spatial-sphere", "spatial-ellipsoid", "spatial-cylinder")
@@ -104,11 +99,9 @@ def pyramid_forces(G, w_ext, mu, modes, slips, f_min, f_max):
 
 def cone_against_pyramid(scene, result) -> dict:
     accepted = [a.result for a in result.attempts if a.accepted]
-    steps = _join(scene, accepted)
-    n = len(scene.agents)
-    X_at = np.concatenate([steps["X"], np.zeros((n, 1, 2))], axis=1)
-    modes_at = np.concatenate([steps["modes"], np.full((n, 1), FIXED)], axis=1).T
-    segment = sg.segment(scene, steps["poses"])
+    steps = join_segments(scene, accepted)
+    X_at, modes_at = steps.X, steps.modes.T
+    segment = sg.segment(scene, steps.poses)
     f = scene.forces
     mu0 = np.array([a.friction for a in scene.agents])
     out = {}
@@ -116,9 +109,9 @@ def cone_against_pyramid(scene, result) -> dict:
         mu = mu0 * scale
         held = {"cone": 0, "pyramid": 0}
         ratios = []
-        for k in range(len(steps["poses"])):
+        for k in range(len(steps.poses)):
             contacts = jax.tree_util.tree_map(
-                lambda x, k=k: jnp.asarray(x[k]), steps["rollout"].contacts
+                lambda x, k=k: jnp.asarray(x[k]), steps.rollout.contacts
             )
             G, _ = spatial_energy.step_grasp(segment, contacts, segment.poses[k])
             slips = np.asarray(
@@ -138,7 +131,7 @@ def cone_against_pyramid(scene, result) -> dict:
             if cone.solved and pyramid is not None:
                 ratios.append(float(np.sum(-pyramid[:, 2]) / np.sum(-cone.forces[:, 2])))
         out[label] = {
-            "steps": len(steps["poses"]),
+            "steps": len(steps.poses),
             "held_by_cone": held["cone"],
             "held_by_pyramid": held["pyramid"],
             "normal_force_ratio_median": float(np.median(ratios)) if ratios else None,
@@ -148,12 +141,9 @@ def cone_against_pyramid(scene, result) -> dict:
 
 
 def first_subgoal(scene) -> np.ndarray:
-    valid = pose_validity(scene)
-    radius = sg.bounding_radius(scene.object.shape)
-    path = sgp.search(
-        scene.object.start, scene.object.goal, valid, scene.planner, radius, POINT_STEP
-    )
-    waypoints = sgp.shortcut(path.poses, valid, scene.planner, radius, POINT_STEP)
+    lattice = sgp.SpatialLattice(scene)
+    path = lattice.search(scene.object.start, scene.object.goal)
+    waypoints = lattice.shortcut(path.poses)
     return subgoals_along(scene, waypoints)[1]
 
 
@@ -228,11 +218,11 @@ def main(argv=None) -> int:
     for name in args.scenes:
         scene = load_scene(EXAMPLES / f"{name}.toml")
         t0 = time.perf_counter()
-        plan = plan_spatial_scene(scene)
-        print(f"{name}: plan {plan.status} in {time.perf_counter() - t0:.0f} s", flush=True)
+        result = plan(scene)
+        print(f"{name}: plan {result.status} in {time.perf_counter() - t0:.0f} s", flush=True)
         results[name] = {
-            "plan_status": plan.status,
-            "cone": cone_against_pyramid(scene, plan),
+            "plan_status": result.status,
+            "cone": cone_against_pyramid(scene, result),
             "methods": annealing_against_random(scene, args.seeds),
         }
         print(json.dumps(results[name]), flush=True)

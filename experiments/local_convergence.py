@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reconfig.config.scene import load_scene, override_settings
+from reconfig.config.loading import load_scene, override_settings
 from reconfig.figures.convergence import save_convergence_figure
 from reconfig.planar.local_planner import LocalPlanner, LocalState
 

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-MODES = 3  # fixed, roll, slide
+from kernels.modes import MODE_COUNT
 
 
 class Chain(NamedTuple):
@@ -63,7 +63,7 @@ def propose(
     block_x = block.reshape(block.shape + (1,) * (X.ndim - 2))
     X_new = jnp.where(block_x, X + noise, X)
     flip = block & (jax.random.uniform(k_flip, modes.shape) < flip_probability)
-    redrawn = jax.random.randint(k_mode, modes.shape, 0, MODES, dtype=modes.dtype)
+    redrawn = jax.random.randint(k_mode, modes.shape, 0, MODE_COUNT, dtype=modes.dtype)
     new_modes = jnp.where(flip, redrawn, modes)
     return X_new, new_modes
 
@@ -184,7 +184,7 @@ def random_selection(
     standard deviation ``scale``, modes uniform). Returns ``(X, modes, energy, energies)``."""
     k_x, k_m = jax.random.split(key)
     X = scale * jax.random.normal(k_x, (draws, *shape), jnp.result_type(scale, float))
-    modes = jax.random.randint(k_m, (draws, *shape[:2]), 0, MODES)
+    modes = jax.random.randint(k_m, (draws, *shape[:2]), 0, MODE_COUNT)
 
     def one(_, inputs):
         x, m = inputs

@@ -1,15 +1,16 @@
-"""The whole planar pipeline: A* subgoals, local plans between them, the plan document.
+"""The whole plan, for any world: A* subgoals, local plans between them, the plan document.
 
-:func:`plan_scene` searches the object's poses with A* (``reconfig.planar.lattice``),
-shortcuts the path and cuts it into subgoals no longer than one segment of
-``steps_per_segment`` steps of at most ``max_step_translation`` and
-``max_step_rotation``. It then plans each segment with the annealing local planner from
-the state the previous one reached. A segment that fails is split in half (up to
-``MAX_SPLITS`` times, each half with twice the iterations); when its smallest piece
-still fails, the motion is marked
-blocked and A* replans from the last reached pose (up to ``planner.max_replans``
-times). The reached steps are joined, their contact forces refined once more under the
-plan's conventions (``reconfig.planar.document``), and written as a FORMATS.md document.
+:func:`plan` is the one composer of the planner's stages; what depends on the dimension
+comes from the scene's world (:func:`reconfig.world.world_for`). It searches the object's
+poses with the world's A* lattice (``reconfig.search``), shortcuts the path and cuts it
+into subgoals no longer than one segment of ``steps_per_segment`` steps of at most
+``max_step_translation`` and ``max_step_rotation``. It then plans each segment with the
+world's annealing local planner from the state the previous one reached. A segment that
+fails is split in half (up to ``MAX_SPLITS`` times, each half with twice the
+iterations); when its smallest piece still fails, the motion is marked blocked and A*
+replans from the last reached pose (up to ``planner.max_replans`` times). The reached
+steps are joined, their contact forces refined once more under the plan's conventions
+(the world's ``join``), and written as a FORMATS.md document.
 
 A failed plan keeps every step it reached and says which segment failed and why.
 """
@@ -23,17 +24,11 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import jax.numpy as jnp
 import numpy as np
 
-from kernels.lie import se2
-from kernels.planar import contact as planar_contact
 from reconfig.config import scene as sc
-from reconfig.errors import ReconfigError
-from reconfig.planar import lattice as global_planner
-from reconfig.planar.document import plan_document, plan_external_wrenches
-from reconfig.planar.grasp_check import validate_grasp
-from reconfig.planar.local_planner import LocalPlanner, LocalPlanResult, LocalState
+from reconfig.search import GlobalPath
+from reconfig.world import World, world_for
 
 # A failing segment is halved at most this many times before its motion is blocked.
 MAX_SPLITS = 2
@@ -48,10 +43,12 @@ class Progress(Protocol):
     def search(self, expansions: int) -> None: ...
     def segment(self, index: int, total: int, start, target, depth: int) -> None: ...
     def block(self, block: int, blocks: int, best_energy: float) -> None: ...
-    def segment_done(self, result: LocalPlanResult) -> None: ...
+    def segment_done(self, result) -> None: ...
 
 
-class _Silent:
+class SilentProgress:
+    """A :class:`Progress` that reports nothing."""
+
     def search(self, expansions):
         pass
 
@@ -75,8 +72,9 @@ class SegmentAttempt:
     """0 for a subgoal segment; +1 per halving."""
     replan: int
     """Which global path it belongs to (0: the first)."""
-    result: LocalPlanResult
-    state: LocalState | None = None
+    result: Any
+    """The world's local-planner result."""
+    state: Any = None
     """The full state the attempt started from (pose, contacts, joint angles)."""
 
     @property
@@ -93,7 +91,7 @@ class PlanResult:
     message: str
     document: dict
     attempts: list[SegmentAttempt]
-    searches: list[global_planner.GlobalPath]
+    searches: list[GlobalPath]
     timings: dict = field(default_factory=dict)
 
     @property
@@ -101,89 +99,76 @@ class PlanResult:
         return self.status == "solved"
 
 
-def subgoals_along(scene: sc.Scene, waypoints: np.ndarray) -> np.ndarray:
-    """(M, 3) subgoals: ``waypoints`` with every straight piece cut into equal parts that
+def subgoals_along(
+    scene: sc.Scene, waypoints: np.ndarray, world: World | None = None
+) -> np.ndarray:
+    """(M, P) subgoals: ``waypoints`` with every straight piece cut into equal parts that
     one segment can cover (``steps_per_segment`` steps within the step limits)."""
+    world = world or world_for(scene)
     p, K = scene.planner, scene.annealer.steps_per_segment
     reach_t = K * p.max_step_translation * STEP_BUDGET
     reach_r = K * p.max_step_rotation * STEP_BUDGET
     out = [np.asarray(waypoints[0], np.float64)]
     for a, b in zip(waypoints[:-1], waypoints[1:], strict=True):
         a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-        pieces = max(
-            1,
-            math.ceil(np.linalg.norm(b[:2] - a[:2]) / reach_t),
-            math.ceil(abs(b[2] - a[2]) / reach_r),
-        )
-        out += [_interpolate(a, b, i / pieces) for i in range(1, pieces + 1)]
+        translation, rotation = world.motion_size(a, b)
+        pieces = max(1, math.ceil(translation / reach_t), math.ceil(rotation / reach_r))
+        out += [world.interpolate(a, b, i / pieces) for i in range(1, pieces + 1)]
     return np.stack(out)
 
 
-def _interpolate(a, b, fraction) -> np.ndarray:
-    return np.asarray(se2.interpolate(jnp.asarray(a), jnp.asarray(b), fraction), np.float64)
-
-
-def plan_scene(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
+def plan(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
     """Plan ``scene`` from its start to its goal (see the module docstring). Raises
-    :class:`ReconfigError` before any work when the scene cannot be planned at all (not
-    planar, or its start is not a valid grasp)."""
-    if scene.dimension != 2:
-        raise ReconfigError("reconfig plan handles planar scenes (dimension = 2) only")
-    progress = progress or _Silent()
+    :class:`~reconfig.errors.ReconfigError` before any work when the scene cannot be
+    planned at all (its start is not a valid grasp, or the local planner cannot handle
+    its agents)."""
+    world = world_for(scene)
+    progress = progress or SilentProgress()
     t_total = time.perf_counter()
-    validate_grasp(scene)
-    planner = LocalPlanner(scene)  # rejects what the annealer cannot handle, before work
+    world.validate_start(scene)  # a start that is no valid grasp fails before any work
+    world.local_planner(scene)  # rejects what the annealer cannot handle, before work
     goal = np.asarray(scene.object.goal, np.float64)
-    state = LocalState.initial(scene)
     timings = dict(search_s=0.0, local_s=0.0, compile_s=0.0, forces_s=0.0)
+    t0 = time.perf_counter()
+    state = world.initial_state(scene)
+    timings["placement_s"] = time.perf_counter() - t0
+    lattice = world.lattice(scene)
 
-    def search(start, blocked) -> global_planner.GlobalPath:
-        return global_planner.search(
-            scene, start=start, goal=goal, blocked=blocked, progress=progress.search
-        )
+    def search(start, blocked) -> GlobalPath:
+        return lattice.search(start, goal, blocked, progress.search)
 
     def subgoals_of(path, blocked) -> np.ndarray:
-        return subgoals_along(scene, global_planner.shortcut(scene, path.poses, blocked))
+        return subgoals_along(scene, lattice.shortcut(path.poses, blocked), world)
 
     def local_plan(settings, state, target):
-        return LocalPlanner(scene, settings).plan(state, target, on_block=progress.block)
+        return world.local_planner(scene, settings).plan(state, target, on_block=progress.block)
 
     state, accepted, attempts, searches, all_subgoals, failure = plan_segments(
-        scene, state, search, subgoals_of, local_plan, _interpolate, progress, timings
+        scene, state, search, subgoals_of, local_plan, world.interpolate, progress, timings
     )
 
     t0 = time.perf_counter()
-    steps = _join(scene, state, accepted)
-    w_ext = plan_external_wrenches(steps["poses"], scene)
-    forces = planner.refine_forces(
-        steps["poses"], steps["u"], steps["q"], steps["modes"], steps["advances"], w_ext
-    )
+    steps = world.join(scene, accepted)
     timings["forces_s"] = time.perf_counter() - t0
+    forces = steps.forces
     if not failure and not forces.solved:
         failure = f"final force refinement: {forces.reason}"
-    if not failure and not np.allclose(steps["poses"][-1], goal, atol=1e-12):
+    if not failure and not np.allclose(steps.poses[-1], goal, atol=1e-12):
         failure = "the last segment did not end at the goal"  # a pipeline bug, never silent
     status = "failed" if failure else "solved"
     timings["total_s"] = time.perf_counter() - t_total
-    document = plan_document(
-        scene,
-        poses=steps["poses"],
-        u=steps["u"],
-        q=steps["q"],
-        modes=steps["modes"],
-        forces=forces.forces,
-        external_wrenches=w_ext,
+    document = steps.document(
         status=status,
         message=failure,
         seed=scene.annealer.seed,
-        subgoals=np.asarray(all_subgoals) if all_subgoals else steps["poses"][:1],
-        stats=_stats(searches, attempts, accepted, forces),
+        subgoals=np.asarray(all_subgoals) if all_subgoals else steps.poses[:1],
+        stats=plan_stats(searches, attempts, accepted, forces),
     )
     return PlanResult(status, failure, document, attempts, searches, timings)
 
 
 def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, progress, timings):
-    """The search-and-repair loop shared by planar and spatial plans (module docstring).
+    """The search-and-repair loop of :func:`plan` (module docstring).
 
     ``search(start, blocked) -> GlobalPath``; ``subgoals_of(path, blocked) -> (M, d)``
     subgoals, the first the path's start; ``local_plan(settings, state, target)`` runs
@@ -269,46 +254,13 @@ def _show(pose) -> str:
     return "(" + ", ".join(f"{x:.4g}" for x in np.asarray(pose)) + ")"
 
 
-def _join(scene: sc.Scene, start: LocalState, segments: list[LocalPlanResult]) -> dict:
-    """The plan's states: every accepted segment's rollout, each boundary state once.
-    With no segment, the start alone (a failed plan still reports where it stands)."""
-    if not segments:
-        initial = LocalState.initial(scene)
-        n = len(scene.agents)
-        return dict(
-            poses=initial.pose[None],
-            u=initial.u[None],
-            q=initial.q[None],
-            modes=np.full((1, n), planar_contact.FIXED),
-            advances=np.zeros((1, n)),
-        )
-    poses, u, q, modes, advances = [], [], [], [], []
-    for j, r in enumerate(segments):
-        first = 0 if j == 0 else 1
-        poses.append(np.asarray(r.rollout.poses)[first:])
-        u.append(np.asarray(r.rollout.contacts.u)[first:])
-        q.append(np.asarray(r.rollout.q)[first:])
-        modes.append(r.modes.T)
-        advances.append(r.X.T)
-    n = r.modes.shape[0]
-    modes.append(np.full((1, n), planar_contact.FIXED))  # the last step: at rest
-    advances.append(np.zeros((1, n)))
-    return dict(
-        poses=np.concatenate(poses),
-        u=np.concatenate(u),
-        q=np.concatenate(q),
-        modes=np.concatenate(modes).astype(int),
-        advances=np.concatenate(advances),
-    )
-
-
 def _finite(x) -> float | None:
     """JSON has no inf or NaN: None stands for them."""
     x = float(x)
     return x if math.isfinite(x) else None
 
 
-def _stats(searches, attempts, accepted, forces) -> dict[str, Any]:
+def plan_stats(searches, attempts, accepted, forces) -> dict[str, Any]:
     """Deterministic figures of how the plan was made (timings go elsewhere, so the same
     seed gives the same plan file)."""
     return {

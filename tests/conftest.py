@@ -29,6 +29,6 @@ if os.environ.get("CI"):
     settings.load_profile("ci")
 
 # The test process itself uses that cache (as the reconfig commands do).
-from reconfig.app.cli import enable_compilation_cache  # noqa: E402
+from reconfig.app.runtime import enable_compilation_cache  # noqa: E402
 
 enable_compilation_cache()

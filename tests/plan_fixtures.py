@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.io.plan_file import write_plan
 from reconfig.planar.document import plan_document, plan_external_wrenches
 from reconfig.planar.grasp_check import check_grasp

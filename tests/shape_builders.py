@@ -7,7 +7,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from kernels.planar import shapes
-from reconfig.config.scene import max_corner_radius
+from reconfig.planar.scene import max_corner_radius
 
 __all__ = ["max_corner_radius", "regular_polygon", "convex_polygons", "planar_shapes"]
 

@@ -16,10 +16,9 @@ import jax.numpy as jnp
 from jax import Array
 
 from kernels.lie.se2 import cross, rotation
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import shapes
-
-FIXED, ROLL, SLIDE = 0, 1, 2
-MODE_NAMES = ("fixed", "roll", "slide")
+from kernels.rk4 import rk4
 
 # Normal load of an object resting on a horizontal table (the table's gravity is out of
 # the plane of motion, so the scene's in-plane gravity is zero there), m/s^2.
@@ -69,13 +68,7 @@ def advance_contact(
     def rate(u):
         return 1.0 / shapes.parameter_speed(shape, u)
 
-    u = state.u
-    for _ in range(substeps):
-        k1 = rate(u)
-        k2 = rate(u + 0.5 * h * k1)
-        k3 = rate(u + 0.5 * h * k2)
-        k4 = rate(u + h * k3)
-        u = u + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    u = rk4(rate, state.u, h, substeps)
     turned = shapes.turning_angle(shape, u) - shapes.turning_angle(shape, state.u)
     dphi = rolling * (moving * ds_object / tip_radius + turned)
     return ContactState(u, state.phi_rel + dphi)

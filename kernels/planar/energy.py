@@ -31,7 +31,10 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from kernels.energy_weights import EnergyParts, EnergyWeights, weighted_energy
 from kernels.lie import se2
+from kernels.modes import SLIDE
+from kernels.nnls import nnls_residual
 from kernels.planar import contact as planar_contact
 from kernels.planar import force_feasibility
 from kernels.planar import rollout as planar_rollout
@@ -45,54 +48,9 @@ class ForceModel(NamedTuple):
     gravity: Array  # (2,) in-plane gravity, m/s^2
     support_friction: Array  # () table friction coefficient mu_O (0: none)
     mean_distance: Array  # () limit-surface mean distance, m
-    friction: Array  # (n,) agents' friction coefficients
+    mu: Array  # (n,) agents' friction coefficients
     weight_floor: Array  # () floor on each generator weight, N (half the minimum normal force)
     lever: Array  # () torque-row scale, m (a typical contact distance from the COM)
-
-
-class EnergyWeights(NamedTuple):
-    """Energy weights (traced: changing them does not recompile)."""
-
-    hard: Array  # weight of every hard residual (per m, rad or N)
-    sliding: Array  # per m of sliding
-    smoothness: Array  # per m^2 of step-to-step change of X
-    clearance: Array  # per m of clearance missing below ``clearance_margin``
-    clearance_margin: Array  # m
-    joint_margin: Array  # per rad of joint-limit margin missing below ``joint_margin_threshold``
-    joint_margin_threshold: Array  # rad
-    quality: Array  # per N of end-of-segment disturbance residual
-    disturbance: Array  # N, size of the end-of-segment test disturbances
-    joint_step: Array  # rad: a joint turning more than this in one step is a hard violation
-
-
-def default_weights(dtype=jnp.float32) -> EnergyWeights:
-    """Weights that rank any hard violation far above any soft cost."""
-    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5)
-    return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
-
-
-def weighted_energy(
-    weights,
-    reach,
-    joint_limits,
-    penetration,
-    force,
-    sliding,
-    smoothness,
-    clearance_shortfall,
-    joint_margin_shortfall,
-    quality,
-):
-    """The energy from its parts (MODEL.md §7): every hard residual times ``hard``, each
-    soft term times its own weight. Shared by this module and ``chain_energy``."""
-    return (
-        weights.hard * (reach + joint_limits + penetration + force)
-        + weights.sliding * sliding
-        + weights.smoothness * smoothness
-        + weights.clearance * clearance_shortfall
-        + weights.joint_margin * joint_margin_shortfall
-        + weights.quality * quality
-    )
 
 
 def disturbance_targets(b: Array, disturbance: Array) -> Array:
@@ -172,9 +130,9 @@ def candidate_energy(
         points, normals, _ = frame(T, u)
         com = T[:2] + se2.rotation(T[2]) @ model.com_object
         G = planar_contact.grasp_matrix(points - com, normals) * scale[:, None]
-        W = force_feasibility.generator_matrix(G, model.friction, mode, slip)
+        W = force_feasibility.generator_matrix(G, model.mu, mode, slip)
         floor = jnp.full((2 * n,), model.weight_floor)
-        lam, residual = force_feasibility.nnls_residual(W, -w * scale, lam, floor, force_iterations)
+        lam, residual = nnls_residual(W, -w * scale, lam, floor, force_iterations)
         return lam, (lam, residual)
 
     starts = lambda_start if per_step_start else jnp.zeros((X.shape[1] + 1, 2 * n), X.dtype)
@@ -188,11 +146,11 @@ def candidate_energy(
     points, normals, _ = frame(T_end, out.contacts.u[-1])
     com_end = T_end[:2] + se2.rotation(T_end[2]) @ model.com_object
     G_end = planar_contact.grasp_matrix(points - com_end, normals) * scale[:, None]
-    W_end = force_feasibility.generator_matrix(G_end, model.friction, step_modes[-1], slips[-1])
+    W_end = force_feasibility.generator_matrix(G_end, model.mu, step_modes[-1], slips[-1])
     floor = jnp.full((2 * n,), model.weight_floor)
     targets = disturbance_targets(-w_ext[-1] * scale, weights.disturbance)
     _, disturbed = jax.vmap(
-        lambda b: force_feasibility.nnls_residual(W_end, b, lambdas[-1], floor, force_iterations)
+        lambda b: nnls_residual(W_end, b, lambdas[-1], floor, force_iterations)
     )(targets)
     quality = jnp.sum(disturbed)
     relu = jax.nn.relu
@@ -207,7 +165,6 @@ def candidate_energy(
         + jnp.sum(relu(weights.clearance_margin - out.obstacle_clearance))
         + 0.5 * jnp.sum(relu(weights.clearance_margin - out.agent_clearance))
     )
-    reach = jnp.sum(out.reach_error)
     # Joint limits, and continuity: a joint turning more than ``joint_step`` in one step
     # (each agent's worst joint per step, like the limits) would be a jump, not a motion.
     # The joint step alone misses a fingertip turn beyond pi that the IK realises modulo
@@ -223,37 +180,21 @@ def candidate_energy(
         + jnp.sum(lost_turns)
         + jnp.sum(roll_excess)
     )
-    force = jnp.sum(force_residual)
-    sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0))
-    smoothness = jnp.sum(jnp.diff(X, axis=1) ** 2)
     limits = segment.arms.joint_limits  # (n, L, 2)
     margins = jnp.minimum(out.q - limits[None, :, :, 0], limits[None, :, :, 1] - out.q)
     joint_margin = jnp.sum(relu(weights.joint_margin_threshold - jnp.min(margins, axis=2)))
-    energy = weighted_energy(
-        weights,
-        reach,
-        joint_limits,
-        penetration,
-        force,
-        sliding,
-        smoothness,
-        margin_shortfall,
-        joint_margin,
-        quality,
+    parts = EnergyParts(
+        reach=jnp.sum(out.reach_error),
+        joint_limits=joint_limits,
+        penetration=penetration,
+        force=jnp.sum(force_residual),
+        sliding=jnp.sum(jnp.where(modes == SLIDE, jnp.abs(X), 0.0)),
+        smoothness=jnp.sum(jnp.diff(X, axis=1) ** 2),
+        clearance_shortfall=margin_shortfall,
+        joint_margin_shortfall=joint_margin,
+        quality=quality,
     )
-    return EnergyTerms(
-        energy,
-        reach,
-        joint_limits,
-        penetration,
-        force,
-        sliding,
-        smoothness,
-        margin_shortfall,
-        joint_margin,
-        quality,
-        lambdas,
-    )
+    return EnergyTerms(weighted_energy(weights, parts), *parts, lambdas)
 
 
 def annealer_energy(segment, model, weights, contacts, q_start, force_iterations: int = 30):

@@ -5,8 +5,9 @@ friction generators (planar: the two cone edges, exact; sliding: the one boundar
 along the slip). Equilibrium then reads ``W lambda = -w_ext`` with ``lambda >= floor``,
 where ``W = G E`` stacks the grasp matrix times the generators and the floor keeps
 normal forces away from zero. The residual ``|W lambda - b|`` of a fixed number of
-accelerated projected-gradient steps (FISTA), warm-started from the chain's previous
-``lambda``, is the annealer's force-infeasibility term.
+accelerated projected-gradient steps (FISTA, ``kernels.nnls.nnls_residual``),
+warm-started from the chain's previous ``lambda``, is the annealer's force-infeasibility
+term.
 
 Written for one contact set; ``vmap`` batches chains and steps. The torque row should be
 divided by a lever arm (m) so both rows of the residual are in newtons.
@@ -27,36 +28,6 @@ def generator_matrix(G: Array, mu: Array, modes: Array, slip_signs: Array) -> Ar
     E = jax.vmap(planar_contact.friction_generators)(mu, modes, slip_signs)  # (n, 2, 2)
     blocks = G.reshape(3, -1, 2)  # (3, n, 2): columns t, n per contact
     return jnp.einsum("rik,ikj->rij", blocks, E).reshape(3, -1)
-
-
-def nnls_residual(
-    W: Array, b: Array, lam_start: Array, floor: Array, iterations: int
-) -> tuple[Array, Array]:
-    """``min |W lam - b|`` subject to ``lam >= floor`` by FISTA with a fixed iteration count.
-
-    A floor ``c`` on both weights of a rolling contact admits exactly the forces with
-    ``|f_t| <= mu (-f_n - 2c)``: the cone shifted inward, so ``-f_n >= 2c`` with a margin
-    from the cone's edges; a sliding contact's two (equal) rays give ``-f_n >= 2c``.
-
-    Returns ``(lam, residual)``: the last iterate (to warm-start the next call) and the
-    residual norm at it. The step is ``1 / L`` with ``L = |W|_F^2``, an upper bound of the
-    gradient's Lipschitz constant that needs no eigenvalue solve.
-    """
-    lipschitz = jnp.maximum(jnp.sum(W * W), jnp.finfo(W.dtype).tiny)
-    step = 1.0 / lipschitz
-    lam = jnp.maximum(lam_start, floor)
-
-    def body(_, carry):
-        lam, momentum_point, t = carry
-        gradient = W.T @ (W @ momentum_point - b)
-        lam_next = jnp.maximum(momentum_point - step * gradient, floor)
-        t_next = 0.5 * (1.0 + jnp.sqrt(1.0 + 4.0 * t * t))
-        momentum_point = lam_next + ((t - 1.0) / t_next) * (lam_next - lam)
-        return lam_next, momentum_point, t_next
-
-    one = jnp.ones((), W.dtype)
-    lam, _, _ = jax.lax.fori_loop(0, iterations, body, (lam, lam, one))
-    return lam, jnp.linalg.norm(W @ lam - b)
 
 
 def forces_from_weights(mu: Array, modes: Array, slip_signs: Array, lam: Array) -> Array:

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from kernels.lie import se2
+from kernels.modes import ROLL
 from kernels.planar import arm as planar_arm
 from kernels.planar import collision as planar_collision
 from kernels.planar import contact as planar_contact
@@ -162,7 +163,7 @@ def fingertip_turn_residuals(
     joint_turn = jnp.diff(jnp.sum(q, axis=-1), axis=0)
     two_pi = 2.0 * math.pi
     lost_turns = two_pi * jnp.abs(jnp.round((contact_turn - joint_turn) / two_pi))
-    rolled = jnp.where(modes.T == planar_contact.ROLL, jnp.abs(X.T), 0.0) / tip_radius[None]
+    rolled = jnp.where(modes.T == ROLL, jnp.abs(X.T), 0.0) / tip_radius[None]
     return lost_turns, jax.nn.relu(rolled - math.pi)
 
 

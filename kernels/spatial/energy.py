@@ -22,8 +22,8 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from kernels.planar import force_feasibility
-from kernels.planar.contact import SLIDE
+from kernels.modes import SLIDE
+from kernels.nnls import nnls_residual
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import distance as sd
 from kernels.spatial import force_feasibility as sff
@@ -228,7 +228,7 @@ def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
             sff.generator_matrix(G, segment.mu, modes_step, slips), weights.lever
         )
         b = sff.moments_in_newtons(-w, weights.lever)
-        return force_feasibility.nnls_residual(W, b, lam_step, weights.weight_floor, iterations)
+        return nnls_residual(W, b, lam_step, weights.weight_floor, iterations)
 
     lam_new, residual = jax.vmap(one)(
         rollout.contacts, segment.poses, X_at, modes_at, segment.w_ext, lam

@@ -16,12 +16,12 @@ i.e. ``lam (mu s_x, mu s_y, -1)`` (its 4 generators are equal copies, so every c
 has 4 weights and the layout does not depend on the modes). Each weight is the normal
 force it carries (N). Equilibrium ``G f + w_ext = 0`` then reads ``W lam = -w_ext``
 with ``W = G E`` (:func:`generator_matrix`), solved by
-:func:`kernels.planar.force_feasibility.nnls_residual`. Divide the moment rows of ``W`` and of
+:func:`kernels.nnls.nnls_residual`. Divide the moment rows of ``W`` and of
 ``-w_ext`` by a lever arm (m, e.g. the largest contact distance from the COM;
 :func:`moments_in_newtons`) first so the residual is in newtons.
 
 One contact set per call (batch with ``vmap``); dtype-preserving. Modes are
-``FIXED, ROLL, SLIDE`` of :mod:`kernels.planar.contact`.
+``FIXED, ROLL, SLIDE`` of :mod:`kernels.modes`.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from kernels.lie.se3 import hat
-from kernels.planar.contact import SLIDE
+from kernels.modes import SLIDE
 
 GENERATORS_PER_CONTACT = 4
 

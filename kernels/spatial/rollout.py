@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from kernels.lie import se3
-from kernels.planar.contact import ROLL, SLIDE
+from kernels.modes import ROLL, SLIDE
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import surfaces as ss

@@ -13,56 +13,30 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from reconfig.app.runtime import enable_compilation_cache, use_every_core
 from reconfig.errors import ReconfigError
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE = 0, 1, 2
 
 
 def _check(args: argparse.Namespace) -> int:
-    from reconfig.config.scene import load_scene
+    from reconfig.config.loading import load_scene
+    from reconfig.world import world_for
 
     scene = load_scene(args.scene)
-    if scene.dimension == 3:
-        from reconfig.spatial.grasp_check import check_spatial_grasp, format_spatial_report
-
-        report = check_spatial_grasp(scene)
-        print(format_spatial_report(report))
-        return EXIT_OK if report.valid else EXIT_INVALID
-    from reconfig.planar.grasp_check import check_grasp, format_report
-
-    report = check_grasp(scene)
-    print(format_report(report))
+    world = world_for(scene)
+    report = world.check(scene)
+    print(world.format_check(report))
     return EXIT_OK if report.valid else EXIT_INVALID
 
 
 def _show(args: argparse.Namespace) -> int:
-    from reconfig.config.scene import load_scene
-    from reconfig.planar.grasp_check import check_grasp
-    from reconfig.planar.scene_view import save_scene_figure
+    from reconfig.config.loading import load_scene
+    from reconfig.world import world_for
 
     output = _output_file(args.output, ".png")
     scene = load_scene(args.scene)
-    if scene.dimension == 3:
-        return _show_spatial(scene, output)
-    report = check_grasp(scene)
-    forces = None
-    if report.holding and report.holding[0].solution.solved:
-        forces = _world_forces(report)
-    save_scene_figure(scene, output, placements=report.placements, forces=forces)
-    print(f"wrote {output}")
-    if not report.valid:
-        print("note: the start is not a valid grasp; run `reconfig check` for the reasons")
-    return EXIT_OK
-
-
-def _show_spatial(scene, output: Path) -> int:
-    from reconfig.spatial.grasp_check import check_spatial_grasp
-    from reconfig.spatial.scene_view import save_spatial_scene_figure
-
-    report = check_spatial_grasp(scene)
-    if report.q is None:
-        raise ReconfigError("; ".join(report.problems))
-    save_spatial_scene_figure(scene, output, report.q, forces=report.forces, points=report.points)
+    report = world_for(scene).save_scene_figure(scene, output)
     print(f"wrote {output}")
     if not report.valid:
         print("note: the start is not a valid grasp; run `reconfig check` for the reasons")
@@ -72,7 +46,7 @@ def _show_spatial(scene, output: Path) -> int:
 def _plan(args: argparse.Namespace) -> int:
     from reconfig.app.progress import TerminalProgress
     from reconfig.io.plan_outputs import write_plan_outputs
-    from reconfig.pipeline import plan_scene
+    from reconfig.pipeline import plan
 
     folder = Path(args.output)
     if not folder.parent.is_dir():
@@ -81,19 +55,14 @@ def _plan(args: argparse.Namespace) -> int:
         raise ReconfigError(f"output {args.output!r} exists and is not a folder")
     scene = _scene_with_overrides(args)
     with TerminalProgress(enabled=not args.quiet) as progress:
-        if scene.dimension == 3:
-            from reconfig.spatial.pipeline import plan_spatial_scene
-
-            result = plan_spatial_scene(scene, progress)
-        else:
-            result = plan_scene(scene, progress)
+        result = plan(scene, progress)
     written = write_plan_outputs(result, scene, folder)
     print(_plan_summary(scene, result, written[-1]))
     return EXIT_OK if result.solved else EXIT_INVALID
 
 
 def _scene_with_overrides(args: argparse.Namespace):
-    from reconfig.config.scene import load_scene, override_settings
+    from reconfig.config.loading import load_scene, override_settings
     from reconfig.config.settings import parse_override
 
     overrides = {}
@@ -141,19 +110,17 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from reconfig.io.plan_file import read_plan
-    from reconfig.planar.animation import save_plan_animation
+    from reconfig.io.plan_file import read_plan, require_same_world
     from reconfig.verify import scene_for_plan
+    from reconfig.world import world_for
 
     output = _output_file(args.output, ".gif")
     plan = read_plan(args.plan)
     scene = scene_for_plan(args.plan, plan, args.scene)
-    if scene.dimension == 3 and plan.get("dimension") == 3:
-        from reconfig.spatial.animation import save_spatial_plan_animation
-
-        save_spatial_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
-    else:
-        save_plan_animation(output, scene, plan, fps=args.fps, max_frames=args.max_frames)
+    require_same_world(plan, scene)
+    world_for(scene).save_plan_animation(
+        output, scene, plan, fps=args.fps, max_frames=args.max_frames
+    )
     print(f"wrote {output} ({len(plan['steps'])} plan steps)")
     return EXIT_OK
 
@@ -199,14 +166,6 @@ def _output_file(path: str, suffix: str) -> Path:
     if not output.parent.is_dir():
         raise ReconfigError(f"output folder {str(output.parent)!r} does not exist; create it first")
     return output
-
-
-def _world_forces(report):
-    """The at-rest holding forces as world vectors on the object, N."""
-    forces = report.holding[0].solution.forces
-    return [
-        f[0] * p.tangent + f[1] * p.normal for f, p in zip(forces, report.placements, strict=True)
-    ]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -329,29 +288,6 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("-o", "--output", help="folder for the report (default: FOLDER)")
     report.set_defaults(run=_report)
     return parser
-
-
-def enable_compilation_cache() -> None:
-    """Keep compiled kernels between runs (JAX's persistent cache), so a second command
-    on a scene of the same shape skips compilation. ``RECONFIG_CACHE_DIR`` names the
-    folder (default ``~/.cache/reconfig/jax``); ``RECONFIG_CACHE_DIR=off`` disables it."""
-    import jax
-
-    folder = os.environ.get("RECONFIG_CACHE_DIR") or str(Path.home() / ".cache/reconfig/jax")
-    if folder.lower() == "off":
-        return
-    jax.config.update("jax_compilation_cache_dir", folder)
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.05)
-
-
-def use_every_core() -> None:
-    """One XLA CPU device per core, so the annealer's chains are split over every core
-    (``reconfig.planar.local_planner.chain_mesh``). Takes effect only before JAX starts its CPU
-    backend; a device count already in ``XLA_FLAGS`` is kept."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

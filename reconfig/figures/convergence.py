@@ -4,14 +4,12 @@ same axes at equal evaluation counts."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from reconfig.errors import ReconfigError
+from reconfig.figures.drawing import free_figure, write_png
 
 
 def draw_convergence(ax, traces, random_energies=None, greedy_trace=None, title=""):
@@ -86,16 +84,8 @@ def save_convergence_figure(
     path, traces, random_energies=None, greedy_trace=None, title="", dpi=150
 ) -> Path:
     """Draw the figure and write it to ``path`` (PNG) atomically."""
-    path = Path(path)
-    figure = Figure(figsize=(7.5, 4.8))
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot(1, 1, 1)
-    draw_convergence(ax, traces, random_energies, greedy_trace, title)
-    figure.tight_layout()
-    temporary = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
-        figure.savefig(temporary, dpi=dpi, format="png")
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
-    return path
+    with free_figure(figsize=(7.5, 4.8)) as figure:
+        ax = figure.add_subplot(1, 1, 1)
+        draw_convergence(ax, traces, random_energies, greedy_trace, title)
+        figure.tight_layout()
+        return write_png(figure, path, dpi)

@@ -11,10 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-from reconfig.io.atomic_files import atomic_path
+from reconfig.figures.drawing import free_figure, write_png
 
 
 def draw_plan_convergence(ax, attempts, title: str = "") -> None:
@@ -70,10 +68,7 @@ def draw_plan_convergence(ax, attempts, title: str = "") -> None:
 
 def save_plan_convergence_figure(path, attempts, title: str = "", dpi: int = 150) -> Path:
     """Draw the figure and write it to ``path`` (PNG) atomically."""
-    figure = Figure(figsize=(9, 4.8))
-    FigureCanvasAgg(figure)
-    draw_plan_convergence(figure.add_subplot(1, 1, 1), attempts, title)
-    figure.tight_layout()
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=dpi, format="png")
-    return Path(path)
+    with free_figure(figsize=(9, 4.8)) as figure:
+        draw_plan_convergence(figure.add_subplot(1, 1, 1), attempts, title)
+        figure.tight_layout()
+        return write_png(figure, path, dpi)

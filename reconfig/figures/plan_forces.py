@@ -23,14 +23,13 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from reconfig.config import scene as sc
-from reconfig.figures.plan_path import check_output_path, plan_arrays, plan_title
-from reconfig.io.atomic_files import atomic_path
+from reconfig.figures.drawing import check_output_path, free_figure, write_png
+from reconfig.figures.plan_path import plan_arrays, plan_title
 
 __all__ = ["contact_frame_forces", "draw_plan_forces", "save_plan_forces_figure"]
 
@@ -194,12 +193,6 @@ def save_plan_forces_figure(
     :class:`ReconfigError` before drawing if ``path`` cannot be written. Returns ``path``."""
     target = check_output_path(path)
     height = 1.6 + PANEL_HEIGHT * len(scene.agents)
-    figure = Figure(figsize=(FIGURE_WIDTH, height), layout="constrained")
-    FigureCanvasAgg(figure)
-    try:
+    with free_figure(figsize=(FIGURE_WIDTH, height), layout="constrained") as figure:
         draw_plan_forces(figure, scene, plan)
-        with atomic_path(target) as temporary:
-            figure.savefig(temporary, format="png", dpi=dpi)
-    finally:
-        figure.clear()
-    return target
+        return write_png(figure, target, dpi)

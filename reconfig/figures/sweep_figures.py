@@ -18,7 +18,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from reconfig.io.atomic_files import atomic_path
+from reconfig.figures.drawing import write_png
 
 FLOOR = 1e-12
 """Energies below this are drawn at it (log axis)."""
@@ -54,9 +54,7 @@ def _series_label(group, drop: str = "") -> str:
 
 def _save(figure: Figure, path: Path, dpi: int = 150) -> Path:
     FigureCanvasAgg(figure)
-    with atomic_path(path) as temporary:
-        figure.savefig(temporary, dpi=dpi, format="png")
-    return path
+    return write_png(figure, path, dpi)
 
 
 def save_chains_figure(path, groups: dict, title: str) -> Path:

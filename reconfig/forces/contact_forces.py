@@ -28,6 +28,7 @@ import jax
 import numpy as np
 import scipy.optimize
 
+from kernels.modes import SLIDE
 from kernels.planar import contact as planar_contact
 from reconfig.errors import ReconfigError
 from reconfig.forces.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
@@ -79,7 +80,7 @@ def friction_rows(mu, modes, slip_signs, f_min, f_max):
     upper = np.zeros(ROWS_PER_CONTACT * n)
     for i in range(n):
         r, c = ROWS_PER_CONTACT * i, 2 * i
-        sliding = modes[i] == planar_contact.SLIDE
+        sliding = modes[i] == SLIDE
         C[r, c : c + 2] = (1.0, mu[i] * slip_signs[i]) if sliding else (1.0, mu[i])
         lower[r] = 0.0 if sliding else -np.inf
         C[r + 1, c : c + 2] = (-1.0, mu[i])

@@ -50,6 +50,15 @@ CONTACT_KEYS = ("agent", "mode", "q", "point", "normal", "force")
 LENGTHS = {2: (3, 3, 2), 3: (7, 6, 3)}
 
 
+def require_same_world(plan: Mapping, scene) -> None:
+    """Raise :class:`ReconfigError` when ``plan`` is not of ``scene``'s dimension."""
+    if plan.get("dimension") != scene.dimension:
+        raise ReconfigError(
+            f"got a dimension {plan.get('dimension')!r} plan for a dimension "
+            f"{scene.dimension} scene; allowed: a plan of the scene's dimension"
+        )
+
+
 class PlanError(ReconfigError):
     """A plan file is unreadable or does not follow FORMATS.md."""
 
@@ -145,7 +154,7 @@ def plan_problems(data: Any) -> list[str]:
         problems.append("steps: must be a non-empty list of steps")
         return problems
     for k, step in enumerate(steps):
-        _step(step, f"steps[{k}]", (pose_n, wrench_n, vector_n), dimension, problems)
+        _step(step, f"steps[{k}]", (pose_n, wrench_n, vector_n), problems)
     return problems
 
 
@@ -175,7 +184,7 @@ def _numbers(value, path, length, problems) -> bool:
     return ok
 
 
-def _step(step, path, lengths, dimension, problems) -> None:
+def _step(step, path, lengths, problems) -> None:
     pose_n, wrench_n, vector_n = lengths
     if not isinstance(step, Mapping):
         problems.append(f"{path}: must be an object with keys {', '.join(STEP_KEYS)}")

@@ -22,10 +22,10 @@ import numpy as np
 from reconfig.config import scene as sc
 from reconfig.figures.plan_convergence import save_plan_convergence_figure
 from reconfig.figures.plan_forces import save_plan_forces_figure
-from reconfig.figures.plan_path import save_plan_path_figure
 from reconfig.io.atomic_files import atomic_path, atomic_write_text
 from reconfig.io.plan_file import write_plan
 from reconfig.pipeline import PlanResult
+from reconfig.world import world_for
 
 SCENE_COPY = "scene.toml"
 
@@ -60,12 +60,8 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
     ]
     title = f"{scene.name}: energy of every local-planner attempt ({result.status})"
     written.append(save_plan_convergence_figure(folder / "convergence.png", attempts, title))
-    if scene.dimension == 3:
-        from reconfig.spatial.plan_path import save_spatial_plan_figure
-
-        written.append(save_spatial_plan_figure(folder / "path.png", scene, document))
-    else:
-        written.append(save_plan_path_figure(folder / "path.png", scene, document))
+    world = world_for(scene)
+    written.append(world.save_plan_path_figure(folder / "path.png", scene, document))
     written.append(save_plan_forces_figure(folder / "forces.png", scene, document))
     timings = {k: round(float(v), 4) for k, v in result.timings.items()}
     atomic_write_text(folder / "timings.json", json.dumps(timings, indent=1) + "\n")

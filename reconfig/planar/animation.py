@@ -18,70 +18,60 @@ applies *on the object*.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
-from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.patches import FancyArrowPatch, Polygon
 from PIL import Image
 
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.figures.plan_path import (
+from reconfig.figures.drawing import (
     FAILED_COLOUR,
     PATH_COLOUR,
-    arm_joints,
-    check_output_path,
-    draw_obstacles,
-    evenly_spaced,
+    arm_colour,
     figure_size,
-    object_outlines,
-    object_size,
-    placement_at,
-    plan_arrays,
-    plan_title,
+    force_arrow,
+    force_scale,
+    free_figure,
+    legend_beside,
+    mode_table,
+    plot_faint_path,
+    plot_markers,
+    plot_subgoal_marks,
     set_limits,
+    step_heading,
 )
-from reconfig.io.atomic_files import atomic_path
+from reconfig.figures.gif import (
+    canvas_image,
+    freeze_layout,
+    one_palette,
+    plan_animation_saver,
+)
+from reconfig.figures.plan_path import evenly_spaced, plan_arrays, plan_title
 from reconfig.planar import model as geometry
+from reconfig.planar import scene as planar_scene
+from reconfig.planar.plan_path import arm_joints, object_outlines, object_size, placement_at
 from reconfig.planar.scene_view import (
-    _HALO,
-    ARM_COLOURS,
-    FORCE_COLOUR,
     FORCE_LENGTH,
-    OBJECT_EDGE,
-    OBJECT_FACE,
-    _arrow,
-    _ArrowLegendHandler,
-    _draw_arm,
-    _nice_ceiling,
     capsule_outline,
+    draw_arm,
+    draw_obstacles,
+    goal_outline_patch,
+    start_outline_patch,
 )
 
-__all__ = ["force_scale", "render_plan_frames", "save_plan_animation"]
+__all__ = ["render_plan_frames", "save_plan_animation"]
 
 LABEL_WIDTH = 2.4  # in, the legend and the step label on the right
 DPI = 80
 
 
-def force_scale(largest: float, size: float) -> tuple[float, str]:
-    """(m per N, legend label) for arrows of forces up to ``largest`` N on an object of
-    ``size`` m: the largest arrow is about ``FORCE_LENGTH * size`` long."""
-    if largest <= 0.0:
-        return 0.0, "force on object (all zero)"
-    newtons_per_cm = _nice_ceiling(largest / (100.0 * FORCE_LENGTH * size))
-    return 0.01 / newtons_per_cm, f"force on object (1 cm = {newtons_per_cm:g} N)"
-
-
 class _Arm:
-    """One arm's moving artists (drawn by the scene figure's ``_draw_arm``)."""
+    """One arm's moving artists (drawn by the scene figure's ``draw_arm``)."""
 
-    def __init__(self, ax, agent: sc.PlanarArmSpec, joints, point, normal, colour):
+    def __init__(self, ax, agent: planar_scene.PlanarArmSpec, joints, point, normal, colour):
         patches, lines = len(ax.patches), len(ax.lines)
-        self.handle = _draw_arm(ax, agent, placement_at(agent, joints, point, normal), colour)
+        self.handle = draw_arm(ax, agent, placement_at(agent, joints, point, normal), colour)
         self.handle.set_label(agent.name)
         new_patches, new_lines = ax.patches[patches:], ax.lines[lines:]
         self.capsules = [p for p in new_patches if p.get_gid() == "capsule"]
@@ -100,7 +90,7 @@ class _Arm:
 def render_plan_frames(
     scene: sc.Scene, plan: Mapping, max_frames: int = 120, dpi: int = DPI
 ) -> tuple[list[Image.Image], np.ndarray]:
-    """The animation's frames as RGB images, and the plan step each shows."""
+    """The animation's frames as palette images, and the plan step each shows."""
     data = plan_arrays(scene, plan)
     if max_frames < 1:
         raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
@@ -114,248 +104,120 @@ def render_plan_frames(
     com_object = geometry.mass_properties(scene.object).com_object
     size = object_size(outlines[0], geometry.com_world(poses[0], com_object))
     largest = float(np.max(np.linalg.norm(data.forces, axis=-1)))
-    metres_per_newton, force_label = force_scale(largest, size)
+    metres_per_newton, force_label = force_scale(largest, size, FORCE_LENGTH)
     heads = points + metres_per_newton * forces
 
-    figure = Figure(layout="constrained", dpi=dpi)
-    canvas = FigureCanvasAgg(figure)
-    ax = figure.add_subplot()
-    extent = [goal, outlines.reshape(-1, 2), heads.reshape(-1, 2)]
-    for agent, chain in zip(scene.agents, joints, strict=True):
-        extent += [
-            chain.reshape(-1, 2) - agent.link_radius,
-            chain.reshape(-1, 2) + agent.link_radius,
+    with free_figure(layout="constrained", dpi=dpi) as figure:
+        canvas = figure.canvas
+        ax = figure.add_subplot()
+        extent = [goal, outlines.reshape(-1, 2), heads.reshape(-1, 2)]
+        for agent, chain in zip(scene.agents, joints, strict=True):
+            extent += [
+                chain.reshape(-1, 2) - agent.link_radius,
+                chain.reshape(-1, 2) + agent.link_radius,
+            ]
+            extent.append(chain[:, -1] + agent.tip_radius)
+            extent.append(chain[:, -1] - agent.tip_radius)
+        handles: list = []
+
+        # Still: obstacles, the goal, the whole path (faint), the subgoals.
+        polygons, obstacle_handle = draw_obstacles(ax, scene)
+        extent += polygons
+        if obstacle_handle is not None:
+            handles.append(obstacle_handle)
+        goal_patch = goal_outline_patch(ax, goal, alpha=0.6, label="goal")
+        plot_faint_path(ax, data.poses[:, :2], zorder=2.4)
+        if len(data.subgoals):
+            plot_subgoal_marks(ax, data.subgoals[:, :2], zorder=2.45)
+
+        # Moving: the object, the path so far, the arms, the contacts and their forces.
+        failed = plan.get("status") != "solved"
+        body = start_outline_patch(ax, outlines[0], zorder=3.0, gid="object", label="object")
+        handles.append(goal_patch)
+        handles.append(body)
+        (path_line,) = ax.plot(
+            poses[:1, 0],
+            poses[:1, 1],
+            color=PATH_COLOUR,
+            linewidth=1.6,
+            zorder=6.0,
+            gid="path-so-far",
+            label="centre path so far",
+        )
+        handles.append(path_line)
+        arms = [
+            _Arm(ax, agent, joints[i][0], points[0, i], data.normals[shown[0], i], arm_colour(i))
+            for i, agent in enumerate(scene.agents)
         ]
-        extent.append(chain[:, -1] + agent.tip_radius)
-        extent.append(chain[:, -1] - agent.tip_radius)
-    handles: list = []
-
-    # Still: obstacles, the goal, the whole path (faint), the subgoals.
-    extent += draw_obstacles(ax, scene)
-    if scene.environment.obstacles:
-        handles.append(ax.patches[0])
-    goal_patch = Polygon(
-        goal,
-        closed=True,
-        fill=False,
-        edgecolor=OBJECT_EDGE,
-        linestyle=(0, (5, 3)),
-        linewidth=1.4,
-        alpha=0.6,
-        zorder=2.5,
-        gid="object-goal",
-        label="goal",
-    )
-    ax.add_patch(goal_patch)
-    ax.plot(
-        data.poses[:, 0],
-        data.poses[:, 1],
-        color=PATH_COLOUR,
-        linewidth=1.0,
-        linestyle=":",
-        alpha=0.6,
-        zorder=2.4,
-        gid="plan-path",
-    )
-    if len(data.subgoals):
-        ax.plot(
-            data.subgoals[:, 0],
-            data.subgoals[:, 1],
-            linestyle="none",
-            marker="D",
-            markersize=4.0,
-            markerfacecolor="white",
-            markeredgecolor=PATH_COLOUR,
-            zorder=2.45,
-            gid="subgoal",
+        handles += [arm.handle for arm in arms]
+        (contact_dots,) = plot_markers(
+            ax, points[0], "o", 3.5, "white", "black", 0.8, 7.0, gid="contact-point"
         )
+        arrows = [force_arrow(points[0, i], heads[0, i], force_label) for i in range(len(arms))]
+        for force in arrows:
+            ax.add_patch(force)
+        handles.append(arrows[0])
 
-    # Moving: the object, the path so far, the arms, the contacts and their forces.
-    failed = plan.get("status") != "solved"
-    body = Polygon(
-        outlines[0],
-        closed=True,
-        facecolor=OBJECT_FACE,
-        edgecolor=OBJECT_EDGE,
-        linewidth=1.4,
-        zorder=3.0,
-        gid="object",
-        label="object",
-    )
-    ax.add_patch(body)
-    handles.append(goal_patch)
-    handles.append(body)
-    (path_line,) = ax.plot(
-        poses[:1, 0],
-        poses[:1, 1],
-        color=PATH_COLOUR,
-        linewidth=1.6,
-        zorder=6.0,
-        gid="path-so-far",
-        label="centre path so far",
-    )
-    handles.append(path_line)
-    arms = [
-        _Arm(
-            ax,
-            agent,
-            joints[i][0],
-            points[0, i],
-            data.normals[shown[0], i],
-            ARM_COLOURS[i % len(ARM_COLOURS)],
+        set_limits(ax, extent)
+        ax.set_title(plan_title(scene, plan, data.steps, width=60), fontsize="medium")
+        legend_beside(ax, handles)
+        label = ax.text(
+            1.04,
+            0.0,
+            "",
+            transform=ax.transAxes,
+            ha="left",
+            va="bottom",
+            family="monospace",
+            fontsize="small",
+            gid="step-label",
         )
-        for i, agent in enumerate(scene.agents)
-    ]
-    handles += [arm.handle for arm in arms]
-    (contact_dots,) = ax.plot(
-        points[0, :, 0],
-        points[0, :, 1],
-        linestyle="none",
-        marker="o",
-        markersize=3.5,
-        markerfacecolor="white",
-        markeredgecolor="black",
-        markeredgewidth=0.8,
-        zorder=7.0,
-        gid="contact-point",
-    )
-    arrows = []
-    for i in range(len(scene.agents)):
-        arrow = _arrow(
-            points[0, i],
-            heads[0, i],
-            FORCE_COLOUR,
-            2.0,
-            12.0,
-            8.0,
-            gid="force",
-            label=force_label,
-            path_effects=_HALO,
-        )
-        ax.add_patch(arrow)
-        arrows.append(arrow)
-    handles.append(arrows[0])
+        figure.set_size_inches(*figure_size(ax, legend_width=LABEL_WIDTH))
+        names = [agent.name for agent in scene.agents]
+        last = data.steps - 1
 
-    set_limits(ax, extent)
-    ax.set_title(plan_title(scene, plan, data.steps, width=60), fontsize="medium")
-    ax.legend(
-        handles=handles,
-        labels=[h.get_label() for h in handles],
-        handler_map={FancyArrowPatch: _ArrowLegendHandler()},
-        loc="upper left",
-        bbox_to_anchor=(1.02, 1.0),
-        borderaxespad=0.0,
-        fontsize="small",
-        frameon=False,
-    )
-    label = ax.text(
-        1.04,
-        0.0,
-        "",
-        transform=ax.transAxes,
-        ha="left",
-        va="bottom",
-        family="monospace",
-        fontsize="small",
-        gid="step-label",
-    )
-    figure.set_size_inches(*figure_size(ax, legend_width=LABEL_WIDTH))
-    names = [agent.name for agent in scene.agents]
-    width = max(len(name) for name in names)
-    last = data.steps - 1
+        def show(j: int) -> None:
+            k = int(shown[j])
+            body.set_xy(outlines[j])
+            if failed and k == last:  # where the failed plan stopped
+                body.set_edgecolor(FAILED_COLOUR)
+                body.set_linewidth(2.4)
+            path_line.set_data(data.poses[: k + 1, 0], data.poses[: k + 1, 1])
+            for i, arm in enumerate(arms):
+                arm.update(joints[i][j])
+                tail, head = points[j, i], heads[j, i]
+                arrows[i].set_positions(tuple(tail), tuple(head))
+                arrows[i].set_visible(bool(np.linalg.norm(head - tail) > 1e-9))
+            contact_dots.set_data(points[j, :, 0], points[j, :, 1])
+            progress = 100.0 * k / last if last else 100.0
+            label.set_text(
+                f"{step_heading(k, last, failed)}\n{progress:5.1f} % of the plan\n\n"
+                + mode_table(names, data.modes[k])
+            )
 
-    def show(j: int) -> None:
-        k = int(shown[j])
-        body.set_xy(outlines[j])
-        if failed and k == last:  # where the failed plan stopped
-            body.set_edgecolor(FAILED_COLOUR)
-            body.set_linewidth(2.4)
-        path_line.set_data(data.poses[: k + 1, 0], data.poses[: k + 1, 1])
-        for i, arm in enumerate(arms):
-            arm.update(joints[i][j])
-            tail, head = points[j, i], heads[j, i]
-            arrows[i].set_positions(tuple(tail), tuple(head))
-            arrows[i].set_visible(bool(np.linalg.norm(head - tail) > 1e-9))
-        contact_dots.set_data(points[j, :, 0], points[j, :, 1])
-        modes = [f"{name:<{width}}  {data.modes[k, i]}" for i, name in enumerate(names)]
-        progress = 100.0 * k / last if last else 100.0
-        status = "  (last reached)" if failed and k == last else ""
-        label.set_text(
-            f"step {k} / {last}{status}\n{progress:5.1f} % of the plan\n\n" + "\n".join(modes)
-        )
-
-    # Blitting: the still artists (axes, ticks, legend, obstacles, goal) are drawn once
-    # into a background; a frame restores it and draws the moving artists on top.
-    moving = [body, path_line, contact_dots, label, *arrows]
-    for arm in arms:
-        moving += arm.artists
-    moving.sort(key=lambda artist: artist.get_zorder())
-    show(0)
-    canvas.draw()  # lays the figure out once, then the layout is frozen
-    figure.set_layout_engine("none")
-    for artist in moving:
-        artist.set_animated(True)
-    canvas.draw()
-    background = canvas.copy_from_bbox(figure.bbox)
-    size_px = canvas.get_width_height()
-    frames: list[Image.Image] = []
-    palette = None
-    for j in range(len(shown)):
-        show(j)
-        canvas.restore_region(background)
+        # Blitting: the still artists (axes, ticks, legend, obstacles, goal) are drawn
+        # once into a background; a frame restores it and draws the moving artists on top.
+        moving = [body, path_line, contact_dots, label, *arrows]
+        for arm in arms:
+            moving += arm.artists
+        moving.sort(key=lambda artist: artist.get_zorder())
+        show(0)
+        freeze_layout(figure)
         for artist in moving:
-            figure.draw_artist(artist)
-        rgb = Image.frombuffer("RGBA", size_px, canvas.buffer_rgba()).convert("RGB")
-        if palette is None:  # one palette for every frame: no flicker
-            palette = rgb.quantize(colors=255, method=Image.Quantize.MEDIANCUT)
-        frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
-    figure.clear()
-    return frames, shown
+            artist.set_animated(True)
+        canvas.draw()
+        background = canvas.copy_from_bbox(figure.bbox)
+
+        def frame(j: int) -> Image.Image:
+            show(j)
+            canvas.restore_region(background)
+            for artist in moving:
+                figure.draw_artist(artist)
+            return canvas_image(canvas)
+
+        return one_palette(frame(j) for j in range(len(shown))), shown
 
 
-def frame_duration_ms(fps: float) -> int:
-    """A frame's duration for ``fps``, ms: a GIF stores centiseconds, and viewers slow
-    frames under 20 ms down, so it is rounded to 10 ms and at least 20 ms (``fps`` over
-    50 plays at 50)."""
-    return max(20, 10 * round(100.0 / fps))
-
-
-def save_plan_animation(
-    path: str | os.PathLike[str],
-    scene: sc.Scene,
-    plan: Mapping,
-    fps: float = 15,
-    max_frames: int = 120,
-    dpi: int = DPI,
-) -> Path:
-    """Write the plan's animation as a GIF at ``path``, atomically: one frame per step,
-    or ``max_frames`` evenly spaced steps when the plan has more, ``fps`` frames a
-    second (rounded: :func:`frame_duration_ms`), looping. :class:`ReconfigError` before
-    drawing if ``path`` cannot be written or ``fps`` / ``max_frames`` are not positive.
-    Returns ``path``."""
-    return write_animation(
-        path, fps, max_frames, lambda: render_plan_frames(scene, plan, max_frames, dpi=dpi)[0]
-    )
-
-
-def write_animation(path, fps: float, max_frames: int, render) -> Path:
-    """Check ``path``, ``fps`` and ``max_frames`` (:class:`ReconfigError` before any
-    drawing), then write the frames ``render()`` returns as a looping GIF at ``path``,
-    atomically, ``fps`` frames a second (:func:`frame_duration_ms`). Returns ``path``.
-    Shared by the planar and the spatial animations."""
-    target = check_output_path(path, "animation")
-    if not fps > 0:
-        raise ReconfigError(f"fps: {fps}; allowed: a number > 0")
-    if max_frames < 1:
-        raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
-    frames = render()
-    with atomic_path(target) as temporary:
-        frames[0].save(
-            temporary,
-            format="GIF",
-            save_all=True,
-            append_images=frames[1:],
-            duration=frame_duration_ms(fps),
-            loop=0,
-        )
-    return target
+save_plan_animation = plan_animation_saver(render_plan_frames, DPI)
+"""``save_plan_animation(path, scene, plan, fps=15, max_frames=120, dpi=80)``: the GIF
+of :func:`render_plan_frames` (:func:`reconfig.figures.gif.plan_animation_saver`)."""

@@ -17,14 +17,8 @@ import numpy as np
 from kernels.planar import contact as planar_contact
 from kernels.planar import energy as planar_energy
 from reconfig.config import scene as sc
-from reconfig.io.plan_file import FORMAT
+from reconfig.io.plan_document import plan_document as document_from_arrays
 from reconfig.planar import model as geometry
-
-MODE_NAMES = {
-    planar_contact.FIXED: "fixed",
-    planar_contact.ROLL: "roll",
-    planar_contact.SLIDE: "slide",
-}
 
 
 def plan_external_wrenches(poses: np.ndarray, scene: sc.Scene) -> np.ndarray:
@@ -80,44 +74,19 @@ def plan_document(
     points, normals, tangents = (np.asarray(a) for a in contact_frames(scene, poses, u))
     forces = np.asarray(forces, np.float64)
     world = forces[..., :1] * tangents + forces[..., 1:] * normals
-    names = [a.name for a in scene.agents]
-    steps = []
-    for k in range(len(poses)):
-        last = k == len(poses) - 1
-        contacts = [
-            {
-                "agent": names[i],
-                "mode": "fixed" if last else MODE_NAMES[int(modes[k, i])],
-                "q": _floats(q[k, i]),
-                "point": _floats(points[k, i]),
-                "normal": _floats(normals[k, i]),
-                "force": _floats(world[k, i]),
-            }
-            for i in range(len(names))
-        ]
-        steps.append(
-            {
-                "object_pose": _floats(poses[k]),
-                "external_wrench": _floats(external_wrenches[k]),
-                "contacts": contacts,
-            }
-        )
-    document = {
-        "format": FORMAT,
-        "scene": scene.name,
-        "scene_sha256": scene.sha256,
-        "dimension": scene.dimension,
-        "status": status,
-        "message": message,
-        "seed": int(seed),
-        "subgoals": [_floats(p) for p in np.asarray(subgoals, np.float64).reshape(-1, 3)],
-        "steps": steps,
-        "stats": stats,
-    }
-    if scene_file is not None:
-        document["scene_file"] = scene_file
-    return document
-
-
-def _floats(values) -> list[float]:
-    return [float(x) for x in np.asarray(values, np.float64).ravel()]
+    return document_from_arrays(
+        scene,
+        poses=poses,
+        q=q,
+        modes=modes,
+        points=points,
+        normals=normals,
+        forces=world,
+        external_wrenches=external_wrenches,
+        status=status,
+        message=message,
+        seed=seed,
+        subgoals=subgoals,
+        stats=stats,
+        scene_file=scene_file,
+    )

@@ -13,16 +13,18 @@ import jax.numpy as jnp
 import numpy as np
 
 from kernels.lie import se2
+from kernels.modes import FIXED
 from kernels.planar import collision as planar_collision
 from kernels.planar import contact as planar_contact
 from reconfig.config import scene as sc
-from reconfig.errors import SceneError
 from reconfig.forces import contact_forces as force_solver
+from reconfig.grasp_report import validate, verdict_lines
 from reconfig.planar import model as geometry
+from reconfig.planar import scene as ps
 from reconfig.planar.placement import AgentPlacement, place_agents
 
 FRICTION_MARGINS = jax.vmap(planar_contact.friction_margin)
-SHAPE_NAMES = {sc.Disc: "disc", sc.Ellipse: "ellipse", sc.RoundedPolygon: "rounded polygon"}
+SHAPE_NAMES = {ps.Disc: "disc", ps.Ellipse: "ellipse", ps.RoundedPolygon: "rounded polygon"}
 
 
 @dataclass(frozen=True)
@@ -66,7 +68,7 @@ def _object_obstacle_clearance(shape, pose, obstacles) -> float:
     )
 
 
-def _agent_bodies(placement: AgentPlacement, agent: sc.PlanarArmSpec):
+def _agent_bodies(placement: AgentPlacement, agent: ps.PlanarArmSpec):
     """Capsules ``(a, b, radius)`` of an agent's links and its fingertip disc."""
     joints = placement.joints
     bodies = [(joints[i], joints[i + 1], agent.link_radius) for i in range(len(joints) - 1)]
@@ -183,7 +185,7 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
     G = geometry.evaluate(planar_contact.grasp_matrix, jnp.asarray(points), jnp.asarray(normals))
     mu = np.array([a.friction for a in scene.agents])
     n = len(scene.agents)
-    modes = np.full(n, planar_contact.FIXED)
+    modes = np.full(n, FIXED)
     slip = np.ones(n)
     f = scene.forces
     qp = force_solver.ContactForceQP(n, f.eps_abs)
@@ -212,10 +214,7 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
 
 def validate_grasp(scene: sc.Scene) -> GraspReport:
     """:func:`check_grasp`, raising :class:`SceneError` with every problem found."""
-    report = check_grasp(scene)
-    if report.problems:
-        raise SceneError(report.problems, scene.source)
-    return report
+    return validate(check_grasp, scene)
 
 
 def format_report(report: GraspReport) -> str:
@@ -262,11 +261,9 @@ def format_report(report: GraspReport) -> str:
         lines.append(
             f"  grasp matrix rank {c.rank}, force-closure margin {c.margin:.4f}: {verdict}"
         )
-    if report.valid:
-        lines.append(
-            "valid grasp: every agent reaches its contact and the contacts hold the object"
-        )
-    else:
-        lines.append(f"NOT a valid grasp ({len(report.problems)} problem(s)):")
-        lines += [f"  - {p}" for p in report.problems]
+    lines += verdict_lines(
+        report.problems,
+        "valid grasp: every agent reaches its contact and the contacts hold the object",
+        "NOT a valid grasp ({count} problem(s)):",
+    )
     return "\n".join(lines)

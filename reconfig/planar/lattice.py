@@ -1,5 +1,8 @@
 """The global planner: A* over a lattice of planar object poses (MODEL.md §8).
 
+:class:`PlanarLattice` is the planar lattice behind the shared search loop and shortcut of
+:mod:`reconfig.search` (the result a :class:`reconfig.search.GlobalPath`, its poses (N, 3)).
+
 Poses are ``(x, y, theta)`` of the object frame in the world; ``theta`` is NOT wrapped (a
 turn of +pi/2 differs from one of -3 pi/2: the arms must follow the rotation).
 
@@ -65,11 +68,10 @@ least one step beside it. Zero-length blocked motions block nothing.
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -81,20 +83,22 @@ from kernels.lie import se2
 from kernels.planar import arm as planar_arm
 from kernels.planar import collision as planar_collision
 from kernels.planar import shapes as planar_shapes
+from reconfig import search as lattice_search
 from reconfig.config import scene as sc
 from reconfig.config.settings import PlannerSettings
 from reconfig.errors import ReconfigError
 from reconfig.planar import model as geometry
+from reconfig.search import CUBE_MOVES, PROGRESS_EVERY, TOLERANCE, GlobalPath, show
 
 __all__ = [
     "GlobalPath",
     "MIN_POINT_STEP",
+    "PROGRESS_EVERY",
     "THETA_MARGIN",
+    "PlanarLattice",
     "metric",
     "motion_valid",
     "pose_valid",
-    "search",
-    "shortcut",
 ]
 
 THETA_MARGIN = math.pi
@@ -105,44 +109,9 @@ REACH_SAMPLES = 64
 """Boundary parameters of the cheap reach test."""
 SAT_DIRECTIONS = 32
 """Uniform directions of the cheap separating-axis lower bound on clearance."""
-PROGRESS_EVERY = 500
-"""Expansions between calls of ``search``'s ``progress``."""
-BLOCKED_SAMPLE = 0.25
-"""Lattice units between the samples of a blocked motion."""
-MOTION_PIECE = 0.5
-"""Lattice units: longest piece of a motion tested against blocked motions."""
 _EXACT_CHUNK = 16  # (pose, obstacle) pairs per call of the exact distance
 _CHEAP_SMALL = 64  # poses per call of the cheap tests, small batches
 _CHEAP_CHUNK = 256  # poses per call of the cheap tests (and of interpolation), large batches
-_TOLERANCE = 1e-9
-
-
-# --------------------------------------------------------------------------------------
-# Result
-# --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class GlobalPath:
-    """What :func:`search` found, or how far it got."""
-
-    status: str
-    """``"found"`` or ``"failed"``."""
-    reason: str
-    """``""`` when found; otherwise why the search failed."""
-    poses: np.ndarray = field(repr=False)
-    """(N, 3) world poses: from the exact start to the exact goal when found; when failed,
-    from the start to the reached node closest to the goal (in the metric)."""
-    cost: float
-    """Path cost in the metric ``|delta_xy| + rotation_weight * |delta_theta|``, m."""
-    expansions: int
-    """Nodes expanded."""
-    seconds: float
-    """Wall time of the search, s."""
-
-    @property
-    def found(self) -> bool:
-        return self.status == "found"
 
 
 # --------------------------------------------------------------------------------------
@@ -387,9 +356,9 @@ def _sample_counts(a, b, settings: PlannerSettings, radius: float) -> np.ndarray
         n = np.maximum.reduce(
             [
                 np.ones(len(a)),
-                np.ceil(length / settings.max_step_translation - _TOLERANCE),
-                np.ceil(turn / (0.5 * settings.max_step_rotation) - _TOLERANCE),
-                np.ceil((length + radius * turn) / point_step - _TOLERANCE),
+                np.ceil(length / settings.max_step_translation - TOLERANCE),
+                np.ceil(turn / (0.5 * settings.max_step_rotation) - TOLERANCE),
+                np.ceil((length + radius * turn) / point_step - TOLERANCE),
             ]
         )
     finite = np.isfinite(n) & np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1)
@@ -444,77 +413,53 @@ def motion_valid(scene: sc.Scene, a, b, settings: PlannerSettings | None = None)
 # --------------------------------------------------------------------------------------
 
 
-class _Blocked:
-    """Samples and directions of blocked motions, in lattice units (module docstring)."""
+class _Tube:
+    """The planar :class:`reconfig.search.TubeGeometry`: lattice units are x and y over
+    ``position_step``, theta over ``angle_step`` (module docstring)."""
 
-    def __init__(self, motions, settings: PlannerSettings):
+    def __init__(self, settings: PlannerSettings):
         self.unit = np.array([settings.position_step, settings.position_step, settings.angle_step])
-        points, directions = [], []
-        for index, motion in enumerate(motions):
-            try:
-                pair = np.asarray(motion, np.float64)
-            except (TypeError, ValueError):
-                pair = None
-            if pair is None or pair.shape != (2, 3) or not np.all(np.isfinite(pair)):
-                raise ReconfigError(
-                    f"blocked[{index}] must be a pair of finite poses (x, y, theta); got {motion!r}"
-                )
-            a, b = pair
-            if np.all(a == b):
-                continue  # zero-length: blocks nothing
-            length = float(_arc_length(a[None], b[None])[0])
-            if not np.isfinite(length):
-                raise ReconfigError(
-                    f"blocked[{index}]: the screw from {_show(a)} to {_show(b)} is undefined "
-                    "(a whole number of turns together with a translation)"
-                )
-            span = length / settings.position_step + abs(b[2] - a[2]) / settings.angle_step
-            n = max(1, math.ceil(span / BLOCKED_SAMPLE))
-            f = np.linspace(0.0, 1.0, n + 1)
-            samples = _interpolate_many(
-                np.repeat(a[None], n + 1, 0), np.repeat(b[None], n + 1, 0), f
+
+    def pair(self, motion, index: int):
+        try:
+            pair = np.asarray(motion, np.float64)
+        except (TypeError, ValueError):
+            pair = None
+        if pair is None or pair.shape != (2, 3) or not np.all(np.isfinite(pair)):
+            raise ReconfigError(
+                f"blocked[{index}] must be a pair of finite poses (x, y, theta); got {motion!r}"
             )
-            lattice = samples / self.unit
-            tangent = np.gradient(lattice, axis=0)
-            points.append(lattice)
-            directions.append(tangent)
-        self.points = np.concatenate(points) if points else np.zeros((0, 3))
-        self.directions = np.concatenate(directions) if directions else np.zeros((0, 3))
+        a, b = pair
+        if np.all(a == b):
+            return None
+        if not np.isfinite(float(_arc_length(a[None], b[None])[0])):
+            raise ReconfigError(
+                f"blocked[{index}]: the screw from {show(a)} to {show(b)} is undefined "
+                "(a whole number of turns together with a translation)"
+            )
+        return a, b
 
-    def __bool__(self) -> bool:
-        return len(self.points) > 0
+    def span(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _arc_length(a, b) / self.unit[0] + np.abs(b[:, 2] - a[:, 2]) / self.unit[2]
 
-    def pieces_blocked(self, midpoints: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """(m,) whether each piece (midpoint and direction in lattice units) is blocked."""
-        if not self or len(midpoints) == 0:
-            return np.zeros(len(midpoints), bool)
-        near = np.all(np.abs(midpoints[:, None, :] - self.points[None]) <= 1.0 + _TOLERANCE, axis=2)
-        forward = directions @ self.directions.T > _TOLERANCE
-        return np.any(near & forward, axis=1)
+    def interpolate(self, a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return _interpolate_many(a, b, f)
 
-    def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Whether the screw a -> b has a blocked piece (pieces <= MOTION_PIECE units)."""
-        if not self:
-            return False
-        length = float(_arc_length(a[None], b[None])[0])
-        span = length / self.unit[0] + abs(b[2] - a[2]) / self.unit[2]
-        if not np.isfinite(span):
-            return True
-        n = max(1, math.ceil(span / MOTION_PIECE))
-        f = np.linspace(0.0, 1.0, n + 1)
-        samples = _interpolate_many(np.repeat(a[None], n + 1, 0), np.repeat(b[None], n + 1, 0), f)
-        lattice = samples / self.unit
-        mid = 0.5 * (lattice[1:] + lattice[:-1])
-        return bool(np.any(self.pieces_blocked(mid, np.diff(lattice, axis=0))))
+    def samples(self, poses: np.ndarray, a: np.ndarray, b: np.ndarray):
+        lattice = poses / self.unit
+        return lattice, np.gradient(lattice, axis=0)
+
+    def near(self, midpoints: np.ndarray, points: np.ndarray) -> np.ndarray:
+        return np.all(np.abs(midpoints[:, None, :] - points[None]) <= 1.0 + TOLERANCE, axis=2)
+
+    def pieces(self, a: np.ndarray, b: np.ndarray):
+        la, lb = a / self.unit, b / self.unit
+        return 0.5 * (lb + la), lb - la
 
 
 # --------------------------------------------------------------------------------------
 # Input checks
 # --------------------------------------------------------------------------------------
-
-
-def _show(pose) -> str:
-    return "(" + ", ".join(f"{float(v):.4g}" for v in pose) + ")"
 
 
 def _pose_argument(value, what: str) -> np.ndarray:
@@ -560,231 +505,161 @@ def _why_invalid(geo: _Geometry, scene: sc.Scene, pose: np.ndarray, clearance: f
 # A*
 # --------------------------------------------------------------------------------------
 
-_OFFSETS = np.array(
-    [
-        (i, j, k)
-        for i in (-1, 0, 1)
-        for j in (-1, 0, 1)
-        for k in (-1, 0, 1)
-        if (i, j, k) != (0, 0, 0)
-    ]
-)
+_OFFSETS = CUBE_MOVES  # (i, j, k) moves of the 26 neighbours
 
 
-def search(
-    scene: sc.Scene,
-    start=None,
-    goal=None,
-    settings: PlannerSettings | None = None,
-    blocked: Iterable = (),
-    progress: Callable[[int], object] | None = None,
-    *,
-    heuristic_weight: float = 1.0,
-) -> GlobalPath:
-    """A* from ``start`` to ``goal`` (default: the scene object's) over the pose lattice.
-
-    ``settings`` defaults to ``scene.planner``. ``blocked``: motions ``(pose_a, pose_b)``
-    no route may run along (module docstring). ``progress(expansions)`` is called every
-    :data:`PROGRESS_EVERY` expansions and once at the end. ``heuristic_weight`` scales the
-    heuristic: 1 is A* (optimal), 0 is Dijkstra, above 1 weighted A* (not optimal).
-
-    Raises :class:`ReconfigError` for bad input (a start or goal that is not 3 finite
-    numbers or is not a valid pose, a malformed blocked motion) before searching. A search
-    that fails returns ``status = "failed"`` with its reason and the route to the reached
-    node closest to the goal. At most ``settings.max_expansions`` nodes are expanded; if the
-    limit comes after a route to the goal was found but before it was proven shortest, that
-    route is returned as found (valid, though possibly not the cheapest).
-    """
-    began = time.perf_counter()
-    settings = scene.planner if settings is None else settings
-    start = _pose_argument(scene.object.start if start is None else start, "search start")
-    goal = _pose_argument(scene.object.goal if goal is None else goal, "search goal")
-    if not (heuristic_weight >= 0 and math.isfinite(heuristic_weight)):
-        raise ReconfigError(
-            f"heuristic_weight must be a finite number >= 0; got {heuristic_weight!r}"
-        )
-    tube = _Blocked(blocked, settings)
-    geo = _geometry(scene)
-    clearance = settings.clearance
-    for pose, what in ((start, "start"), (goal, "goal")):
-        if not _valid(geo, pose[None], clearance)[0]:
-            why = _why_invalid(geo, scene, pose, clearance)
-            raise ReconfigError(f"search {what} {_show(pose)} is invalid: {why}")
-
-    w = settings.rotation_weight
-    unit = np.array([settings.position_step, settings.position_step, settings.angle_step])
-    theta_low = min(start[2], goal[2]) - THETA_MARGIN
-    theta_high = max(start[2], goal[2]) + THETA_MARGIN
-    steps = _OFFSETS * unit
-    edge_cost = metric(np.zeros(3), steps, w)
-    counts = _sample_counts(np.zeros((26, 3)), steps, settings, geo.radius)
-    n = int(counts.max())
-    f = np.arange(1, n + 1) / n
-    edge_samples = _interpolate_many(
-        np.zeros((26 * n, 3)), np.repeat(steps, n, axis=0), np.tile(f, 26)
-    ).reshape(26, n, 3)
-
-    def pose_of(node):
-        return start + np.asarray(node) * unit
-
-    def h(poses):
-        return heuristic_weight * metric(poses, goal, w)
+class _Anchored:
+    """One search's lattice (module docstring), a :class:`reconfig.search.AnchoredLattice`:
+    node ``(i, j, k)`` is the pose ``start + (i dxy, j dxy, k dtheta)``."""
 
     origin = (0, 0, 0)
-    g = {origin: 0.0}
-    parent: dict = {origin: None}
-    closed: set = set()
-    invalid: set = set()
-    best_node, best_h = origin, float(metric(start, goal, w))
-    counter = 0
-    heap = [(float(h(start)), 0.0, counter, origin)]
-    goal_cost, goal_parent = math.inf, None
-    expansions = 0
-    outcome = "exhausted"
 
-    while heap:
-        _, _, _, node = heapq.heappop(heap)
-        if node is None:  # the goal
-            outcome = "found"
-            break
-        if node in closed:
-            continue
-        if expansions >= settings.max_expansions:
-            outcome = "limit"
-            break
-        closed.add(node)
-        expansions += 1
-        if progress is not None and expansions % PROGRESS_EVERY == 0:
-            progress(expansions)
-        here = pose_of(node)
-        g_here = g[node]
+    def __init__(
+        self,
+        world: PlanarLattice,
+        start: np.ndarray,
+        goal: np.ndarray,
+        tube: lattice_search.Blocked,
+    ):
+        settings = world.settings
+        self.geo, self.settings, self.tube = world.geometry, settings, tube
+        self.start, self.goal = start, goal
+        self.max_expansions = settings.max_expansions
+        self.weight = settings.rotation_weight
+        self.unit = np.array([settings.position_step, settings.position_step, settings.angle_step])
+        self.theta_low = min(start[2], goal[2]) - THETA_MARGIN
+        self.theta_high = max(start[2], goal[2]) + THETA_MARGIN
+        steps = _OFFSETS * self.unit
+        self.edge_cost = metric(np.zeros(3), steps, self.weight)
+        counts = _sample_counts(np.zeros((26, 3)), steps, settings, self.geo.radius)
+        n = int(counts.max())
+        f = np.arange(1, n + 1) / n
+        self.edge_samples = _interpolate_many(
+            np.zeros((26 * n, 3)), np.repeat(steps, n, axis=0), np.tile(f, 26)
+        ).reshape(26, n, 3)
 
-        # Connect to the exact goal.
-        difference = np.abs(goal - here)
-        if np.all(difference <= unit + _TOLERANCE):
-            total = g_here + float(metric(here, goal, w))
-            if total < goal_cost - _TOLERANCE and not tube.motion_blocked(here, goal):
-                if _motions_valid(geo, settings, here[None], goal[None], include_start=False)[0]:
-                    goal_cost, goal_parent = total, node
-                    counter += 1
-                    heapq.heappush(heap, (total, -total, counter, None))
+    def pose_of(self, node) -> np.ndarray:
+        return self.start + np.asarray(node) * self.unit
 
-        # Neighbours worth checking.
+    def metric(self, a, b) -> np.ndarray:
+        return metric(a, b, self.weight)
+
+    def coincide(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return bool(np.max(np.abs(a - b)) <= TOLERANCE)
+
+    def near_goal(self, here: np.ndarray) -> bool:
+        return bool(np.all(np.abs(self.goal - here) <= self.unit + TOLERANCE))
+
+    def neighbours(self, node, here: np.ndarray) -> lattice_search.Edges:
         index = np.asarray(node) + _OFFSETS
-        new_g = g_here + edge_cost
-        theta = here[2] + _OFFSETS[:, 2] * unit[2]
-        keep = (theta >= theta_low - _TOLERANCE) & (theta <= theta_high + _TOLERANCE)
+        theta = here[2] + _OFFSETS[:, 2] * self.unit[2]
+        inside = (theta >= self.theta_low - TOLERANCE) & (theta <= self.theta_high + TOLERANCE)
         keys = [tuple(int(v) for v in row) for row in index]
-        for e, key in enumerate(keys):
-            if keep[e] and (key in closed or key in invalid or g.get(key, math.inf) <= new_g[e]):
-                keep[e] = False
-        if tube and keep.any():
-            mid = np.asarray(node) + 0.5 * _OFFSETS + start / unit
-            keep &= ~tube.pieces_blocked(mid, _OFFSETS.astype(np.float64))
-        candidates = np.flatnonzero(keep)
-        if candidates.size == 0:
-            continue
-        samples = here + edge_samples[candidates]
-        ok = _valid(geo, samples.reshape(-1, 3), clearance).reshape(len(candidates), n)
-        neighbour_poses = samples[:, -1]
-        heuristics = h(neighbour_poses)
-        for c, e in enumerate(candidates):
-            key = keys[e]
-            if not ok[c, -1]:
-                invalid.add(key)
-                continue
-            if not ok[c].all():
-                continue
-            g[key] = float(new_g[e])
-            parent[key] = node
-            counter += 1
-            heapq.heappush(heap, (g[key] + float(heuristics[c]), -g[key], counter, key))
-            distance = float(metric(neighbour_poses[c], goal, w))
-            if distance < best_h - _TOLERANCE:
-                best_node, best_h = key, distance
+        return lattice_search.Edges(keys, here + self.edge_samples[:, -1], self.edge_cost, inside)
 
-    if progress is not None and (expansions % PROGRESS_EVERY or expansions == 0):
-        progress(expansions)
+    def edges_blocked(
+        self, node, here: np.ndarray, edges: lattice_search.Edges, rows
+    ) -> np.ndarray:
+        if not self.tube:
+            return np.zeros(len(rows), bool)
+        mid = np.asarray(node) + 0.5 * _OFFSETS + self.start / self.unit
+        return self.tube.pieces_blocked(mid, _OFFSETS.astype(np.float64))[rows]
 
-    def route(node):
-        nodes = []
-        while node is not None:
-            nodes.append(node)
-            node = parent[node]
-        poses = np.array([pose_of(k) for k in reversed(nodes)])
-        poses[0] = start
-        return poses
+    def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return self.tube.motion_blocked(a, b)
 
-    if outcome == "found" or goal_parent is not None:  # at the limit, a route is still one
-        poses = route(goal_parent)
-        if np.max(np.abs(poses[-1] - goal)) <= _TOLERANCE:
-            poses[-1] = goal
-        else:
-            poses = np.concatenate([poses, goal[None]])
-        return GlobalPath("found", "", poses, goal_cost, expansions, time.perf_counter() - began)
-
-    closest = (
-        f"the reached pose closest to the goal, {_show(pose_of(best_node))}, is {best_h:.3g} "
-        "m from it in the search metric"
-    )
-    if outcome == "limit":
-        reason = (
-            f"gave up after max_expansions={settings.max_expansions} expansions without "
-            f"reaching the goal {_show(goal)}; {closest}"
+    def edges_valid(self, here: np.ndarray, edges: lattice_search.Edges, rows, connect: bool):
+        goal_ok = connect and bool(
+            _motions_valid(self.geo, self.settings, here[None], self.goal[None], False)[0]
         )
-    else:
-        reason = (
+        if len(rows) == 0:
+            return np.zeros(0, bool), np.zeros(0, bool), goal_ok
+        samples = here + self.edge_samples[rows]
+        n = samples.shape[1]
+        ok = _valid(self.geo, samples.reshape(-1, 3), self.settings.clearance).reshape(len(rows), n)
+        return ok[:, -1], ok.all(axis=1), goal_ok
+
+    def exhausted(self, expansions: int) -> str:
+        return (
             f"A* exhausted the free lattice after {expansions} expansions: no valid path from "
-            f"{_show(start)} to {_show(goal)} (object clear of obstacles by >= {clearance:g} m, "
-            f"every agent within reach, theta within [{theta_low:.4g}, {theta_high:.4g}] rad"
-            f"{', avoiding blocked motions' if tube else ''}); {closest}"
+            f"{show(self.start)} to {show(self.goal)} (object clear of obstacles by >= "
+            f"{self.settings.clearance:g} m, every agent within reach, theta within "
+            f"[{self.theta_low:.4g}, {self.theta_high:.4g}] rad"
+            f"{', avoiding blocked motions' if self.tube else ''})"
         )
-    return GlobalPath(
-        "failed",
-        reason,
-        route(best_node),
-        float(g[best_node]),
-        expansions,
-        time.perf_counter() - began,
-    )
 
 
-# --------------------------------------------------------------------------------------
-# Shortcutting
-# --------------------------------------------------------------------------------------
+class PlanarLattice:
+    """The planar world's pose lattice for one scene: A* search and shortcutting with the
+    validity tests of the module docstring, built once (the scene's arrays, the compiled
+    kernels are shared by every scene of the same structure).
 
+    ``settings`` defaults to ``scene.planner``."""
 
-def shortcut(
-    scene: sc.Scene, poses, blocked: Iterable = (), settings: PlannerSettings | None = None
-) -> np.ndarray:
-    """(M, 3) a subset of ``poses`` (N, 3), first and last kept: greedy farthest-visible
-    shortcutting. From each kept pose, the farthest later pose whose straight motion is
-    :func:`motion_valid` and not blocked (module docstring) is kept next; when none beyond
-    the next one is, the next one is kept (consecutive input poses are taken as valid
-    motions, as a :func:`search` path's are). All candidate motions from one pose are
-    checked in one batch."""
-    settings = scene.planner if settings is None else settings
-    poses = np.asarray(poses, np.float64)
-    if poses.ndim != 2 or poses.shape[1] != 3 or not np.all(np.isfinite(poses)):
-        raise ReconfigError(f"shortcut needs (N, 3) finite poses; got shape {poses.shape}")
-    if len(poses) <= 2:
-        return poses.copy()
-    tube = _Blocked(blocked, settings)
-    geo = _geometry(scene)
-    kept = [0]
-    i = 0
-    last = len(poses) - 1
-    while i < last:
-        targets = np.arange(last, i + 1, -1)  # farthest first
-        nxt = i + 1
-        if targets.size:
-            ok = _motions_valid(
-                geo, settings, np.repeat(poses[i][None], targets.size, 0), poses[targets], False
-            )
-            for j, good in zip(targets, ok, strict=True):
-                if good and not tube.motion_blocked(poses[i], poses[j]):
-                    nxt = int(j)
-                    break
-        kept.append(nxt)
-        i = nxt
-    return poses[kept].copy()
+    def __init__(self, scene: sc.Scene, settings: PlannerSettings | None = None):
+        self.scene = scene
+        self.settings = scene.planner if settings is None else settings
+        self.geometry = _geometry(scene)
+
+    def pose_valid(self, poses) -> np.ndarray:
+        """(N,) bool for poses (N, 3) (or one pose (3,)): :func:`pose_valid` with
+        ``settings.clearance``."""
+        return _valid(self.geometry, poses, self.settings.clearance)
+
+    def motion_valid(self, a, b) -> bool:
+        """Whether the straight motion ``a -> b`` is valid (:func:`motion_valid`)."""
+        return bool(_motions_valid(self.geometry, self.settings, a, b)[0])
+
+    def search(
+        self,
+        start=None,
+        goal=None,
+        blocked: Iterable = (),
+        progress: Callable[[int], object] | None = None,
+        *,
+        heuristic_weight: float = 1.0,
+    ) -> GlobalPath:
+        """A* from ``start`` to ``goal`` (default: the scene object's) over the pose lattice.
+
+        ``blocked``: motions ``(pose_a, pose_b)`` no route may run along (module
+        docstring). ``progress(expansions)`` is called every :data:`PROGRESS_EVERY`
+        expansions and once at the end. ``heuristic_weight`` scales the heuristic: 1 is A*
+        (optimal), 0 is Dijkstra, above 1 weighted A* (not optimal).
+
+        Raises :class:`ReconfigError` for bad input (a start or goal that is not 3 finite
+        numbers or is not a valid pose, a malformed blocked motion) before searching. A
+        search that fails returns ``status = "failed"`` with its reason and the route to
+        the reached node closest to the goal. At most ``settings.max_expansions`` nodes
+        are expanded; if the limit comes after a route to the goal was found but before it
+        was proven shortest, that route is returned as found (valid, though possibly not
+        the cheapest).
+        """
+        began = time.perf_counter()
+        scene = self.scene
+        start = _pose_argument(scene.object.start if start is None else start, "search start")
+        goal = _pose_argument(scene.object.goal if goal is None else goal, "search goal")
+        heuristic_weight = lattice_search.check_heuristic_weight(heuristic_weight)
+        tube = lattice_search.Blocked(blocked, _Tube(self.settings))
+        clearance = self.settings.clearance
+        for pose, what in ((start, "start"), (goal, "goal")):
+            if not _valid(self.geometry, pose[None], clearance)[0]:
+                why = _why_invalid(self.geometry, scene, pose, clearance)
+                raise ReconfigError(f"search {what} {show(pose)} is invalid: {why}")
+        lattice = _Anchored(self, start, goal, tube)
+        return lattice_search.astar(lattice, start, goal, heuristic_weight, progress, began)
+
+    def shortcut(self, poses, blocked: Iterable = ()) -> np.ndarray:
+        """(M, 3) a subset of ``poses`` (N, 3), first and last kept: the greedy
+        farthest-visible shortcut of :func:`reconfig.search.shortcut`, motions checked as
+        :meth:`motion_valid` and not blocked (module docstring)."""
+        poses = np.asarray(poses, np.float64)
+        if poses.ndim != 2 or poses.shape[1] != 3 or not np.all(np.isfinite(poses)):
+            raise ReconfigError(f"shortcut needs (N, 3) finite poses; got shape {poses.shape}")
+        if len(poses) <= 2:
+            return poses.copy()
+        tube = lattice_search.Blocked(blocked, _Tube(self.settings))
+
+        def motions_valid(a, b):
+            return _motions_valid(self.geometry, self.settings, a, b, False)
+
+        return lattice_search.shortcut(poses, motions_valid, tube.motion_blocked)

@@ -5,42 +5,45 @@ anneals ``chains`` relative velocity matrices at once with the chain kernel
 (``kernels.planar.chain.annealer``, float32 by default), takes the best chain's candidate, rolls
 it out again in float64 with the readable kernels (``planar_rollout``, ``planar_energy``)
 to judge admissibility step by step, and refines the contact forces on the host
-(``reconfig.forces.refinement``). A result always says what it reached and, when no admissible
-motion was found, why.
+(``reconfig.planar.forces``). A result always says what it reached and, when no admissible
+motion was found, why. The schedule, ``T_0`` calibration, tempering ladder, block loop
+and early stop are the shared driver's (``reconfig.annealing``).
 
 Compilation: one executable per scene shape (agents, steps, chains, shape type, obstacle
-count, dtype) and block length, compiled ahead of time and kept for the process.
-Temperatures, proposal scales, weights, poses and seeds are traced arguments, so a new
-schedule, segment or seed never recompiles (``compile_count`` counts compilations).
+count, dtype) and block length, compiled ahead of time and kept for the process
+(``reconfig.annealing.EXECUTABLES``). Temperatures, proposal scales, weights, poses and
+seeds are traced arguments, so a new schedule, segment or seed never recompiles
+(``EXECUTABLES.compile_count`` counts compilations).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
+from kernels.energy_weights import EnergyWeights, default_weights
 from kernels.lie import se2
+from kernels.modes import FIXED, ROLL
 from kernels.planar import contact as planar_contact
 from kernels.planar import energy as planar_energy
 from kernels.planar import rollout as planar_rollout
 from kernels.planar.chain import annealer as chain_annealer
 from kernels.planar.chain import energy as chain_energy
+from reconfig import annealing
+from reconfig.annealing import EXECUTABLES, AnnealingResult
 from reconfig.config import scene as sc
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
 from reconfig.forces.qp_backends import backend_names
-from reconfig.forces.refinement import (
-    SegmentForces,
-    refine_segment_forces,
-    torque_maps_from,
-)
+from reconfig.forces.segment_forces import SegmentForces
 from reconfig.planar import model as geometry
+from reconfig.planar.forces import refine_segment_forces, torque_maps_from
 from reconfig.planar.placement import initial_state
 from reconfig.planar.start_candidates import world_still_rolling
 
@@ -48,17 +51,9 @@ from reconfig.planar.start_candidates import world_still_rolling
 REACH_TOLERANCE = 1e-4  # m of fingertip miss
 JOINT_LIMIT_TOLERANCE = 1e-6  # rad beyond a limit
 PENETRATION_TOLERANCE = 1e-6  # m of overlap between any pair of bodies
-# The temperature that makes this fraction of the first uphill moves acceptable is T_0.
-INITIAL_ACCEPTANCE = 0.8
 # Re-evaluations of the start that converge its NNLS force checks before annealing.
 START_REFINEMENTS = 10
-# Proposals shrink with the temperature: scale * max((T / T_0)**exponent, fraction).
-SCALE_EXPONENT = 0.5
-MIN_SCALE_FRACTION = 0.05
-# Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
-TEMPERING_RUNGS = 8
 
-compile_count = {"count": 0}
 _CHAIN_PROBLEM = jax.jit(chain_energy.chain_problem, static_argnames="steps")
 
 
@@ -77,12 +72,8 @@ class LocalState:
     def initial(scene: sc.Scene) -> LocalState:
         """The scene's start: agents placed at their contacts (``placement``)."""
         contacts, q = initial_state(scene)
-        return LocalState(
-            np.asarray(scene.object.start, np.float64),
-            np.asarray(contacts.u),
-            np.asarray(contacts.phi_rel),
-            np.asarray(q),
-        )
+        u, phi_rel = np.asarray(contacts.u), np.asarray(contacts.phi_rel)
+        return LocalState(np.asarray(scene.object.start, np.float64), u, phi_rel, np.asarray(q))
 
 
 @dataclass(frozen=True)
@@ -127,69 +118,47 @@ class Baselines:
     """Greedy descent's best candidate over all its chains, judged."""
 
 
-@dataclass(frozen=True)
-class LocalPlanResult:
-    """The best motion found for one segment, and how it was found."""
+@dataclass(frozen=True, kw_only=True)
+class LocalPlanResult(AnnealingResult):
+    """The best motion found for one planar segment, and how it was found: ``X`` (n, K)
+    contact advances along the object boundary per step, m; ``temperatures`` times each
+    chain's ladder rung under parallel tempering; ``timings`` compile_s, anneal_s,
+    rollout_s, refine_s, baselines_s, total_s."""
 
-    status: str
-    """"admissible" or "inadmissible"."""
-    reason: str
-    """"" when admissible; else the first violated constraint (step, agent, amount)."""
-    X: np.ndarray
-    """(n, K) contact advances along the object boundary per step, m."""
-    modes: np.ndarray
-    """(n, K) FIXED, ROLL, SLIDE (``kernels.planar.contact``)."""
-    energy: float
-    """The best candidate's energy re-evaluated in float64."""
     kernel_energy: float
     """Its energy as the annealing kernel saw it (the kernel's dtype)."""
-    terms: dict
-    """Float64 energy parts (reach, joint_limits, penetration, force, ...)."""
     rollout: planar_rollout.Rollout
     """Float64 states at every step (NumPy), index 0 the start."""
     forces: SegmentForces | None
     """Refined contact forces per step (None when the geometry is already inadmissible)."""
     end_state: LocalState
-    traces: np.ndarray
-    """(iterations, chains) every chain's energy after each iteration."""
-    temperatures: np.ndarray
-    """(iterations,) schedule (times each chain's ladder rung under parallel tempering)."""
     best_chain: int
     acceptance: float
     """Fraction of proposals accepted over all chains."""
-    timings: dict = field(default_factory=dict)
-    """Seconds: compile_s, anneal_s, rollout_s, refine_s, baselines_s, total_s."""
     baselines: Baselines | None = None
-    nonfinite_proposals: int = 0
-    """Candidates whose kernel energy was NaN or infinite: never accepted, never chosen."""
     nonfinite_chains: int = 0
-    """Chains (random selection: draw columns) that met at least one of them."""
-
-    @property
-    def admissible(self) -> bool:
-        return self.status == "admissible"
+    """Chains (random selection: draw columns) that met at least one non-finite
+    proposal."""
 
 
-class _Executables:
-    """Ahead-of-time compiled kernels keyed by their arguments' structure and shapes."""
+@dataclass(frozen=True)
+class _Run:
+    """One :meth:`LocalPlanner.plan` call: its segment, the chain problem and weights in
+    the kernel dtype (replicated), seed, mode-flip probability, the converged start
+    chains, the timings it fills, and when annealing started (and the compile seconds
+    spent before, which annealing's time leaves out)."""
 
-    def __init__(self):
-        self._cache: dict = {}
-
-    def get(self, name, function, static, *args):
-        leaves, tree = jax.tree_util.tree_flatten(args)
-        key = (name, static, tree, tuple((np.shape(x), jnp.asarray(x).dtype) for x in leaves))
-        hit = self._cache.get(key)
-        if hit is not None:
-            return hit, 0.0
-        t0 = time.perf_counter()
-        compiled = jax.jit(function).lower(*args).compile()
-        compile_count["count"] += 1
-        self._cache[key] = compiled
-        return compiled, time.perf_counter() - t0
-
-
-_EXECUTABLES = _Executables()
+    state: LocalState
+    target: np.ndarray
+    segment: planar_rollout.Segment
+    problem: object
+    weights: object
+    seed: jax.Array
+    flip: jax.Array
+    start: chain_annealer.ChainState
+    timings: dict
+    t_anneal: float
+    compiled_before: float
 
 
 class LocalPlanner:
@@ -200,12 +169,10 @@ class LocalPlanner:
         scene: sc.Scene,
         settings: AnnealerSettings | None = None,
         dtype=jnp.float32,
-        weights: planar_energy.EnergyWeights | None = None,
+        weights: EnergyWeights | None = None,
         options: chain_annealer.EnergyOptions | None = None,
         lever: float | None = None,
     ):
-        if scene.dimension != 2:
-            raise ReconfigError("the local planner handles planar scenes (dimension = 2) only")
         bad = [a.name for a in scene.agents if len(a.links) != 3]
         if bad:
             raise ReconfigError(
@@ -223,7 +190,7 @@ class LocalPlanner:
         if self.dtype not in (jnp.float32, jnp.float64):
             raise ReconfigError(f"dtype must be float32 or float64, got {self.dtype}")
         self.weights64 = (
-            weights if weights is not None else planar_energy.default_weights(jnp.float64)
+            weights if weights is not None else default_weights(jnp.float64)
         )._replace(joint_step=jnp.asarray(scene.planner.max_joint_step, jnp.float64))
         self.options = options if options is not None else chain_annealer.EnergyOptions()
         self.model = geometry.force_model(scene, lever)
@@ -252,7 +219,37 @@ class LocalPlanner:
         sharding = NamedSharding(self._mesh, PartitionSpec())
         return jax.tree_util.tree_map(lambda x: jax.device_put(jnp.asarray(x), sharding), tree)
 
+    def _ones(self):
+        """(C,) ones by chain: every chain's ladder rung without tempering."""
+        return self._by_chain(jnp.ones((self.settings.chains,), self.dtype))
+
     # ------------------------------------------------------------------ annealing
+
+    def plan(
+        self, state: LocalState, target, *, on_block=None, baselines: bool = False
+    ) -> LocalPlanResult:
+        """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
+        rotation is taken as given (not wrapped). Annealing may stop early (settings
+        ``stop_energy``, ``patience_blocks``); ``on_block(block, blocks, best_energy)``
+        reports progress after each block. With ``baselines``, random selection and
+        greedy descent search the same energy too (``LocalPlanResult.baselines``)."""
+        total_start = time.perf_counter()
+        target = np.asarray(target, np.float64)
+        if target.shape != (3,) or not np.all(np.isfinite(target)):
+            raise ReconfigError(f"target pose must be 3 finite numbers (x, y, theta), got {target}")
+        s = self.settings
+        if s.chains % 2 and s.parallel_tempering:
+            raise ReconfigError("parallel tempering needs an even number of chains")
+        iterations = annealing.block_count(s) * s.block_iterations
+        timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
+        run = self._start(state, target, timings)
+        if s.method == "random":
+            return self._plan_random(run, iterations, total_start)
+        temperatures, scales = self._schedule(run, iterations)
+        final, traces, judged = self._anneal(run, temperatures, scales, on_block)
+        return self._annealed_result(
+            run, final, traces, temperatures[: traces.shape[0]], judged, baselines, total_start
+        )
 
     def _problem(self, state: LocalState, target) -> tuple[planar_rollout.Segment, object]:
         segment = geometry.segment(self.scene, state.pose, target)
@@ -262,184 +259,207 @@ class LocalPlanner:
         )
         return segment, problem
 
-    def _run_blocks(
-        self,
-        problem,
-        weights,
-        state,
-        seed,
-        temperatures,
-        ladder,
-        scales,
-        flip,
-        tempering,
-        timings,
-        stop=None,
-        on_block=None,
-    ):
-        """Anneal block after block; ``stop(state, bests)`` (bests: the best energy after
-        each block so far) ends the run early when it returns True.
-        ``on_block(block, blocks, best_energy)`` is called after each block."""
-        s = self.settings
-        B = s.block_iterations
-        blocks = len(temperatures) // B
-        traces, bests = [], []
-        for block in range(blocks):
-            window = slice(block * B, (block + 1) * B)
-            args = (
-                problem,
-                weights,
-                self._by_chain(state),
-                *self._replicated(
-                    (
-                        seed,
-                        jnp.int32(block * B),
-                        jnp.asarray(temperatures[window], self.dtype),
-                    )
-                ),
-                ladder,
-                *self._replicated((jnp.asarray(scales[window], self.dtype), flip)),
-            )
-            run, compile_s = _EXECUTABLES.get(
-                "block", _block_function(self.options), self.options, *args
-            )
-            timings["compile_s"] += compile_s
-            state, trace = run(*args)
-            traces.append(trace)
-            if tempering is not None:
-                partners, rung_of = tempering
-                partner = partners[block % 2]
-                current = jnp.asarray(temperatures[window][-1] * rung_of, self.dtype)
-                swap_args = (
-                    self._by_chain(state),
-                    self._by_chain(current),
-                    partner,
-                    *self._replicated((seed, jnp.int32(block))),
-                )
-                swap, compile_s = _EXECUTABLES.get(
-                    "exchange", chain_annealer.replica_exchange, None, *swap_args
-                )
-                timings["compile_s"] += compile_s
-                state = swap(*swap_args)
-            if stop is not None or on_block is not None:
-                bests.append(float(jnp.min(state.best_energy)))
-                if on_block is not None:
-                    on_block(block + 1, blocks, bests[-1])
-                if stop is not None and block + 1 < blocks and stop(state, bests):
-                    break
-        return state, jnp.concatenate(traces, axis=0)
-
-    def plan(
-        self, state: LocalState, target, baselines: bool = False, on_block=None
-    ) -> LocalPlanResult:
-        """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
-        rotation is taken as given (not wrapped). Annealing may stop early (settings
-        ``stop_energy``, ``patience_blocks``); ``on_block(block, blocks, best_energy)``
-        reports progress after each block."""
-        total_start = time.perf_counter()
-        target = np.asarray(target, np.float64)
-        if target.shape != (3,) or not np.all(np.isfinite(target)):
-            raise ReconfigError(f"target pose must be 3 finite numbers (x, y, theta), got {target}")
+    def _start(self, state: LocalState, target, timings: dict) -> _Run:
+        """The segment's chain problem in the kernel dtype and the start chains, their
+        force checks converged (each evaluation runs only a few NNLS iterations from the
+        last weights: a cold start's residual would make the first moves look downhill
+        and spoil the automatic T_0)."""
         s = self.settings
         K, n, C = s.steps_per_segment, self.n, s.chains
-        B = s.block_iterations
-        if C % 2 and s.parallel_tempering:
-            raise ReconfigError("parallel tempering needs an even number of chains")
-        blocks = max(1, math.ceil(s.iterations / B))
-        iterations = blocks * B
-        timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
-
         segment, problem64 = self._problem(state, target)
         problem = self._replicated(geometry.cast_floats(problem64, self.dtype))
         weights = self._replicated(geometry.cast_floats(self.weights64, self.dtype))
-        seed = jnp.uint32(s.seed)
-        flip = jnp.asarray(s.mode_flip_probability, self.dtype)
         X0 = self._by_chain(
             jnp.asarray(self._start_candidates(segment, problem64.poses, state, C), self.dtype)
         )
-        modes0 = self._by_chain(jnp.full((K, n, C), planar_contact.ROLL, jnp.int32))
+        modes0 = self._by_chain(jnp.full((K, n, C), ROLL, jnp.int32))
         lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
         start_args = (problem, weights, X0, modes0, lam0)
-        start_fn, compile_s = _EXECUTABLES.get(
+        start_fn, compile_s = EXECUTABLES.get(
             "start", _start_function(self.options), self.options, *start_args
         )
         timings["compile_s"] += compile_s
         t_anneal, compiled_before = time.perf_counter(), timings["compile_s"]
         chains = self._by_chain(start_fn(*start_args))
-        # Converge the start's force checks (each evaluation runs only a few NNLS
-        # iterations from the last weights): a cold start's residual would make the first
-        # moves look downhill and spoil the automatic T_0.
         for _ in range(START_REFINEMENTS):
             chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
-
-        if s.method == "random":
-            return self._plan_random(
-                segment, state, target, problem, weights, seed, iterations, timings, total_start
-            )
-        ones = self._by_chain(jnp.ones((C,), self.dtype))
-        if s.method == "greedy":
-            temperatures = np.zeros(iterations)
-            scales = np.full(iterations, s.proposal_scale)
-        else:
-            T0 = float(s.initial_temperature)
-            if T0 <= 0.0:
-                T0 = self._calibrate(problem, weights, chains, seed, ones, flip, timings)
-            fraction = np.arange(iterations) / max(iterations - 1, 1)
-            temperatures = T0 * s.final_temperature_ratio**fraction
-            scales = s.proposal_scale * np.maximum(
-                (temperatures / T0) ** SCALE_EXPONENT, MIN_SCALE_FRACTION
-            )
-        tempering = None
-        ladder = ones
-        judged: dict = {}
-        if s.parallel_tempering:
-            rungs = min(TEMPERING_RUNGS, C)
-            rung_values = (1.0 / s.final_temperature_ratio) ** (
-                np.arange(rungs) / max(rungs - 1, 1)
-            )
-            rung_of = np.resize(rung_values, C)
-            ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
-            partners = [chain_annealer.exchange_partners(C, rungs, offset) for offset in (0, 1)]
-            tempering = ([self._replicated(jnp.asarray(p)) for p in partners], rung_of)
-        final, traces = self._run_blocks(
+        seed = jnp.uint32(s.seed)
+        flip = jnp.asarray(s.mode_flip_probability, self.dtype)
+        return _Run(
+            state,
+            target,
+            segment,
             problem,
             weights,
-            chains,
             seed,
-            temperatures,
-            ladder,
-            scales,
             flip,
-            tempering,
+            chains,
             timings,
-            stop=lambda chains_now, bests: self._done(
-                segment, state, target, chains_now, bests, judged, timings
-            ),
-            on_block=on_block,
+            t_anneal,
+            compiled_before,
+        )
+
+    def _start_candidates(self, segment, poses, state, C: int) -> np.ndarray:
+        """(K, n, C) where the chains start: the first half with every contact fixed on
+        the object (zero advance), the rest rolling so that every fingertip stays where it
+        is in the world (``reconfig.planar.start_candidates``); ``poses`` (K+1, 3) the segment's
+        object poses (the chain problem's)."""
+        still = world_still_rolling(segment.shape, np.asarray(poses), state.u)  # (n, K)
+        K = still.shape[1]
+        X0 = np.zeros((K, self.n, C))
+        X0[:, :, C // 2 :] = still.T[:, :, None]
+        return X0
+
+    def _schedule(self, run: _Run, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+        """(iterations,) temperatures and proposal scales: zero and constant for greedy
+        descent, else geometric from ``initial_temperature`` (calibrated when 0)."""
+        s = self.settings
+        if s.method == "greedy":
+            return np.zeros(iterations), np.full(iterations, s.proposal_scale)
+        T0 = float(s.initial_temperature)
+        if T0 <= 0.0:
+            T0 = self._calibrate(run)
+        temperatures = annealing.geometric_temperatures(T0, s.final_temperature_ratio, iterations)
+        return temperatures, annealing.proposal_scales(s.proposal_scale, temperatures / T0)
+
+    def _calibrate(self, run: _Run) -> float:
+        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
+        whose first iteration accepts everything (``T = inf``) and the rest nothing, run
+        from the start and thrown away; ``-median(uphill dE) / ln(acceptance)``. The
+        median, not the mean: a few proposals that break a hard constraint cost orders of
+        magnitude more than the typical one and would set a temperature at which the
+        chains never settle."""
+        B = self.settings.block_iterations
+        temperatures = np.zeros(B)
+        temperatures[0] = np.inf
+        scales = np.full(B, self.settings.proposal_scale)
+        seed = jnp.uint32(int(run.seed) ^ 0x5A5A5A5A)
+        _, trace = self._block(run, run.start, seed, 0, temperatures, self._ones(), scales)
+        energy = np.asarray(run.start.energy, np.float64)
+        with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
+            dE = np.asarray(trace[0], np.float64) - energy
+        T0 = annealing.calibrated_temperature(dE)
+        if T0 is None:
+            return max(1e-6, 1e-3 * float(np.min(np.asarray(run.start.energy))))
+        return T0
+
+    def _tempering(self):
+        """(ladder (C,) each chain's temperature factor, tempering): tempering is None
+        without parallel tempering, else (the two alternating exchange partner lists,
+        the (C,) rung factors)."""
+        s = self.settings
+        if not s.parallel_tempering:
+            return self._ones(), None
+        rungs, rung_of = annealing.tempering_ladder(s.chains, s.final_temperature_ratio)
+        ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
+        partners = [chain_annealer.exchange_partners(s.chains, rungs, o) for o in (0, 1)]
+        return ladder, ([self._replicated(jnp.asarray(p)) for p in partners], rung_of)
+
+    def _anneal(self, run: _Run, temperatures, scales, on_block):
+        """(final chains, (iterations, chains) traces, judged): the schedule block after
+        block until the early stop; ``judged`` keeps the candidates the stop judged."""
+        judged: dict = {}
+        ladder, tempering = self._tempering()
+
+        def stop(chains, bests):
+            admissible = lambda: self._admissible_best(run, chains, judged)  # noqa: E731
+            return annealing.should_stop(self.settings, bests, admissible)
+
+        final, traces = self._run_blocks(
+            run, run.start, run.seed, temperatures, ladder, scales, tempering, stop, on_block
         )
         traces = np.asarray(jax.block_until_ready(traces))
-        temperatures = temperatures[: traces.shape[0]]
-        iterations = traces.shape[0]
-        compiled_while_annealing = timings["compile_s"] - compiled_before
-        timings["anneal_s"] = time.perf_counter() - t_anneal - compiled_while_annealing
+        compiled_while_annealing = run.timings["compile_s"] - run.compiled_before
+        run.timings["anneal_s"] = time.perf_counter() - run.t_anneal - compiled_while_annealing
+        return final, traces, judged
 
+    def _run_blocks(
+        self,
+        run: _Run,
+        chains,
+        seed,
+        temperatures,
+        ladder,
+        scales,
+        tempering,
+        stop=None,
+        on_block=None,
+    ):
+        """Anneal block after block (``annealing.anneal_blocks``), with replica exchange
+        after each block under ``tempering``; (final chains, traces (iterations, C))."""
+        B = self.settings.block_iterations
+
+        def step(chains, block):
+            window = slice(block * B, (block + 1) * B)
+            chains, trace = self._block(
+                run, chains, seed, block * B, temperatures[window], ladder, scales[window]
+            )
+            if tempering is not None:
+                chains = self._exchange(
+                    run, chains, seed, block, temperatures[window][-1], tempering
+                )
+            return chains, trace
+
+        blocks = len(temperatures) // B
+        final, traces = annealing.anneal_blocks(chains, blocks, step, stop, on_block)
+        return final, jnp.concatenate(traces, axis=0)
+
+    def _block(self, run: _Run, chains, seed, first: int, temperatures, ladder, scales):
+        """One compiled block of iterations ``first``, ... at ``temperatures`` and
+        proposal ``scales``: (chains, trace (B, C))."""
+        args = (
+            run.problem,
+            run.weights,
+            self._by_chain(chains),
+            *self._replicated((seed, jnp.int32(first), jnp.asarray(temperatures, self.dtype))),
+            ladder,
+            *self._replicated((jnp.asarray(scales, self.dtype), run.flip)),
+        )
+        block, compile_s = EXECUTABLES.get(
+            "block", _block_function(self.options), self.options, *args
+        )
+        run.timings["compile_s"] += compile_s
+        return block(*args)
+
+    def _exchange(self, run: _Run, chains, seed, block: int, T_last: float, tempering):
+        """Replica exchange after ``block`` (partners alternate) at the block's last
+        temperature ``T_last`` times each chain's rung."""
+        partners, rung_of = tempering
+        current = jnp.asarray(T_last * rung_of, self.dtype)
+        args = (
+            self._by_chain(chains),
+            self._by_chain(current),
+            partners[block % 2],
+            *self._replicated((seed, jnp.int32(block))),
+        )
+        swap, compile_s = EXECUTABLES.get("exchange", chain_annealer.replica_exchange, None, *args)
+        run.timings["compile_s"] += compile_s
+        return swap(*args)
+
+    def _admissible_best(self, run: _Run, chains, judged: dict) -> bool:
+        """Whether the chains' best candidate is admissible in the float64 judgement
+        (kept in ``judged``, so it is not judged twice)."""
+        _, X, modes = _best_candidate(chains)
+        key = (X.tobytes(), modes.tobytes())
+        if key not in judged:
+            judged[key] = self._judge(run, X, modes, dict(run.timings))
+        return judged[key]["status"] == "admissible"
+
+    def _annealed_result(
+        self, run: _Run, final, traces, temperatures, judged, baselines, total_start
+    ) -> LocalPlanResult:
+        """The best chain's candidate, judged (or taken from the early stop's judgement),
+        with the baselines when asked for."""
+        timings = run.timings
         best, X, modes = _best_candidate(final)
         key = (X.tobytes(), modes.tobytes())
-        result = judged.get(key) or self._judge(segment, state, target, X, modes, timings)
-        acceptance = float(np.sum(np.asarray(final.accepted))) / (C * iterations)
+        result = judged.get(key) or self._judge(run, X, modes, timings)
+        iterations = traces.shape[0]
+        acceptance = float(np.sum(np.asarray(final.accepted))) / (self.settings.chains * iterations)
         result_baselines = None
         if baselines:
             t0 = time.perf_counter()
-            result_baselines = self._baselines(
-                problem,
-                weights,
-                chains,
-                seed,
-                iterations,
-                flip,
-                timings,
-                judge=lambda X, modes: self._judge(segment, state, target, X, modes, {}),
-            )
+            result_baselines = self._baselines(run, iterations)
             timings["baselines_s"] = time.perf_counter() - t0
         timings["total_s"] = time.perf_counter() - total_start
         return LocalPlanResult(
@@ -457,17 +477,16 @@ class LocalPlanner:
             nonfinite_chains=int(np.count_nonzero(np.asarray(final.nonfinite))),
         )
 
-    def _plan_random(
-        self, segment, state, target, problem, weights, seed, iterations, timings, total_start
-    ) -> LocalPlanResult:
+    def _plan_random(self, run: _Run, iterations: int, total_start: float) -> LocalPlanResult:
         """``method = "random"``: the best of ``iterations x chains`` random candidates,
         judged like the annealer's best. Its traces are the draws' energies, (iterations,
         chains), non-finite ones as inf; the schedule is zero."""
+        timings = run.timings
         t0 = time.perf_counter()
         compiled_before = timings["compile_s"]
-        search = self._random_search(problem, weights, seed, iterations, timings)
+        search = self._random_search(run, iterations)
         timings["anneal_s"] = time.perf_counter() - t0 - (timings["compile_s"] - compiled_before)
-        result = self._judge(segment, state, target, search.X, search.modes, timings)
+        result = self._judge(run, search.X, search.modes, timings)
         timings["total_s"] = time.perf_counter() - total_start
         return LocalPlanResult(
             **result,  # the judgement, as in plan()
@@ -483,77 +502,14 @@ class LocalPlanner:
             nonfinite_chains=search.nonfinite_chains,
         )
 
-    def _start_candidates(self, segment, poses, state, C: int) -> np.ndarray:
-        """(K, n, C) where the chains start: the first half with every contact fixed on
-        the object (zero advance), the rest rolling so that every fingertip stays where it
-        is in the world (``reconfig.planar.start_candidates``); ``poses`` (K+1, 3) the segment's
-        object poses (the chain problem's)."""
-        still = world_still_rolling(segment.shape, np.asarray(poses), state.u)  # (n, K)
-        K = still.shape[1]
-        X0 = np.zeros((K, self.n, C))
-        X0[:, :, C // 2 :] = still.T[:, :, None]
-        return X0
-
-    def _done(self, segment, state, target, chains, bests, judged, timings) -> bool:
-        """Early stop: the best energy is down to ``stop_energy``, or it has improved by
-        less than 1% over ``patience_blocks`` blocks and the best candidate is admissible
-        in the float64 judgement (kept in ``judged``, so it is not judged twice)."""
-        s = self.settings
-        if bests[-1] <= s.stop_energy:
-            return True
-        patience = s.patience_blocks
-        if not patience or len(bests) <= patience or bests[-1] < 0.99 * bests[-1 - patience]:
-            return False
-        _, X, modes = _best_candidate(chains)
-        key = (X.tobytes(), modes.tobytes())
-        if key not in judged:
-            judged[key] = self._judge(segment, state, target, X, modes, dict(timings))
-        return judged[key]["status"] == "admissible"
-
-    def _calibrate(self, problem, weights, chains, seed, ones, flip, timings) -> float:
-        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
-        whose first iteration accepts everything (``T = inf``) and the rest nothing, run
-        from the start and thrown away; ``-median(uphill dE) / ln(acceptance)``. The
-        median, not the mean: a few proposals that break a hard constraint cost orders of
-        magnitude more than the typical one and would set a temperature at which the
-        chains never settle."""
-        B = self.settings.block_iterations
-        temperatures = np.zeros(B)
-        temperatures[0] = np.inf
-        scales = np.full(B, self.settings.proposal_scale)
-        args = (
-            problem,
-            weights,
-            self._by_chain(chains),
-            *self._replicated(
-                (
-                    jnp.uint32(int(seed) ^ 0x5A5A5A5A),
-                    jnp.int32(0),
-                    jnp.asarray(temperatures, self.dtype),
-                )
-            ),
-            ones,
-            *self._replicated((jnp.asarray(scales, self.dtype), flip)),
-        )
-        run, compile_s = _EXECUTABLES.get(
-            "block", _block_function(self.options), self.options, *args
-        )
-        timings["compile_s"] += compile_s
-        _, trace = run(*args)
-        with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
-            dE = np.asarray(trace[0], np.float64) - np.asarray(chains.energy, np.float64)
-        uphill = dE[np.isfinite(dE) & (dE > 0)]
-        if uphill.size == 0:
-            return max(1e-6, 1e-3 * float(np.min(np.asarray(chains.energy))))
-        return float(np.median(uphill) / -math.log(INITIAL_ACCEPTANCE))
-
     # ------------------------------------------------------------------ judgement
 
-    def _judge(self, segment, state, target, X, modes, timings) -> dict:
+    def _judge(self, run: _Run, X, modes, timings) -> dict:
         """Float64 rollout, energy, admissibility and refined forces of one candidate, as
         the :class:`LocalPlanResult` fields status, reason, energy, terms, rollout,
         forces and end_state."""
         t0 = time.perf_counter()
+        segment, state, target = run.segment, run.state, run.target
         contacts = planar_contact.ContactState(jnp.asarray(state.u), jnp.asarray(state.phi_rel))
         rollout, terms = geometry.evaluate(
             _exact_evaluation,
@@ -589,7 +545,7 @@ class LocalPlanner:
             if not forces.solved:
                 reason = f"forces: {forces.reason}"
         return dict(
-            status="inadmissible" if reason else "admissible",
+            status=annealing.status_of(reason),
             reason=reason,
             energy=term_values.pop("energy"),
             terms=term_values,
@@ -636,7 +592,7 @@ class LocalPlanner:
         return refine_segment_forces(
             G,
             np.asarray(w_ext),
-            np.asarray(self.model.friction),
+            np.asarray(self.model.mu),
             np.asarray(modes),
             slips,
             f.min_normal_force,
@@ -648,35 +604,30 @@ class LocalPlanner:
 
     # ------------------------------------------------------------------ baselines
 
-    def _baselines(
-        self, problem, weights, start, seed, iterations, flip, timings, judge
-    ) -> Baselines:
+    def _baselines(self, run: _Run, iterations: int) -> Baselines:
         """Random selection (``chains`` random candidates per iteration, best so far) and
-        greedy descent (``T = 0``) from the annealer's ``start`` chains, on the same energy
-        and budget. Each one's best candidate goes through ``judge(X, modes)`` (the
-        annealer's float64 judgement), outside its timing."""
+        greedy descent (``T = 0``) from the annealer's start chains, on the same energy
+        and budget. Each one's best candidate goes through the annealer's float64
+        judgement, outside its timing."""
         s = self.settings
-        C = s.chains
         t0 = time.perf_counter()
-        search = self._random_search(problem, weights, seed, iterations, timings)
+        search = self._random_search(run, iterations)
         random_s = time.perf_counter() - t0
         t0 = time.perf_counter()
-        zeros = np.zeros(iterations)
-        scales = np.full(iterations, s.proposal_scale)
         greedy_final, greedy = self._run_blocks(
-            problem,
-            weights,
-            start,
-            jnp.uint32(int(seed) ^ 0x0F0F0F0F),
-            zeros,
-            self._by_chain(jnp.ones((C,), self.dtype)),
-            scales,
-            flip,
+            run,
+            run.start,
+            jnp.uint32(int(run.seed) ^ 0x0F0F0F0F),
+            np.zeros(iterations),
+            self._ones(),
+            np.full(iterations, s.proposal_scale),
             None,
-            timings,
         )
         greedy = np.asarray(jax.block_until_ready(greedy))
         greedy_s = time.perf_counter() - t0
+
+        def judge(X, modes):
+            return self._judge(run, X, modes, {})
 
         random_result = _baseline_result(
             judge(search.X, search.modes), search.X, search.modes, search.kernel_energy
@@ -686,34 +637,40 @@ class LocalPlanner:
         greedy_result = _baseline_result(judge(X, modes), X, modes, kernel_energy)
         return Baselines(search.energies, greedy, random_s, greedy_s, random_result, greedy_result)
 
-    def _random_search(self, problem, weights, seed, iterations, timings) -> _RandomSearch:
+    def _random_search(self, run: _Run, iterations: int) -> _RandomSearch:
         """Random selection: ``chains`` random candidates per draw, ``iterations`` draws;
         the best one drawn again from its (seed, draw) counter."""
         s = self.settings
         K, n, C = s.steps_per_segment, self.n, s.chains
+        seed, timings = run.seed, run.timings
         energies = []
         lam0 = self._by_chain(jnp.zeros((K + 1, 2 * n, C), self.dtype))
         scale = jnp.asarray(s.proposal_scale, self.dtype)
         for draw in range(iterations):
-            args = (problem, weights, *self._replicated((seed, jnp.int32(draw), scale)), lam0)
-            run, compile_s = _EXECUTABLES.get(
+            args = (
+                run.problem,
+                run.weights,
+                *self._replicated((seed, jnp.int32(draw), scale)),
+                lam0,
+            )
+            random_energies, compile_s = EXECUTABLES.get(
                 "random", _random_function(self.options, (K, n, C)), self.options, *args
             )
             timings["compile_s"] += compile_s
-            energies.append(run(*args))
+            energies.append(random_energies(*args))
         energies = np.asarray(jnp.concatenate(energies), np.float64)
         finite = np.isfinite(energies)
         energies = np.where(finite, energies, np.inf)
         index = int(np.argmin(energies))
         draw, chain = divmod(index, C)
         args = (seed, jnp.int32(draw), scale)
-        regenerate, compile_s = _EXECUTABLES.get(
+        regenerate, compile_s = EXECUTABLES.get(
             "random_candidates", _random_candidates_function((K, n, C)), (K, n, C), *args
         )
         timings["compile_s"] += compile_s
         X, modes = regenerate(*args)
         X = np.asarray(X[:, :, chain], np.float64).T
-        modes = np.where(X == 0.0, planar_contact.FIXED, np.asarray(modes[:, :, chain]).T)
+        modes = np.where(X == 0.0, FIXED, np.asarray(modes[:, :, chain]).T)
         return _RandomSearch(
             energies=energies,
             X=X,
@@ -831,7 +788,7 @@ def _best_candidate(chains: chain_annealer.ChainState):
     X = np.asarray(chains.best_X[:, :, best], np.float64).T
     modes = np.asarray(chains.best_modes[:, :, best]).T
     # Rolling or sliding without moving is no relative motion: call it fixed.
-    modes = np.where(X == 0.0, planar_contact.FIXED, modes)
+    modes = np.where(X == 0.0, FIXED, modes)
     return best, X, modes
 
 
@@ -863,7 +820,7 @@ def _fingertip_turn_violation(rollout, names, X, modes, tip_radius) -> str:
             f"(the IK met the orientation modulo 2 pi: {lost[k, i]:.2e} rad lost in the step "
             f"from {k})"
         )
-    rolled = np.where(np.asarray(modes) == planar_contact.ROLL, np.abs(X), 0.0).T
+    rolled = np.where(np.asarray(modes) == ROLL, np.abs(X), 0.0).T
     rolled = rolled / np.asarray(tip_radius)[None]  # (K, n) rad of the fingertip disc
     bad = np.argwhere(~(rolled <= math.pi))
     if bad.size:

@@ -22,6 +22,7 @@ from kernels.planar import rollout as planar_rollout
 from kernels.planar import shapes as planar_shapes
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
+from reconfig.planar import scene as planar_scene
 
 # ---------------------------------------------------------------- host evaluation
 
@@ -51,21 +52,23 @@ def evaluate(function, *args):
     return to_numpy(_jitted(function)(*args))
 
 
-def object_shape(shape: sc.Disc | sc.Ellipse | sc.RoundedPolygon) -> planar_shapes.Shape:
+def object_shape(
+    shape: planar_scene.Disc | planar_scene.Ellipse | planar_scene.RoundedPolygon,
+) -> planar_shapes.Shape:
     """The kernel shape of a scene object's shape (object frame, float64)."""
-    if isinstance(shape, sc.Disc):
+    if isinstance(shape, planar_scene.Disc):
         return planar_shapes.Disc(jnp.asarray(shape.radius, jnp.float64))
-    if isinstance(shape, sc.Ellipse):
+    if isinstance(shape, planar_scene.Ellipse):
         a, b = shape.semi_axes
         return planar_shapes.Ellipse(jnp.asarray(a, jnp.float64), jnp.asarray(b, jnp.float64))
-    if isinstance(shape, sc.RoundedPolygon):
+    if isinstance(shape, planar_scene.RoundedPolygon):
         return planar_shapes.rounded_polygon(
             np.asarray(shape.vertices, np.float64), float(shape.corner_radius)
         )
     raise TypeError(f"unknown shape {type(shape).__name__}")
 
 
-def arm_model(agent: sc.PlanarArmSpec) -> planar_arm.PlanarArm:
+def arm_model(agent: planar_scene.PlanarArmSpec) -> planar_arm.PlanarArm:
     """The kernel model of a planar arm (float64)."""
     return planar_arm.planar_arm(
         agent.base,
@@ -77,7 +80,7 @@ def arm_model(agent: sc.PlanarArmSpec) -> planar_arm.PlanarArm:
     )
 
 
-def obstacle_polygons(environment: sc.Environment) -> list[np.ndarray]:
+def obstacle_polygons(environment: planar_scene.Environment) -> list[np.ndarray]:
     """Each obstacle's vertices ``(V, 2)``, world frame, CCW."""
     return [np.asarray(o.vertices, np.float64) for o in environment.obstacles]
 
@@ -104,7 +107,7 @@ def _shape_moments(shape: planar_shapes.Shape):
     )
 
 
-def mass_properties(obj: sc.PlanarObject) -> MassProperties:
+def mass_properties(obj: planar_scene.PlanarObject) -> MassProperties:
     """Area, COM and limit-surface mean distance of the object."""
     area, com, mean_distance = evaluate(_shape_moments, object_shape(obj.shape))
     return MassProperties(float(obj.mass), float(area), com, float(mean_distance))
@@ -185,7 +188,7 @@ def force_model(scene: sc.Scene, lever: float | None = None) -> planar_energy.Fo
         gravity=jnp.asarray(scene.environment.gravity, jnp.float64),
         support_friction=jnp.asarray(scene.environment.support_friction, jnp.float64),
         mean_distance=jnp.asarray(mass.mean_distance),
-        friction=jnp.asarray([a.friction for a in scene.agents], jnp.float64),
+        mu=jnp.asarray([a.friction for a in scene.agents], jnp.float64),
         weight_floor=jnp.asarray(scene.forces.min_normal_force / 2, jnp.float64),
         lever=jnp.asarray(mass.mean_distance if lever is None else lever, jnp.float64),
     )

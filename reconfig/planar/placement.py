@@ -21,6 +21,7 @@ from kernels.planar import contact as planar_contact
 from kernels.planar import shapes as planar_shapes
 from reconfig.config import scene as sc
 from reconfig.planar import model as geometry
+from reconfig.planar import scene as planar_scene
 
 ORIENTATION_SAMPLES = 96
 REACH_TOLERANCE = 1e-6  # m, IK position residual accepted as reached
@@ -110,7 +111,7 @@ _candidates = jax.jit(_candidate_configurations)
 
 
 def place_agent(
-    agent: sc.PlanarArmSpec,
+    agent: planar_scene.PlanarArmSpec,
     shape: planar_shapes.Shape,
     T_world_object: np.ndarray,
     obstacles: list[np.ndarray],

@@ -18,8 +18,7 @@ import numpy as np
 
 from kernels.spatial import rollout as spatial_rollout
 from reconfig.config import scene as sc
-from reconfig.io.plan_file import FORMAT
-from reconfig.planar.document import MODE_NAMES, _floats
+from reconfig.io.plan_document import plan_document as document_from_arrays
 from reconfig.spatial import model as sg
 
 
@@ -40,7 +39,7 @@ def world_contacts(scene: sc.Scene, poses: np.ndarray, contacts) -> tuple[np.nda
     return np.asarray(points), np.asarray(C)
 
 
-def spatial_plan_document(
+def plan_document(
     scene: sc.Scene,
     *,
     poses: np.ndarray,
@@ -59,38 +58,18 @@ def spatial_plan_document(
     step's is written "fixed"); ``forces`` (S, n, 3) in the object contact frames, N."""
     poses = np.asarray(poses, np.float64)
     points, frames = world_contacts(scene, poses, contacts)
-    world = np.einsum("snij,snj->sni", frames, np.asarray(forces, np.float64))
-    wrenches = sg.external_wrenches(scene, poses)
-    names = [a.name for a in scene.agents]
-    steps = []
-    for k in range(len(poses)):
-        last = k == len(poses) - 1
-        steps.append(
-            {
-                "object_pose": _floats(poses[k]),
-                "external_wrench": _floats(wrenches[k]),
-                "contacts": [
-                    {
-                        "agent": names[i],
-                        "mode": "fixed" if last else MODE_NAMES[int(modes[k, i])],
-                        "q": _floats(q[k, i]),
-                        "point": _floats(points[k, i]),
-                        "normal": _floats(frames[k, i, :, 2]),
-                        "force": _floats(world[k, i]),
-                    }
-                    for i in range(len(names))
-                ],
-            }
-        )
-    return {
-        "format": FORMAT,
-        "scene": scene.name,
-        "scene_sha256": scene.sha256,
-        "dimension": 3,
-        "status": status,
-        "message": message,
-        "seed": int(seed),
-        "subgoals": [_floats(p) for p in np.asarray(subgoals, np.float64).reshape(-1, 7)],
-        "steps": steps,
-        "stats": stats,
-    }
+    return document_from_arrays(
+        scene,
+        poses=poses,
+        q=q,
+        modes=modes,
+        points=points,
+        normals=frames[..., :, 2],
+        forces=np.einsum("snij,snj->sni", frames, np.asarray(forces, np.float64)),
+        external_wrenches=sg.external_wrenches(scene, poses),
+        status=status,
+        message=message,
+        seed=seed,
+        subgoals=subgoals,
+        stats=stats,
+    )

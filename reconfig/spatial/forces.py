@@ -8,7 +8,7 @@ and equilibrium is ``G f + w_ext = 0``.
 
 - :func:`refine_spatial_forces`: the minimum-norm forces of one step, rolling and fixed
   contacts within the EXACT cone ``sqrt(f_x^2 + f_y^2) <= -mu f_z`` (cutting planes and
-  a KKT-certified Newton polish, :func:`reconfig.forces.refinement.solve_cone_qp`), sliding
+  a KKT-certified Newton polish, :func:`reconfig.forces.cone_qp.solve_cone_qp`), sliding
   contacts on the cone along their slip, ``f_t = -mu f_z s_hat``, normal bounds
   ``f_min <= -f_z <= f_max`` and optional joint-torque limits.
 - :func:`refine_spatial_segment`: the same at every step of a segment, reporting the
@@ -25,9 +25,10 @@ import numpy as np
 import scipy.optimize
 
 from reconfig.errors import ReconfigError
+from reconfig.forces.cone_qp import ConeSolution, solve_cone_qp
 from reconfig.forces.contact_forces import ForceClosure
 from reconfig.forces.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
-from reconfig.forces.refinement import ConeSolution, SegmentForces, solve_cone_qp
+from reconfig.forces.segment_forces import SegmentForces
 
 __all__ = [
     "ConeSolution",
@@ -70,7 +71,7 @@ def refine_spatial_forces(
     a qpsolvers name) or a :class:`~reconfig.forces.qp_backends.QPBackend`. ``tol``: accepted
     distance outside a cone, N.
 
-    Returns a :class:`~reconfig.forces.refinement.ConeSolution`: ``status`` "solved",
+    Returns a :class:`~reconfig.forces.cone_qp.ConeSolution`: ``status`` "solved",
     "infeasible" or "failed", ``forces`` (n, 3), ``reason``, ``cone_violation``,
     ``equilibrium_residual``, ``torque_violation``, ``rounds``, ``cuts``,
     ``solve_time_s``.
@@ -94,7 +95,7 @@ def refine_spatial_forces(
 @dataclass(frozen=True)
 class SpatialSegmentForces(SegmentForces):
     """Refined spatial contact forces at every step of a segment: the planar
-    :class:`~reconfig.forces.refinement.SegmentForces` with :class:`ConeSolution` steps, so
+    :class:`~reconfig.forces.segment_forces.SegmentForces` with :class:`ConeSolution` steps, so
     ``forces`` is (K+1, n, 3) ``(f_x, f_y, f_z)`` per step and contact (contact frames, N)."""
 
     @property

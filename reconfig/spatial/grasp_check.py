@@ -17,12 +17,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels.planar.contact import FIXED
+from kernels.modes import FIXED
 from kernels.spatial import energy as spatial_energy
 from kernels.spatial import rollout as spatial_rollout
 from reconfig.config import scene as sc
-from reconfig.errors import KinematicsError, SceneError
+from reconfig.errors import KinematicsError
 from reconfig.forces.contact_forces import ForceClosure
+from reconfig.grasp_report import validate, verdict_lines
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_forces, spatial_force_closure
 from reconfig.spatial.mass_properties import mass_properties
@@ -30,7 +31,9 @@ from reconfig.spatial.placement import initial_state
 
 
 @dataclass
-class SpatialGraspReport:
+class GraspReport:
+    """Everything ``reconfig check`` found about a spatial scene's start."""
+
     scene: sc.Scene
     q: np.ndarray | None
     """(n, L) joint angles at the start, rad (None when an arm cannot reach)."""
@@ -60,7 +63,7 @@ def _start_terms(segment, contacts, q, T):
     return distances, G, frames, points
 
 
-def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
+def check_grasp(scene: sc.Scene) -> GraspReport:
     """Place the arms and check the start (see the module docstring)."""
     problems: list[str] = []
     obstacles = sg.obstacles(scene)
@@ -82,7 +85,7 @@ def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
         contacts, q = initial_state(scene)
     except KinematicsError as e:
         problems.append(str(e))
-        return SpatialGraspReport(
+        return GraspReport(
             scene, None, None, None, start_clearance, goal_clearance, float("nan"), None, problems
         )
     T = jnp.asarray(scene.object.start, jnp.float64)
@@ -118,7 +121,7 @@ def check_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
             f"agents[].contact: the initial contacts cannot hold the object: {solution.reason}"
         )
     closure = spatial_force_closure(G, mu)
-    return SpatialGraspReport(
+    return GraspReport(
         scene,
         q,
         points,
@@ -137,15 +140,13 @@ def object_mass_properties(scene: sc.Scene):
     return mass_properties(name, dims, scene.object.mass)
 
 
-def validate_spatial_grasp(scene: sc.Scene) -> SpatialGraspReport:
-    """:func:`check_spatial_grasp`, raising :class:`SceneError` with every problem."""
-    report = check_spatial_grasp(scene)
-    if report.problems:
-        raise SceneError(report.problems, scene.source)
-    return report
+def validate_grasp(scene: sc.Scene) -> GraspReport:
+    """:func:`check_grasp`, raising :class:`SceneError` with every problem."""
+    return validate(check_grasp, scene)
 
 
-def format_spatial_report(report: SpatialGraspReport) -> str:
+def format_report(report: GraspReport) -> str:
+    """The short text report that ``reconfig check`` prints."""
     scene = report.scene
     shape = type(scene.object.shape).__name__.lower()
     lines = [
@@ -171,9 +172,7 @@ def format_spatial_report(report: SpatialGraspReport) -> str:
         lines.append(
             f"  force closure: {'yes' if c.closed else 'no'} (rank {c.rank}, margin {c.margin:.3g})"
         )
-    if report.problems:
-        lines.append(f"INVALID: {len(report.problems)} problem(s)")
-        lines += [f"  - {p}" for p in report.problems]
-    else:
-        lines.append("OK: the start is a valid grasp")
+    lines += verdict_lines(
+        report.problems, "OK: the start is a valid grasp", "INVALID: {count} problem(s)"
+    )
     return "\n".join(lines)

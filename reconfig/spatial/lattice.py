@@ -1,11 +1,13 @@
 """The spatial global planner: A* over a lattice of spatial object poses (MODEL.md §8).
 
 Poses are 7-vectors ``(x, y, z, qw, qx, qy, qz)`` of the object frame in the world:
-position in m, then a unit quaternion, scalar first (as in ``kernels.lie.se3``). The planner
-knows nothing of the scene's geometry: validity is a callback ``pose_valid(poses (N, 7))
--> (N,) bool``, so that it can be tested on synthetic worlds and fed a jitted JAX test
-later. The result is the planar planner's :class:`reconfig.planar.lattice.GlobalPath`, its
-poses (N, 7).
+position in m, then a unit quaternion, scalar first (as in ``kernels.lie.se3``). The search
+loop and the shortcut are the shared ones of :mod:`reconfig.search` (the result a
+:class:`reconfig.search.GlobalPath`, its poses (N, 7)); this module is the spatial lattice
+behind them, :class:`SpatialLattice`. The lattice knows nothing of the scene's geometry:
+validity is a callback ``pose_valid(poses (N, 7)) -> (N,) bool``: for a scene the jitted
+:func:`pose_validity`, built once per lattice; :meth:`SpatialLattice.over` takes any other
+(synthetic worlds in tests).
 
 Settings. Any object with the attributes ``position_step`` (m), ``rotation_step`` (rad,
 in ``(0, pi)``; when it has none, its ``angle_step`` is used, so
@@ -87,16 +89,29 @@ nothing.
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
+from kernels.spatial.energy import object_clearance
+from reconfig import search as lattice_search
+from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.planar.lattice import GlobalPath
+from reconfig.search import (
+    BLOCKED_SAMPLE,
+    CUBE_MOVES,
+    MOTION_PIECE,
+    PROGRESS_EVERY,
+    TOLERANCE,
+    GlobalPath,
+    show,
+)
+from reconfig.spatial import model as sg
 
 __all__ = [
     "BLOCKED_SAMPLE",
@@ -104,39 +119,24 @@ __all__ = [
     "MIN_BATCH",
     "MOTION_PIECE",
     "ORIENTATION_KEY_TOLERANCE",
+    "POINT_STEP",
     "PROGRESS_EVERY",
+    "SpatialLattice",
     "interpolate",
     "metric",
-    "motion_valid",
-    "search",
-    "shortcut",
+    "pose_validity",
+    "reach_radius",
 ]
 
 PoseValid = Callable[[np.ndarray], np.ndarray]
 
 ORIENTATION_KEY_TOLERANCE = 1e-6
 """Rotation-matrix entries are rounded to this for the orientation key (dimensionless)."""
-PROGRESS_EVERY = 500
-"""Expansions between calls of ``search``'s ``progress``."""
-BLOCKED_SAMPLE = 0.25
-"""Lattice units between the samples of a blocked motion."""
-MOTION_PIECE = 0.5
-"""Lattice units: longest piece of a motion tested against blocked motions."""
 MIN_BATCH = 32
 """Smallest padded batch of a ``pose_valid`` call; batches are padded to powers of two."""
 UNIT_TOLERANCE = 1e-6
 """Largest accepted ``| |q| - 1 |`` of an input quaternion (it is then normalised)."""
-_TOLERANCE = 1e-9
 
-_POSITION_OFFSETS = np.array(
-    [
-        (i, j, k)
-        for i in (-1, 0, 1)
-        for j in (-1, 0, 1)
-        for k in (-1, 0, 1)
-        if (i, j, k) != (0, 0, 0)
-    ]
-)
 _GRID_STEPS = ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1))
 
 
@@ -285,10 +285,6 @@ def _steps(settings, point_radius, point_step) -> _Steps:
     )
 
 
-def _show(pose) -> str:
-    return "(" + ", ".join(f"{float(v):.4g}" for v in pose) + ")"
-
-
 def _poses_argument(value, what: str) -> np.ndarray:
     """(N, 7) finite poses with unit quaternions (normalised), or ReconfigError."""
     try:
@@ -359,9 +355,9 @@ def _sample_counts(a: np.ndarray, b: np.ndarray, steps: _Steps) -> np.ndarray:
     n = np.maximum.reduce(
         [
             np.ones(len(a)),
-            np.ceil(translation / steps.max_step_translation - _TOLERANCE),
-            np.ceil(angle / steps.max_step_rotation - _TOLERANCE),
-            np.ceil((translation + steps.point_radius * angle) / steps.point_step - _TOLERANCE),
+            np.ceil(translation / steps.max_step_translation - TOLERANCE),
+            np.ceil(angle / steps.max_step_rotation - TOLERANCE),
+            np.ceil((translation + steps.point_radius * angle) / steps.point_step - TOLERANCE),
         ]
     )
     return n.astype(np.int64)
@@ -390,16 +386,6 @@ def _motions_ok(pose_valid, a, b, steps: _Steps, include_start: bool) -> np.ndar
     return ~bad
 
 
-def motion_valid(a, b, pose_valid: PoseValid, settings, point_radius, point_step) -> bool:
-    """Whether the straight motion ``a -> b`` (poses (7,), ``kernels.lie.se3.interpolate``) is
-    valid: ``pose_valid`` at every sample (module docstring), both ends included. Raises
-    :class:`ReconfigError` for bad poses or settings."""
-    steps = _steps(settings, point_radius, point_step)
-    a = _pose_argument(a, "motion_valid start")
-    b = _pose_argument(b, "motion_valid end")
-    return bool(_motions_ok(pose_valid, a[None], b[None], steps, True)[0])
-
-
 # --------------------------------------------------------------------------------------
 # Blocked motions
 # --------------------------------------------------------------------------------------
@@ -423,64 +409,43 @@ def _span(a: np.ndarray, b: np.ndarray, steps: _Steps) -> np.ndarray:
     )
 
 
-class _Blocked:
-    """Samples and directions of blocked motions (module docstring)."""
+class _Tube:
+    """The spatial :class:`reconfig.search.TubeGeometry` (module docstring): sample points
+    are ``(p / position_step, q)`` (7,), directions 6-vectors."""
 
-    def __init__(self, motions: Iterable, steps: _Steps):
+    def __init__(self, steps: _Steps):
         self.steps = steps
-        positions, quaternions, directions = [], [], []
-        for index, motion in enumerate(motions):
-            try:
-                pair = np.array(motion, np.float64)
-            except (TypeError, ValueError):
-                pair = None
-            if pair is None or pair.shape != (2, 7):
-                raise ReconfigError(
-                    f"blocked[{index}] must be a pair of poses (2, 7); got {motion!r}"
-                )
-            a, b = _poses_argument(pair, f"blocked[{index}]")
-            if _span(a[None], b[None], steps)[0] <= _TOLERANCE:
-                continue  # zero-length: blocks nothing
-            n = max(1, math.ceil(_span(a[None], b[None], steps)[0] / BLOCKED_SAMPLE))
-            f = np.linspace(0.0, 1.0, n + 1)
-            samples = interpolate(np.repeat(a[None], n + 1, 0), np.repeat(b[None], n + 1, 0), f)
-            positions.append(samples[:, :3] / steps.position_step)
-            quaternions.append(samples[:, 3:])
-            directions.append(np.repeat(_directions(a[None], b[None], steps), n + 1, 0))
-        self.positions = np.concatenate(positions) if positions else np.zeros((0, 3))
-        self.quaternions = np.concatenate(quaternions) if quaternions else np.zeros((0, 4))
-        self.directions = np.concatenate(directions) if directions else np.zeros((0, 6))
 
-    def __bool__(self) -> bool:
-        return len(self.positions) > 0
+    def pair(self, motion, index: int):
+        try:
+            pair = np.array(motion, np.float64)
+        except (TypeError, ValueError):
+            pair = None
+        if pair is None or pair.shape != (2, 7):
+            raise ReconfigError(f"blocked[{index}] must be a pair of poses (2, 7); got {motion!r}")
+        a, b = _poses_argument(pair, f"blocked[{index}]")
+        if _span(a[None], b[None], self.steps)[0] <= TOLERANCE:
+            return None
+        return a, b
 
-    def pieces_blocked(self, midpoints: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """(m,) whether each piece (midpoint pose (m, 7), direction (m, 6) in lattice
-        units) is blocked."""
-        if not self or len(midpoints) == 0:
-            return np.zeros(len(midpoints), bool)
-        units = midpoints[:, None, :3] / self.steps.position_step - self.positions[None]
-        near = np.all(np.abs(units) <= 1.0 + _TOLERANCE, axis=2)
-        angles = _rotation_angle(midpoints[:, None, 3:], self.quaternions[None])
-        near &= angles <= self.steps.rotation_step * (1.0 + _TOLERANCE)
-        forward = directions @ self.directions.T > _TOLERANCE
-        return np.any(near & forward, axis=1)
+    def span(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _span(a, b, self.steps)
 
-    def edges_blocked(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(M,) whether each lattice edge a_i -> b_i (one unit long) is blocked."""
-        if not self or len(a) == 0:
-            return np.zeros(len(a), bool)
-        middle = interpolate(a, b, np.full(len(a), 0.5))
-        return self.pieces_blocked(middle, _directions(a, b, self.steps))
+    def interpolate(self, a: np.ndarray, b: np.ndarray, f: np.ndarray) -> np.ndarray:
+        return interpolate(a, b, f)
 
-    def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
-        """Whether the motion a -> b has a blocked piece (pieces <= MOTION_PIECE units)."""
-        if not self:
-            return False
-        n = max(1, math.ceil(_span(a[None], b[None], self.steps)[0] / MOTION_PIECE))
-        f = np.linspace(0.0, 1.0, n + 1)
-        samples = interpolate(np.repeat(a[None], n + 1, 0), np.repeat(b[None], n + 1, 0), f)
-        return bool(np.any(self.edges_blocked(samples[:-1], samples[1:])))
+    def samples(self, poses: np.ndarray, a: np.ndarray, b: np.ndarray):
+        points = np.concatenate([poses[:, :3] / self.steps.position_step, poses[:, 3:]], axis=1)
+        return points, np.repeat(_directions(a[None], b[None], self.steps), len(poses), 0)
+
+    def near(self, midpoints: np.ndarray, points: np.ndarray) -> np.ndarray:
+        units = midpoints[:, None, :3] / self.steps.position_step - points[None, :, :3]
+        near = np.all(np.abs(units) <= 1.0 + TOLERANCE, axis=2)
+        angles = _rotation_angle(midpoints[:, None, 3:], points[None, :, 3:])
+        return near & (angles <= self.steps.rotation_step * (1.0 + TOLERANCE))
+
+    def pieces(self, a: np.ndarray, b: np.ndarray):
+        return interpolate(a, b, np.full(len(a), 0.5)), _directions(a, b, self.steps)
 
 
 # --------------------------------------------------------------------------------------
@@ -553,225 +518,230 @@ class _Orientations:
         return found
 
 
-def search(
-    start,
-    goal,
-    pose_valid: PoseValid,
-    settings,
-    point_radius: float,
-    point_step: float,
-    blocked: Iterable = (),
-    progress: Callable[[int], object] | None = None,
-    *,
-    heuristic_weight: float = 1.0,
-) -> GlobalPath:
-    """A* from ``start`` to ``goal`` (poses (7,)) over the spatial pose lattice (module
-    docstring).
-
-    ``pose_valid(poses (N, 7)) -> (N,) bool``; ``point_radius`` (m): the object's radius
-    about its frame origin; ``point_step`` (m): how far any object point may move between
-    validity samples. ``blocked``: motions ``(pose_a, pose_b)`` no route may run along.
-    ``progress(expansions)`` is called every :data:`PROGRESS_EVERY` expansions and once at
-    the end. ``heuristic_weight`` scales the heuristic: 1 is A* (optimal), 0 is Dijkstra,
-    above 1 weighted A* (faster, not optimal; in 6 dimensions plain A* expands every node
-    cheaper than the optimum, which is many when rotations are cheap in the metric).
-
-    Raises :class:`ReconfigError` for bad input (a pose that is not 7 finite numbers with a
-    unit quaternion, bad settings, a malformed blocked motion) before calling
-    ``pose_valid``. A search that fails returns ``status = "failed"`` with its reason (start
-    or goal invalid, the valid lattice exhausted, the expansion limit) and the route to the
-    reached node closest to the goal in the metric. If the limit comes after a route to the
-    goal was found but before it was proven shortest, that route is returned as found.
-    """
-    began = time.perf_counter()
-    steps = _steps(settings, point_radius, point_step)
-    start = _pose_argument(start, "search start")
-    goal = _pose_argument(goal, "search goal")
-    tube = _Blocked(blocked, steps)
-    w = steps.rotation_weight
-    heuristic_weight = _number(heuristic_weight, "heuristic_weight", 0.0, False)
-
-    def failed(reason, poses, cost, expansions):
-        return GlobalPath("failed", reason, poses, cost, expansions, time.perf_counter() - began)
-
-    ends_valid = _check_poses(pose_valid, np.stack([start, goal]))
-    for pose, what, ok in ((start, "start", ends_valid[0]), (goal, "goal", ends_valid[1])):
-        if not ok:
-            reason = f"the search {what} {_show(pose)} is invalid (pose_valid is false there)"
-            return failed(reason, start[None].copy(), 0.0, 0)
-
-    orientations = _Orientations(start[3:], steps.rotation_step)
-    step_lengths = steps.position_step * np.linalg.norm(_POSITION_OFFSETS, axis=1)
-
-    def pose_of(node) -> np.ndarray:
-        position = start[:3] + steps.position_step * np.asarray(node[:3], np.float64)
-        return np.concatenate([position, orientations.quaternions[node[3]]])
+class _Anchored:
+    """One search's lattice (module docstring), a :class:`reconfig.search.AnchoredLattice`:
+    node ``(i, j, k, o)`` is the position ``p_start + (i, j, k) position_step`` with
+    orientation class ``o``."""
 
     origin = (0, 0, 0, 0)
-    g = {origin: 0.0}
-    parent: dict = {origin: None}
-    closed: set = set()
-    invalid: set = set()
-    best_node, best_h = origin, float(metric(start, goal, w))
-    counter = 0
-    heap = [(heuristic_weight * best_h, 0.0, counter, origin)]
-    goal_cost, goal_parent = math.inf, None
-    expansions = 0
-    outcome = "exhausted"
 
-    while heap:
-        _, _, _, node = heapq.heappop(heap)
-        if node is None:  # the goal
-            outcome = "found"
-            break
-        if node in closed:
-            continue
-        if expansions >= steps.max_expansions:
-            outcome = "limit"
-            break
-        closed.add(node)
-        expansions += 1
-        if progress is not None and expansions % PROGRESS_EVERY == 0:
-            progress(expansions)
-        here = pose_of(node)
-        g_here = g[node]
+    def __init__(
+        self,
+        world: SpatialLattice,
+        start: np.ndarray,
+        goal: np.ndarray,
+        tube: lattice_search.Blocked,
+    ):
+        self.world, self.steps, self.tube = world, world.steps, tube
+        self.start, self.goal = start, goal
+        self.max_expansions = world.steps.max_expansions
+        self.orientations = _Orientations(start[3:], world.steps.rotation_step)
+        self.step_lengths = world.steps.position_step * np.linalg.norm(CUBE_MOVES, axis=1)
+
+    def pose_of(self, node) -> np.ndarray:
+        position = self.start[:3] + self.steps.position_step * np.asarray(node[:3], np.float64)
+        return np.concatenate([position, self.orientations.quaternions[node[3]]])
+
+    def metric(self, a, b) -> np.ndarray:
+        return metric(a, b, self.steps.rotation_weight)
+
+    def coincide(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return float(metric(a, b, 1.0)) <= TOLERANCE
+
+    def near_goal(self, here: np.ndarray) -> bool:
+        goal, steps = self.goal, self.steps
+        near = np.all(np.abs(goal[:3] - here[:3]) <= steps.position_step + TOLERANCE)
+        return bool(near and _rotation_angle(here[3:], goal[3:]) <= steps.rotation_step + TOLERANCE)
+
+    def neighbours(self, node, here: np.ndarray) -> lattice_search.Edges:
+        """The 26 position moves, then the rotations (6, or up to 12 for a class of two
+        grid points, fewer at the ball's rim)."""
         i, j, k, o = node
-
-        # The neighbours: 26 position moves, then the rotations (6, or up to 12 for a class
-        # of two grid points, fewer at the ball's rim).
-        keys = [(i + int(a), j + int(b), k + int(c), o) for a, b, c in _POSITION_OFFSETS]
-        keys += [(i, j, k, int(n)) for n in orientations.of(o)]
+        keys = [(i + int(a), j + int(b), k + int(c), o) for a, b, c in CUBE_MOVES]
+        keys += [(i, j, k, int(n)) for n in self.orientations.of(o)]
         targets = np.empty((len(keys), 7))
-        targets[:26, :3] = here[:3] + steps.position_step * _POSITION_OFFSETS
+        targets[:26, :3] = here[:3] + self.steps.position_step * CUBE_MOVES
         targets[:26, 3:] = here[3:]
         targets[26:, :3] = here[:3]
         if len(keys) > 26:
-            targets[26:, 3:] = [orientations.quaternions[key[3]] for key in keys[26:]]
-        costs = np.concatenate([step_lengths, w * _rotation_angle(here[3:], targets[26:, 3:])])
-        new_g = g_here + costs
-        keep = np.array(
-            [
-                not (key in closed or key in invalid or g.get(key, math.inf) <= new_g[e])
-                for e, key in enumerate(keys)
-            ]
-        )
-        if tube and keep.any():
-            rows = np.flatnonzero(keep)
-            keep[rows] &= ~tube.edges_blocked(np.repeat(here[None], rows.size, 0), targets[rows])
-        candidates = np.flatnonzero(keep)
+            targets[26:, 3:] = [self.orientations.quaternions[key[3]] for key in keys[26:]]
+        turns = self.steps.rotation_weight * _rotation_angle(here[3:], targets[26:, 3:])
+        costs = np.concatenate([self.step_lengths, turns])
+        return lattice_search.Edges(keys, targets, costs, np.ones(len(keys), bool))
 
-        # The connection to the exact goal, checked in the same batch.
-        connect = False
-        near = np.all(np.abs(goal[:3] - here[:3]) <= steps.position_step + _TOLERANCE)
-        if near and _rotation_angle(here[3:], goal[3:]) <= steps.rotation_step + _TOLERANCE:
-            total = g_here + float(metric(here, goal, w))
-            connect = total < goal_cost - _TOLERANCE and not tube.motion_blocked(here, goal)
+    def edges_blocked(
+        self, node, here: np.ndarray, edges: lattice_search.Edges, rows
+    ) -> np.ndarray:
+        if not self.tube:
+            return np.zeros(len(rows), bool)
+        a = np.repeat(here[None], len(rows), 0)
+        return self.tube.pieces_blocked(*self.tube.geometry.pieces(a, edges.ends[rows]))
 
-        ends = targets[candidates]
+    def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
+        return self.tube.motion_blocked(a, b)
+
+    def edges_valid(self, here: np.ndarray, edges: lattice_search.Edges, rows, connect: bool):
+        """All the samples of the edges and of the goal connection in ONE ``pose_valid``
+        call."""
+        ends = edges.ends[rows]
         if connect:
-            ends = np.concatenate([ends, goal[None]])
-        if len(ends) == 0:
-            continue
+            ends = np.concatenate([ends, self.goal[None]])
         samples, owner = _motion_samples(
-            np.repeat(here[None], len(ends), 0), ends, steps, include_start=False
+            np.repeat(here[None], len(ends), 0), ends, self.steps, include_start=False
         )
-        ok = _check_poses(pose_valid, samples)
+        ok = _check_poses(self.world.valid, samples)
         motion_ok = np.ones(len(ends), bool)
         np.logical_and.at(motion_ok, owner, ok)
         end_ok = ok[np.flatnonzero(np.diff(np.append(owner, len(ends))))]  # last sample each
+        goal_ok = connect and bool(motion_ok[-1])
+        return end_ok[: len(rows)], motion_ok[: len(rows)], goal_ok
 
-        if connect and motion_ok[-1]:
-            goal_cost, goal_parent = total, node
-            counter += 1
-            heapq.heappush(heap, (total, -total, counter, None))
-        heuristics = metric(ends[: len(candidates)], goal, w)
-        for c, e in enumerate(candidates):
-            key = keys[e]
-            if not end_ok[c]:
-                invalid.add(key)
-                continue
-            if not motion_ok[c]:
-                continue
-            g[key] = float(new_g[e])
-            parent[key] = node
-            counter += 1
-            f = g[key] + heuristic_weight * float(heuristics[c])
-            heapq.heappush(heap, (f, -g[key], counter, key))
-            if heuristics[c] < best_h - _TOLERANCE:
-                best_node, best_h = key, float(heuristics[c])
-
-    if progress is not None and (expansions % PROGRESS_EVERY or expansions == 0):
-        progress(expansions)
-
-    def route(last) -> np.ndarray:
-        nodes = []
-        while last is not None:
-            nodes.append(last)
-            last = parent[last]
-        poses = np.array([pose_of(n) for n in reversed(nodes)])
-        poses[0] = start
-        return poses
-
-    if outcome == "found" or goal_parent is not None:  # at the limit, a route is still one
-        poses = route(goal_parent)
-        if float(metric(poses[-1], goal, 1.0)) <= _TOLERANCE:
-            poses[-1] = goal
-        else:
-            poses = np.concatenate([poses, goal[None]])
-        return GlobalPath("found", "", poses, goal_cost, expansions, time.perf_counter() - began)
-
-    closest = (
-        f"the reached pose closest to the goal, {_show(pose_of(best_node))}, is {best_h:.3g} "
-        "m from it in the search metric"
-    )
-    if outcome == "limit":
-        reason = (
-            f"gave up after max_expansions={steps.max_expansions} expansions without "
-            f"reaching the goal {_show(goal)}; {closest}"
-        )
-    else:
-        reason = (
+    def exhausted(self, expansions: int) -> str:
+        return (
             f"A* exhausted the valid lattice after {expansions} expansions: no valid path from "
-            f"{_show(start)} to {_show(goal)}{' avoiding blocked motions' if tube else ''}; "
-            f"{closest}"
+            f"{show(self.start)} to {show(self.goal)}"
+            f"{' avoiding blocked motions' if self.tube else ''}"
         )
-    return failed(reason, route(best_node), float(g[best_node]), expansions)
 
 
 # --------------------------------------------------------------------------------------
-# Shortcutting
+# The scene's validity test
+# --------------------------------------------------------------------------------------
+
+POINT_STEP = 0.005  # m: how far any object point moves between A* validity samples
+
+
+def reach_radius(agent) -> float:
+    """m: an upper bound of the distance from an arm's base to its fingertip centre."""
+    return float(sum(math.hypot(a, d) for a, _, d, _ in agent.dh))
+
+
+def pose_validity(scene: sc.Scene):
+    """``valid(poses (N, 7)) -> (N,) bool``: the object clears every obstacle by
+    ``planner.clearance`` and every arm's base is within its reach (plus the object's
+    radius and the tip's) of the object's centre."""
+    obstacles = sg.obstacles(scene)
+    points = jnp.asarray(sg.object_points(scene.object.shape))
+    bases = jnp.asarray([a.base[:3] for a in scene.agents])
+    reach = jnp.asarray(
+        [
+            reach_radius(a) + a.tip_radius + sg.bounding_radius(scene.object.shape)
+            for a in scene.agents
+        ]
+    )
+    clearance = scene.planner.clearance
+
+    @jax.jit
+    def valid(poses):
+        clear = jax.vmap(lambda T: object_clearance(obstacles, points, T))(poses)
+        centres = poses[:, :3]
+        near = jnp.linalg.norm(centres[:, None] - bases[None], axis=2) <= reach[None]
+        return (clear >= clearance) & jnp.all(near, axis=1)
+
+    return lambda poses: np.asarray(valid(jnp.asarray(poses, jnp.float64)))
+
+
+# --------------------------------------------------------------------------------------
+# The spatial world's lattice
 # --------------------------------------------------------------------------------------
 
 
-def shortcut(
-    poses, pose_valid: PoseValid, settings, point_radius, point_step, blocked: Iterable = ()
-) -> np.ndarray:
-    """(M, 7) a subset of ``poses`` (N, 7), first and last kept: greedy farthest-visible
-    shortcutting. From each kept pose, the farthest later pose whose straight motion is
-    valid (samples as :func:`motion_valid`) and not blocked is kept next; when none beyond
-    the next one is, the next one is kept (consecutive input poses are taken as valid
-    motions, as a :func:`search` path's are). All candidate motions from one pose are
-    checked in one ``pose_valid`` call. By the triangle inequality the result is never
-    longer in the metric."""
-    steps = _steps(settings, point_radius, point_step)
-    poses = _poses_argument(poses, "shortcut poses")
-    tube = _Blocked(blocked, steps)
-    if len(poses) <= 2:
-        return poses.copy()
-    kept = [0]
-    i = 0
-    last = len(poses) - 1
-    while i < last:
-        targets = np.arange(last, i + 1, -1)  # farthest first
-        nxt = i + 1
-        if targets.size:
-            ok = _motions_ok(
-                pose_valid, np.repeat(poses[i][None], targets.size, 0), poses[targets], steps, False
-            )
-            for j, good in zip(targets, ok, strict=True):
-                if good and not tube.motion_blocked(poses[i], poses[j]):
-                    nxt = int(j)
-                    break
-        kept.append(nxt)
-        i = nxt
-    return poses[kept].copy()
+class SpatialLattice:
+    """The spatial world's pose lattice for one scene: A* search and shortcutting (module
+    docstring) with :func:`pose_validity` (compiled once here), the object's
+    ``sg.bounding_radius`` as ``point_radius`` and :data:`POINT_STEP`. ``settings``
+    defaults to ``scene.planner``; :meth:`over` builds one on a synthetic world.
+
+    Raises :class:`ReconfigError` for bad settings."""
+
+    def __init__(self, scene: sc.Scene, settings=None):
+        settings = scene.planner if settings is None else settings
+        valid = pose_validity(scene)
+        self._configure(scene, valid, settings, sg.bounding_radius(scene.object.shape), POINT_STEP)
+
+    @classmethod
+    def over(cls, pose_valid: PoseValid, settings, point_radius, point_step) -> SpatialLattice:
+        """A lattice without a scene: ``pose_valid(poses (N, 7)) -> (N,) bool``;
+        ``point_radius`` (m): the object's radius about its frame origin; ``point_step``
+        (m): how far any object point may move between validity samples. Its searches
+        need an explicit start and goal."""
+        lattice = cls.__new__(cls)
+        lattice._configure(None, pose_valid, settings, point_radius, point_step)
+        return lattice
+
+    def _configure(self, scene, pose_valid: PoseValid, settings, point_radius, point_step):
+        self.steps = _steps(settings, point_radius, point_step)
+        self.scene = scene
+        self.valid = pose_valid
+
+    def pose_valid(self, poses) -> np.ndarray:
+        """(N,) bool for poses (N, 7) (or one pose (7,)): the validity test, in one padded
+        call."""
+        return _check_poses(self.valid, np.asarray(poses, np.float64).reshape(-1, 7))
+
+    def motion_valid(self, a, b) -> bool:
+        """Whether the straight motion ``a -> b`` (poses (7,), ``kernels.lie.se3.interpolate``)
+        is valid: the validity test at every sample (module docstring), both ends included.
+        Raises :class:`ReconfigError` for bad poses."""
+        a = _pose_argument(a, "motion_valid start")
+        b = _pose_argument(b, "motion_valid end")
+        return bool(_motions_ok(self.valid, a[None], b[None], self.steps, True)[0])
+
+    def search(
+        self,
+        start=None,
+        goal=None,
+        blocked: Iterable = (),
+        progress: Callable[[int], object] | None = None,
+        *,
+        heuristic_weight: float = 1.0,
+    ) -> GlobalPath:
+        """A* from ``start`` to ``goal`` (poses (7,); default: the scene object's) over the
+        spatial pose lattice (module docstring).
+
+        ``blocked``: motions ``(pose_a, pose_b)`` no route may run along.
+        ``progress(expansions)`` is called every :data:`PROGRESS_EVERY` expansions and once
+        at the end. ``heuristic_weight`` scales the heuristic: 1 is A* (optimal), 0 is
+        Dijkstra, above 1 weighted A* (faster, not optimal; in 6 dimensions plain A*
+        expands every node cheaper than the optimum, which is many when rotations are cheap
+        in the metric).
+
+        Raises :class:`ReconfigError` for bad input (a pose that is not 7 finite numbers
+        with a unit quaternion, a malformed blocked motion) before calling the validity
+        test. A search that fails returns ``status = "failed"`` with its reason (start or
+        goal invalid, the valid lattice exhausted, the expansion limit) and the route to the
+        reached node closest to the goal in the metric. If the limit comes after a route to
+        the goal was found but before it was proven shortest, that route is returned as
+        found.
+        """
+        began = time.perf_counter()
+        if start is None and self.scene is not None:
+            start = self.scene.object.start
+        if goal is None and self.scene is not None:
+            goal = self.scene.object.goal
+        start = _pose_argument(start, "search start")
+        goal = _pose_argument(goal, "search goal")
+        tube = lattice_search.Blocked(blocked, _Tube(self.steps))
+        heuristic_weight = lattice_search.check_heuristic_weight(heuristic_weight)
+        ends_valid = _check_poses(self.valid, np.stack([start, goal]))
+        for pose, what, ok in ((start, "start", ends_valid[0]), (goal, "goal", ends_valid[1])):
+            if not ok:
+                reason = f"the search {what} {show(pose)} is invalid (pose_valid is false there)"
+                seconds = time.perf_counter() - began
+                return GlobalPath("failed", reason, start[None].copy(), 0.0, 0, seconds)
+        lattice = _Anchored(self, start, goal, tube)
+        return lattice_search.astar(lattice, start, goal, heuristic_weight, progress, began)
+
+    def shortcut(self, poses, blocked: Iterable = ()) -> np.ndarray:
+        """(M, 7) a subset of ``poses`` (N, 7), first and last kept: the greedy
+        farthest-visible shortcut of :func:`reconfig.search.shortcut`, motions checked as
+        :meth:`motion_valid` and not blocked; all candidate motions from one pose in one
+        call of the validity test. By the triangle inequality the result is never longer in
+        the metric."""
+        poses = _poses_argument(poses, "shortcut poses")
+        tube = lattice_search.Blocked(blocked, _Tube(self.steps))
+
+        def motions_valid(a, b):
+            return _motions_ok(self.valid, a, b, self.steps, False)
+
+        return lattice_search.shortcut(poses, motions_valid, tube.motion_blocked)

@@ -3,15 +3,17 @@
 The planar planner's method (MODEL.md §6-7) on the spatial kernels: ``chains``
 candidate relative velocity matrices ``X`` (n, K, 2) with modes (n, K) are annealed at
 once by ``kernels.annealer`` (Metropolis, geometric cooling from a ``T_0`` that accepts
-:data:`INITIAL_ACCEPTANCE` of the first uphill moves; ``method = "greedy"`` runs at
-``T = 0``, ``"random"`` is the best of ``chains x iterations`` random draws), scored by
-``kernels.spatial.energy`` (4-face pyramid force check). The best candidate is rolled out
-again and judged step by step, and its contact forces are refined in the EXACT friction
-cone on the host (``reconfig.spatial.forces``). A result always says what it reached
-and, when no admissible motion was found, why.
+``reconfig.annealing.INITIAL_ACCEPTANCE`` of the first uphill moves; ``method =
+"greedy"`` runs at ``T = 0``, ``"random"`` is the best of ``chains x iterations`` random
+draws), scored by ``kernels.spatial.energy`` (4-face pyramid force check). The schedule,
+block loop and early stop are the shared driver's (``reconfig.annealing``). The best
+candidate is rolled out again and judged step by step, and its contact forces are
+refined in the EXACT friction cone on the host (``reconfig.spatial.forces``). A result
+always says what it reached and, when no admissible motion was found, why.
 
 Compilation: the segment, start state and schedule are traced arguments of one jitted
-block per scene shape, so new segments and seeds reuse it. Float64 throughout.
+block per scene shape, so new segments and seeds reuse it (kept for the process in
+``reconfig.annealing.EXECUTABLES``). Float64 throughout.
 """
 
 from __future__ import annotations
@@ -19,21 +21,23 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from kernels import annealer
-from kernels.planar.contact import FIXED, SLIDE
+from kernels.modes import FIXED, SLIDE
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import energy as spatial_energy
 from kernels.spatial import rollout as spatial_rollout
+from reconfig import annealing
+from reconfig.annealing import EXECUTABLES, INITIAL_ACCEPTANCE, AnnealingResult
 from reconfig.config import scene as sc
 from reconfig.config.settings import AnnealerSettings
-from reconfig.planar.local_planner import _EXECUTABLES
+from reconfig.errors import ReconfigError
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_segment
 from reconfig.spatial.placement import initial_state
@@ -41,15 +45,18 @@ from reconfig.spatial.placement import initial_state
 REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
 PENETRATION_TOLERANCE = 1e-6  # m
 FORCE_TOLERANCE = 1e-3  # N of pyramid residual per step before the exact refinement
-INITIAL_ACCEPTANCE = 0.8
 START_SCALE = 0.2  # start chains' X spread, in units of the proposal scale
 ROTATION_SCALE = 8.0  # rolling entries are rad: proposal_scale (m) / tip radius ~ 8 x
+# Early stop: a stalled best energy below this (no hard residual left) stands for an
+# admissible best candidate.
+ADMISSIBLE_ENERGY = 1.0
 
 
 @dataclass(frozen=True)
 class SpatialState:
     """Where a segment starts: the object pose (7,), world; the contact states (fields
-    with a leading agent axis, NumPy); joint angles (n, L), rad."""
+    with a leading agent axis, NumPy); joint angles (n, L), rad. ``initial(scene)`` is
+    the scene's start, agents placed at their contacts (``placement``)."""
 
     pose: np.ndarray
     contacts: spatial_contact.ContactState
@@ -65,19 +72,12 @@ class SpatialState:
         )
 
 
-@dataclass(frozen=True)
-class SpatialPlanResult:
-    """The best motion found for one spatial segment."""
+@dataclass(frozen=True, kw_only=True)
+class SpatialPlanResult(AnnealingResult):
+    """The best motion found for one spatial segment: ``X`` (n, K, 2) per step, the
+    rolling turn (rad) or sliding displacement (m), in ``C_f``; ``timings`` compile_s,
+    anneal_s, judge_s, refine_s, total_s."""
 
-    status: str
-    """"admissible" or "inadmissible"."""
-    reason: str
-    X: np.ndarray
-    """(n, K, 2) per step: rolling turn (rad) or sliding displacement (m), in ``C_f``."""
-    modes: np.ndarray
-    """(n, K) FIXED, ROLL, SLIDE."""
-    energy: float
-    terms: dict
     poses: np.ndarray
     """(K+1, 7) object poses."""
     rollout: spatial_rollout.SpatialRollout
@@ -85,19 +85,27 @@ class SpatialPlanResult:
     forces: np.ndarray | None
     """(K+1, n, 3) refined forces in the object contact frames, N (None if not refined)."""
     end_state: SpatialState
-    traces: np.ndarray
-    """(iterations, chains) energies."""
-    temperatures: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """(iterations,) the schedule (zeros for greedy descent and random selection)."""
-    timings: dict = field(default_factory=dict)
-    nonfinite_proposals: int = 0
-
-    @property
-    def admissible(self) -> bool:
-        return self.status == "admissible"
 
 
-def _block(segment, contacts, q, weights, chains, keys, temperatures, scales, flip):
+@dataclass(frozen=True)
+class _Run:
+    """One :meth:`SpatialLocalPlanner.plan` call: the segment (jax arrays), its start
+    contacts and joint angles, the random key, the mode-flip probability, the batch
+    evaluation (compiled) and the timings it fills."""
+
+    segment: object
+    contacts: spatial_contact.ContactState
+    q: jax.Array
+    key: jax.Array
+    flip: jax.Array
+    evaluate: object
+    timings: dict
+
+
+def anneal_block(segment, contacts, q, weights, chains, keys, temperatures, scales, flip):
+    """One block of Metropolis iterations of every chain (``kernels.annealer.anneal``
+    vmapped over ``chains`` and their ``keys``) at ``temperatures`` (B,) and proposal
+    ``scales`` (B,): (chains, traces (C, B)). The spatial planner's compiled unit."""
     energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
 
     def one(chain, key):
@@ -131,19 +139,6 @@ def _step_distances(segment, q, contacts):
     return distances, band
 
 
-def _compiled(function, timings):
-    """``function`` compiled ahead of time for its arguments' shapes (kept for the
-    process: ``reconfig.planar.local_planner``'s cache); its compile seconds add to
-    ``timings["compile_s"]``."""
-
-    def call(*args):
-        run, seconds = _EXECUTABLES.get(function.__name__, function, None, *args)
-        timings["compile_s"] = timings.get("compile_s", 0.0) + seconds
-        return run(*args)
-
-    return call
-
-
 class SpatialLocalPlanner:
     """Annealing local planner of a spatial scene (see the module docstring)."""
 
@@ -158,112 +153,157 @@ class SpatialLocalPlanner:
             lever=sg.bounding_radius(scene.object.shape),
         )
 
-    def plan(self, state: SpatialState, target, on_block=None) -> SpatialPlanResult:
-        """The best motion from ``state`` to object pose ``target`` (7,)."""
+    def plan(
+        self, state: SpatialState, target, *, on_block=None, baselines: bool = False
+    ) -> SpatialPlanResult:
+        """The best motion from ``state`` to object pose ``target`` (7,). Annealing may
+        stop early (settings ``stop_energy``, ``patience_blocks``); ``on_block(block,
+        blocks, best_energy)`` reports progress after each block. ``baselines`` are
+        planar only (``method = "greedy"`` or ``"random"`` runs one here)."""
+        if baselines:
+            raise ReconfigError(
+                "baselines are planar only; for a spatial scene set annealer.method = "
+                '"greedy" or "random" instead'
+            )
         t_total = time.perf_counter()
         s = self.settings
-        K, n, C, B = s.steps_per_segment, self.n, s.chains, s.block_iterations
+        iterations = annealing.block_count(s) * s.block_iterations
         timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0, "compile_s": 0.0}
         self._timings = timings
-        poses = sg.segment_poses(state.pose, target, K)
-        segment = sg.segment(self.scene, poses)
-        contacts = jax.tree_util.tree_map(jnp.asarray, state.contacts)
-        q = jnp.asarray(state.q)
-        rng = np.random.default_rng(s.seed)
-        scale = s.proposal_scale
-        X0 = np.zeros((C, n, K, 2))
-        modes0 = np.full((C, n, K), FIXED, np.int32)
-        X0[1:] = rng.normal(0.0, START_SCALE * scale, X0[1:].shape)
-        lam0 = jnp.zeros((C, K + 1, 4 * n))
-        t0 = time.perf_counter()
-        evaluate = _compiled(_evaluate_batch, timings)
-        terms, _ = evaluate(
-            segment, contacts, q, self.weights, jnp.asarray(X0), jnp.asarray(modes0), lam0
+        segment = sg.segment(self.scene, sg.segment_poses(state.pose, target, s.steps_per_segment))
+        run = _Run(
+            segment,
+            jax.tree_util.tree_map(jnp.asarray, state.contacts),
+            jnp.asarray(state.q),
+            jax.random.PRNGKey(s.seed),
+            jnp.float64(s.mode_flip_probability),
+            EXECUTABLES.caller(_evaluate_batch, timings),
+            timings,
         )
-        e = terms.energy
-        X0, modes0 = jnp.asarray(X0), jnp.asarray(modes0)
-        chains = annealer.Chain(X0, modes0, e, terms.lam, X0, modes0, e, jnp.zeros(C, jnp.int32))
-        blocks = max(1, math.ceil(s.iterations / B))
-        key = jax.random.PRNGKey(s.seed)
-        flip = jnp.float64(s.mode_flip_probability)
-        temperatures = np.zeros(blocks * B)
+        X0, modes0 = self._start_candidates()
+        t0 = time.perf_counter()
+        chains = self._start(run, X0, modes0)
+        temperatures = np.zeros(iterations)
         if s.method == "random":
-            chains, trace_list = self._random(
-                evaluate, segment, contacts, q, chains, key, blocks * B, scale
-            )
+            chains, trace_list = self._random(run, chains, iterations)
         else:
-            if s.method == "greedy":
-                T0 = 0.0
-            elif s.initial_temperature > 0:
-                T0 = s.initial_temperature
-            else:
-                T0 = self._initial_temperature(evaluate, segment, contacts, q, chains, key, flip)
-            fraction = np.arange(blocks * B) / max(blocks * B - 1, 1)
-            temperatures = T0 * s.final_temperature_ratio**fraction
-            scales = scale * np.maximum(s.final_temperature_ratio**fraction, 0.05) ** 0.5
-            trace_list = []
-            bests = []
-            for b in range(blocks):
-                window = slice(b * B, (b + 1) * B)
-                keys = jax.random.split(jax.random.fold_in(key, b), C)
-                chains, trace = _compiled(_block, timings)(
-                    segment,
-                    contacts,
-                    q,
-                    self.weights,
-                    chains,
-                    keys,
-                    jnp.asarray(temperatures[window]),
-                    jnp.asarray(scales[window]),
-                    flip,
-                )
-                trace_list.append(np.asarray(trace).T)
-                bests.append(float(jnp.min(chains.best_energy)))
-                if on_block is not None:
-                    on_block(b + 1, blocks, bests[-1])
-                if bests[-1] <= s.stop_energy:
-                    break
-                if s.patience_blocks and len(bests) > s.patience_blocks:
-                    old = bests[-1 - s.patience_blocks]
-                    if old - bests[-1] < 0.01 * abs(old) and bests[-1] < 1.0:
-                        break
+            temperatures, scales = self._schedule(run, chains, iterations)
+            chains, trace_list = self._anneal(run, chains, temperatures, scales, on_block)
         timings["anneal_s"] = time.perf_counter() - t0
         traces = np.concatenate(trace_list, axis=0)
         best = int(jnp.argmin(chains.best_energy))
         X = np.asarray(chains.best_X[best])
         modes = np.asarray(chains.best_modes[best])
-        judged = self._judged(state, segment, contacts, q, X, modes, traces, timings, t_total)
+        judged = self._judged(run, X, modes, traces, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
-    def _initial_temperature(self, evaluate, segment, contacts, q, chains, key, flip) -> float:
+    def _start_candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        """(C, n, K, 2) X and (C, n, K) modes the chains start from: chain 0 still,
+        the others Gaussian of ``START_SCALE * proposal_scale`` (seeded), all fixed."""
+        s = self.settings
+        K, n, C = s.steps_per_segment, self.n, s.chains
+        rng = np.random.default_rng(s.seed)
+        X0 = np.zeros((C, n, K, 2))
+        modes0 = np.full((C, n, K), FIXED, np.int32)
+        X0[1:] = rng.normal(0.0, START_SCALE * s.proposal_scale, X0[1:].shape)
+        return X0, modes0
+
+    def _start(self, run: _Run, X0, modes0) -> annealer.Chain:
+        """The chains at their start candidates, energies evaluated."""
+        C, K = X0.shape[0], X0.shape[2]
+        lam0 = jnp.zeros((C, K + 1, 4 * self.n))
+        terms, _ = run.evaluate(
+            run.segment,
+            run.contacts,
+            run.q,
+            self.weights,
+            jnp.asarray(X0),
+            jnp.asarray(modes0),
+            lam0,
+        )
+        e = terms.energy
+        X0, modes0 = jnp.asarray(X0), jnp.asarray(modes0)
+        return annealer.Chain(X0, modes0, e, terms.lam, X0, modes0, e, jnp.zeros(C, jnp.int32))
+
+    def _schedule(self, run: _Run, chains, iterations: int) -> tuple[np.ndarray, np.ndarray]:
+        """(iterations,) temperatures, geometric from ``T_0`` (0 for greedy descent,
+        ``initial_temperature``, or calibrated when that is 0), and proposal scales
+        shrinking with the cooling."""
+        s = self.settings
+        if s.method == "greedy":
+            T0 = 0.0
+        elif s.initial_temperature > 0:
+            T0 = s.initial_temperature
+        else:
+            T0 = self._initial_temperature(run, chains)
+        ratio = s.final_temperature_ratio
+        temperatures = annealing.geometric_temperatures(T0, ratio, iterations)
+        relative = ratio ** annealing.cooling_fractions(iterations)
+        scales = annealing.proposal_scales(s.proposal_scale, relative, floor_first=True)
+        return temperatures, scales
+
+    def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
+        """The schedule block after block until the early stop (a stalled best counts
+        as admissible below ``ADMISSIBLE_ENERGY``): (chains, traces per block)."""
+        s = self.settings
+        B, C = s.block_iterations, s.chains
+        block = EXECUTABLES.caller(anneal_block, run.timings)
+
+        def step(chains, b):
+            window = slice(b * B, (b + 1) * B)
+            keys = jax.random.split(jax.random.fold_in(run.key, b), C)
+            chains, trace = block(
+                run.segment,
+                run.contacts,
+                run.q,
+                self.weights,
+                chains,
+                keys,
+                jnp.asarray(temperatures[window]),
+                jnp.asarray(scales[window]),
+                run.flip,
+            )
+            return chains, np.asarray(trace).T
+
+        def stop(chains, bests):
+            admissible = lambda: bests[-1] < ADMISSIBLE_ENERGY  # noqa: E731
+            return annealing.should_stop(s, bests, admissible, annealing.stalled_by_difference)
+
+        blocks = len(temperatures) // B
+        return annealing.anneal_blocks(chains, blocks, step, stop, on_block)
+
+    def _initial_temperature(self, run: _Run, chains) -> float:
         """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of the uphill moves proposed from
         the first chain's start: ``-mean(uphill dE) / ln(acceptance)``."""
         C = chains.X.shape[0]
-        keys = jax.random.split(jax.random.fold_in(key, 7919), C)
+        keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
-        X, modes = _compiled(_propose_batch, self._timings)(
-            keys, chains.X[0], chains.modes[0], scale, flip
+        X, modes = EXECUTABLES.caller(_propose_batch, run.timings)(
+            keys, chains.X[0], chains.modes[0], scale, run.flip
         )
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
-        terms, _ = evaluate(segment, contacts, q, self.weights, X, modes, lam)
+        terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
         d = np.asarray(terms.energy) - float(chains.energy[0])
-        uphill = d[np.isfinite(d) & (d > 0)]
-        mean = float(uphill.mean()) if uphill.size else 1e-12
-        return max(mean, 1e-12) / -math.log(INITIAL_ACCEPTANCE)
+        T0 = annealing.calibrated_temperature(d, typical=lambda u: max(float(u.mean()), 1e-12))
+        return T0 if T0 is not None else 1e-12 / -math.log(INITIAL_ACCEPTANCE)
 
-    def _random(self, evaluate, segment, contacts, q, chains, key, iterations, scale):
+    def _random(self, run: _Run, chains, iterations: int):
         """Random selection: every chain draws ``iterations`` independent candidates
-        (X Gaussian of standard deviation ``scale``, modes uniform), keeping its best."""
+        (X Gaussian of standard deviation ``proposal_scale``, modes uniform), keeping its
+        best."""
         C = chains.X.shape[0]
         shape = chains.X.shape[1:]
-        draws = jax.random.split(key, iterations)
+        scale = self.settings.proposal_scale
+        draws = jax.random.split(run.key, iterations)
         trace = []
         best_e, best_X, best_m = chains.best_energy, chains.best_X, chains.best_modes
         for it in range(iterations):
             k_x, k_m = jax.random.split(draws[it])
             X = scale * jax.random.normal(k_x, (C, *shape))
             m = jax.random.randint(k_m, (C, *shape[:2]), 0, 3, jnp.int32)
-            drawn, _ = evaluate(segment, contacts, q, self.weights, X, m, chains.lam)
+            drawn, _ = run.evaluate(
+                run.segment, run.contacts, run.q, self.weights, X, m, chains.lam
+            )
             e = jnp.where(jnp.isfinite(drawn.energy), drawn.energy, jnp.inf)
             better = e < best_e
             best_e = jnp.where(better, e, best_e)
@@ -273,17 +313,18 @@ class SpatialLocalPlanner:
         chains = chains._replace(best_energy=best_e, best_X=best_X, best_modes=best_m)
         return chains, trace
 
-    def _judged(self, state, segment, contacts, q, X, modes, traces, timings, t_total):
+    def _judged(self, run: _Run, X, modes, traces, t_total) -> SpatialPlanResult:
+        """The candidate ``X``, ``modes`` rolled out, judged and (when admissible so far)
+        its forces refined, as the plan's result."""
         t0 = time.perf_counter()
+        segment, contacts, q, timings = run.segment, run.contacts, run.q, run.timings
         K, C = X.shape[1], self.settings.chains
         # The batch executable of the chains, on C copies of the best candidate.
         X_b = jnp.broadcast_to(jnp.asarray(X), (C, *X.shape))
         modes_b = jnp.broadcast_to(jnp.asarray(modes), (C, *modes.shape))
         lam = jnp.zeros((C, K + 1, 4 * self.n))
         for _ in range(3):  # converge the NNLS from its own warm start
-            terms, rollout = _compiled(_evaluate_batch, timings)(
-                segment, contacts, q, self.weights, X_b, modes_b, lam
-            )
+            terms, rollout = run.evaluate(segment, contacts, q, self.weights, X_b, modes_b, lam)
             lam = terms.lam
         terms = jax.tree_util.tree_map(lambda x: x[0], terms)
         rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
@@ -311,7 +352,7 @@ class SpatialLocalPlanner:
         )
         timings["total_s"] = time.perf_counter() - t_total
         return SpatialPlanResult(
-            status="inadmissible" if reason else "admissible",
+            status=annealing.status_of(reason),
             reason=reason,
             X=X,
             modes=modes,
@@ -335,7 +376,7 @@ class SpatialLocalPlanner:
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
         distances, band = (
             np.asarray(x)
-            for x in _compiled(_step_distances, self._timings)(
+            for x in EXECUTABLES.caller(_step_distances, self._timings)(
                 segment, jnp.asarray(rollout.q), contacts
             )
         )
@@ -376,7 +417,7 @@ class SpatialLocalPlanner:
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
         G, slips, torque_maps = (
             np.asarray(x)
-            for x in _compiled(_grasp_terms, self._timings)(
+            for x in EXECUTABLES.caller(_grasp_terms, self._timings)(
                 segment, contacts, jnp.asarray(rollout.q), jnp.asarray(X_at),
                 jnp.asarray(modes_at),
             )

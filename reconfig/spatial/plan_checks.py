@@ -1,9 +1,8 @@
 """``reconfig verify`` for spatial plans (dimension 3): every MODEL.md §2 constraint from
-the plan and its scene alone.
+the plan and its scene alone, after "scene identity" (``reconfig.verify`` builds the
+report, :func:`reconfig.verify.format_report` prints it).
 
-The model to follow is :mod:`reconfig.verify` (planar); this module returns the same
-:class:`~reconfig.verify.VerifyReport` of :class:`~reconfig.verify.ConstraintCheck`, so
-:func:`reconfig.verify.format_report` prints it. It uses the scene loader, the geometric
+It uses the scene loader, the geometric
 kernels (``kernels.spatial.arm`` for frames and Jacobians, ``kernels.spatial.distance``
 for segment distances, ``reconfig.spatial.mesh`` for meshes and object surface samples)
 and NumPy, never the planner (``reconfig.spatial.local_planner``,
@@ -27,7 +26,7 @@ residuals as the arc ``r * angle`` they move the fingertip's surface, m.
 Checks, with residual and tolerance constant:
 
 - scene identity: mismatches of sha256, name, dimension, agents in order, joint counts
-  (0; :func:`reconfig.verify._identity`).
+  (0; :func:`reconfig.verify.scene_identity`).
 - start pose: position (max |d|, m) and rotation angle (rad, quaternion sign ignored) of
   ``steps[0].object_pose`` vs the scene's start (POSE_TOLERANCE); start contacts: step-0
   points vs the chart points of the agents' scene ``contact = [u, v]`` at the start pose,
@@ -66,7 +65,7 @@ Checks, with residual and tolerance constant:
   agent-agent: every body of one agent against every body of another (exact segment
   distances); agent-obstacle: every body against every obstacle (spheres exact; boxes and
   meshes by minimising the obstacle's signed distance along the capsule's axis, see
-  :func:`_segment_field_minimum`; meshes by exact point-triangle distances, inside by
+  :func:`segment_field_minimum`; meshes by exact point-triangle distances, inside by
   winding number); agent-object: the links against the object, the last one shortened
   by the tip radius at the fingertip (as ``planar_arm.clearance_segments``; the
   fingertip touches by design); object-obstacle: a sphere object exactly against sphere
@@ -78,6 +77,7 @@ from __future__ import annotations
 
 import functools
 import math
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
@@ -85,32 +85,23 @@ import numpy as np
 
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import distance as sd
+from reconfig import plan_check_tools as tools
 from reconfig.config import scene as sc
-from reconfig.io.plan_file import PlanError, plan_problems
+from reconfig.plan_check_tools import PlanSteps, Residual
 from reconfig.spatial import scene as sp
 from reconfig.spatial.mesh import load_mesh, point_triangle_distances, surface_samples
-from reconfig.verify import ConstraintCheck, VerifyReport, _identity
+from reconfig.verify import (
+    ConstraintCheck,
+    named_checks,
+    not_checked,
+    start_goal_residuals,
+)
 
-__all__ = ["verify_spatial_plan", "external_wrenches"]
+__all__ = ["CHECKS", "KINEMATICS_TOLERANCE", "external_wrenches", "plan_checks"]
 
 # ------------------------------------------------------------------------ tolerances
 
-POSE_TOLERANCE = 1e-9
-"""m and rad: steps[0] against the scene's start; a solved plan's last step its goal."""
-START_CONTACT_TOLERANCE = 1e-6
-"""m: a step-0 contact point against the chart point of the agent's scene ``contact``."""
-STEP_RELATIVE_TOLERANCE = 1e-6
-"""Dimensionless: relative slack on the planner's step limits."""
-ON_OBJECT_TOLERANCE = 1e-6
-"""m: |signed distance| of a contact point from the object's surface (and its excess
-beyond a cylinder's lateral band)."""
-NORMAL_TOLERANCE = 1e-6
-"""Dimensionless: |plan normal - the true outward unit normal at the point|."""
-REACH_TOLERANCE = 1e-4
-"""m: the fingertip centre (forward kinematics) against ``point + r normal``; the
-spatial planner's IK acceptance (``reconfig.spatial.local_planner.REACH_TOLERANCE``,
-position plus tip radius times rotation)."""
-KINEMATICS_TOLERANCE = 2.0 * REACH_TOLERANCE
+KINEMATICS_TOLERANCE = 2.0 * tools.REACH_TOLERANCE
 """m: contact kinematics per mode. The residuals use the fingertip frames of forward
 kinematics, and each step's fingertip pose may miss by REACH_TOLERANCE (m, or
 REACH_TOLERANCE / r rad, which moves ``p_f`` by REACH_TOLERANCE): two steps' misses add.
@@ -118,108 +109,59 @@ An exactly integrated plan leaves far less: every rolling residual is evaluated 
 motion's midpoint (``n_mid``) so its truncation error is third order, e.g.
 ``(R + r) alpha^3 / 24 ~ 3e-6 m`` for a 12 mm fingertip rolling 5 mm on a 50 mm sphere
 (``alpha = 0.1`` rad), and fixed and sliding residuals are exactly zero."""
-WRENCH_TOLERANCE = 1e-9
-"""N and N m: the plan's external wrench against gravity recomputed from the scene."""
-EQUILIBRIUM_TOLERANCE = 1e-6
-"""N (force balance) and N m (moment balance about the COM)."""
-FORCE_TOLERANCE = 1e-6
-"""N: friction law per mode, slip direction and normal-force bounds (the refinement QP
-certifies its forces to ~1e-9 N)."""
-JOINT_LIMIT_TOLERANCE = 1e-6
-"""rad: excess of a joint angle over its limits."""
-TORQUE_TOLERANCE = 1e-6
-"""N m: excess of a joint torque over the agent's ``max_torque``."""
-PENETRATION_TOLERANCE = 1e-6
-"""m: a distance below ``planner.clearance`` (the planner's ``PENETRATION_TOLERANCE``)."""
 
 OBJECT_SAMPLES = 2000
 """Object surface points checked against obstacles (non-sphere objects, meshes): about
 2.7 mm apart on a 5 cm sphere, so a convex obstacle can come closer than the samples
 show by ~ spacing^2 / (8 R) ~ 2e-5 m."""
 SEGMENT_SAMPLES = 33
-"""Evenly spaced axis points that seed :func:`_segment_field_minimum`."""
+"""Evenly spaced axis points that seed :func:`segment_field_minimum`."""
 GOLDEN_ITERATIONS = 48
 """Golden-section steps after the seeding: the bracket (two sample gaps) shrinks by
 0.618^48 ~ 1e-10."""
 ELLIPSOID_BISECTIONS = 200
 """Bisection steps of the ellipsoid closest-point solve (then Newton polishes)."""
 
-# The checks after "scene identity", with their tolerance and unit (order of the report).
-_AGENT_CHECKS = (
-    ("start pose", POSE_TOLERANCE, "m | rad"),
-    ("start contacts", START_CONTACT_TOLERANCE, "m"),
-    ("goal pose", POSE_TOLERANCE, "m | rad"),
-    ("step translation", "planner.max_step_translation", "m"),
-    ("step rotation", "planner.max_step_rotation", "rad"),
-    ("joint step", "planner.max_joint_step", "rad"),
-    ("contact on object", ON_OBJECT_TOLERANCE, "m"),
-    ("contact normal", NORMAL_TOLERANCE, "1"),
-    ("contact on band", ON_OBJECT_TOLERANCE, "m"),
-    ("fingertip on contact", REACH_TOLERANCE, "m"),
-    ("fixed kinematics", KINEMATICS_TOLERANCE, "m"),
-    ("rolling kinematics", KINEMATICS_TOLERANCE, "m"),
-    ("rolling spin", KINEMATICS_TOLERANCE, "m"),
-    ("sliding kinematics", KINEMATICS_TOLERANCE, "m"),
-    ("last step at rest", 0.0, "contacts"),
-    ("external wrench", WRENCH_TOLERANCE, "N | N m"),
-    ("equilibrium", EQUILIBRIUM_TOLERANCE, "N | N m"),
-    ("normal force", FORCE_TOLERANCE, "N"),
-    ("friction (roll/fixed)", FORCE_TOLERANCE, "N"),
-    ("friction (slide)", FORCE_TOLERANCE, "N"),
-    ("slip direction", FORCE_TOLERANCE, "N"),
-    ("joint limits", JOINT_LIMIT_TOLERANCE, "rad"),
-    ("torque limits", TORQUE_TOLERANCE, "N m"),
-    ("collision: agent-agent", PENETRATION_TOLERANCE, "m"),
-    ("collision: agent-obstacle", PENETRATION_TOLERANCE, "m"),
-    ("collision: agent-object", PENETRATION_TOLERANCE, "m"),
-    ("collision: object-obstacle", PENETRATION_TOLERANCE, "m"),
+CHECKS = (
+    *tools.MOTION_CHECKS,
+    *tools.CONTACT_CHECKS,
+    tools.CheckSpec("contact on band", tools.ON_OBJECT_TOLERANCE, "m"),
+    tools.FINGERTIP_CHECK,
+    tools.CheckSpec("fixed kinematics", KINEMATICS_TOLERANCE, "m"),
+    tools.CheckSpec("rolling kinematics", KINEMATICS_TOLERANCE, "m"),
+    tools.CheckSpec("rolling spin", KINEMATICS_TOLERANCE, "m"),
+    tools.CheckSpec("sliding kinematics", KINEMATICS_TOLERANCE, "m"),
+    *tools.FORCE_CHECKS,
+    *tools.COLLISION_CHECKS,
 )
-_SPECS = {name: (tolerance, unit) for name, tolerance, unit in _AGENT_CHECKS}
-
-STEP_BUCKET = 16
-"""Per-step arrays are padded to a multiple of this before the jitted kernels."""
-
-
-def _tolerance(tolerance: float | str, scene: sc.Scene) -> float:
-    if isinstance(tolerance, str):
-        value = getattr(scene.planner, tolerance.removeprefix("planner."))
-        return value * (1 + STEP_RELATIVE_TOLERANCE)
-    return tolerance
+"""The spatial checks after "scene identity", in report order."""
 
 
 # ------------------------------------------------------------------------ entry point
 
 
-def verify_spatial_plan(
-    plan: dict, scene: sc.Scene, plan_path: str = "", scene_path: str | None = None
-) -> VerifyReport:
-    """Check a spatial ``plan`` (FORMATS.md, dimension 3) against ``scene``; see the module
-    docstring. Raises :class:`~reconfig.io.plan_file.PlanError` when ``plan`` does not follow
-    FORMATS.md (a constraint violation is a failed check, never an error)."""
-    problems = plan_problems(plan)
-    if problems:
-        raise PlanError(problems, plan_path or None)
-    if scene_path is None:
-        scene_path = scene.source or ""
-    identity, reason = _identity(plan, scene)
-    if not reason and scene.dimension != 3:
-        reason = "the scene is not spatial"
-    checks = [identity]
+def plan_checks(plan: dict, scene: sc.Scene, *, reason: str = "") -> list[ConstraintCheck]:
+    """The checks of :data:`CHECKS` on ``plan`` (FORMATS.md, already valid) against the
+    spatial ``scene``, in report order; with ``reason`` (why the agents cannot be
+    checked, from ``reconfig.verify.scene_identity``) every check is reported not
+    checked."""
     if reason:
-        checks += [
-            ConstraintCheck(name, math.inf, _tolerance(tol, scene), unit, f"not checked: {reason}")
-            for name, tol, unit in _AGENT_CHECKS
-        ]
-    else:
-        checks += _Checker(plan, scene).checks()
-    return VerifyReport(
-        plan_path=str(plan_path),
-        scene_path=str(scene_path),
-        status=plan["status"],
-        steps=len(plan["steps"]),
-        checks=tuple(checks),
-        message=plan.get("message", ""),
-    )
+        return not_checked(CHECKS, scene, reason)
+    steps = PlanSteps.from_plan(plan, scene)
+    kin = _Kinematics.evaluate(steps, scene)
+    frames = _ContactFrames.of(steps, scene, kin)
+    residuals = {
+        **start_goal_residuals(plan, scene, steps, _pose_error, _start_points(scene)),
+        **_motion(steps, kin),
+        **_contact(steps, scene, kin, frames),
+        **_kinematics(steps, scene, kin, frames),
+        **tools.rest_residual(steps),
+        **_wrenches(steps, scene, kin),
+        **_friction(steps, scene, _slips(steps, kin, frames)),
+        **tools.limit_residuals(steps, scene, kin.torques),
+        **_collisions(steps, scene, kin),
+    }
+    return named_checks(CHECKS, scene, residuals)
 
 
 def external_wrenches(poses: np.ndarray, scene: sc.Scene) -> np.ndarray:
@@ -369,7 +311,7 @@ def object_field(shape: sp.SpatialShape, p: np.ndarray) -> np.ndarray:
 # ------------------------------------------------------------------------ obstacle fields
 
 
-def _box_field(obstacle: sp.BoxObstacle):
+def box_field(obstacle: sp.BoxObstacle):
     center = np.asarray(obstacle.center, np.float64)
     half = np.asarray(obstacle.half_extents, np.float64)
     R = quat_matrices(np.asarray(obstacle.quat))
@@ -412,7 +354,7 @@ def _winding_numbers(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
     return out
 
 
-def _mesh_field(obstacle: sp.MeshObstacle):
+def mesh_field(obstacle: sp.MeshObstacle):
     triangles = _mesh_triangles(obstacle)
 
     def field(p):
@@ -428,7 +370,7 @@ def _mesh_field(obstacle: sp.MeshObstacle):
     return field
 
 
-def _segment_field_minimum(field, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def segment_field_minimum(field, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(...) the least of ``field`` (a signed distance of world points (..., 3)) over the
     segments ``a``-``b`` (..., 3): SEGMENT_SAMPLES evenly spaced seeds, then golden-section
     search within two gaps around the best seed. Exact (to ~1e-10 of the length) for a
@@ -488,373 +430,324 @@ def _point_segment_distances(p, a, b):
     return jax.vmap(sd.point_segment_distance)(p, a, b)
 
 
-def _pad(x: np.ndarray) -> np.ndarray:
-    pad = -len(x) % STEP_BUCKET
-    return np.concatenate([x, np.repeat(x[-1:], pad, axis=0)]) if pad else x
-
-
 def _padded_call(function, *arrays):
     """``function`` on flat arrays padded to a multiple of STEP_BUCKET, cut back."""
     count = len(arrays[0])
-    result = function(*(jnp.asarray(_pad(np.asarray(x, np.float64))) for x in arrays))
+    result = function(*(jnp.asarray(tools.pad_steps(np.asarray(x, np.float64))) for x in arrays))
     return np.asarray(result)[:count]
+
+
+# ------------------------------------------------------------------------ plan frames
+
+
+@dataclass(frozen=True)
+class _Kinematics:
+    """The object's and the arms' frames per step (world frame)."""
+
+    R_O: np.ndarray
+    """(N, 3, 3) object rotations."""
+    p_O: np.ndarray
+    """(N, 3) object positions (the COM), m."""
+    frames: list[np.ndarray]
+    """Per agent, (N, L+1, 4, 4) its DH frames; the last one the fingertip's."""
+    torques: list[np.ndarray]
+    """Per agent, (N, L) joint torques ``J_lin^T f`` of its contact force, N m."""
+    R_F: np.ndarray
+    """(N, n, 3, 3) fingertip rotations."""
+    p_F: np.ndarray
+    """(N, n, 3) fingertip sphere centres, m."""
+
+    @classmethod
+    def evaluate(cls, steps: PlanSteps, scene: sc.Scene) -> _Kinematics:
+        frames, torques = [], []
+        for i, (agent, q_i) in enumerate(zip(scene.agents, steps.q, strict=True)):
+            arm = spatial_arm.spatial_arm(
+                agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
+            )
+            T, tau = _arm_kinematics(
+                arm,
+                jnp.asarray(tools.pad_steps(q_i)),
+                jnp.asarray(tools.pad_steps(steps.forces[:, i])),
+            )
+            frames.append(np.asarray(T)[: steps.N])
+            torques.append(np.asarray(tau)[: steps.N])
+        return cls(
+            R_O=quat_matrices(steps.poses[:, 3:]),
+            p_O=steps.poses[:, :3],
+            frames=frames,
+            torques=torques,
+            R_F=np.stack([T[:, -1, :3, :3] for T in frames], axis=1),
+            p_F=np.stack([T[:, -1, :3, 3] for T in frames], axis=1),
+        )
+
+
+@dataclass(frozen=True)
+class _ContactFrames:
+    """Each contact point in the object's and the fingertip's frames, per step."""
+
+    p_o: np.ndarray
+    """(N, n, 3) contact points in the object frame, m."""
+    distance: np.ndarray
+    """(N, n) their signed distance from the contact surface, m."""
+    n_o: np.ndarray
+    """(N, n, 3) the true outward normal at each (object frame)."""
+    p_f: np.ndarray
+    """(N, n, 3) contact points in the fingertip frame, m."""
+
+    @classmethod
+    def of(cls, steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> _ContactFrames:
+        p_o = np.einsum("kji,knj->kni", kin.R_O, steps.points - kin.p_O[:, None])
+        distance, n_o = surface_geometry(scene.object.shape, p_o)
+        p_f = np.einsum("knji,knj->kni", kin.R_F, steps.points - kin.p_F)
+        return cls(p_o=p_o, distance=distance, n_o=n_o, p_f=p_f)
 
 
 # ------------------------------------------------------------------------ the checks
 
 
-class _Checker:
-    """The checks after "scene identity", for a plan whose contacts match the agents."""
+def _start_points(scene: sc.Scene) -> np.ndarray:
+    """(n, 3) world chart points of the agents' scene ``contact`` at the start pose."""
+    start = np.asarray(scene.object.start, np.float64)
+    local = chart_points(scene.object.shape, np.array([a.contact for a in scene.agents]))
+    return start[:3] + local @ quat_matrices(start[3:]).T
 
-    def __init__(self, plan: dict, scene: sc.Scene):
-        self.plan, self.scene = plan, scene
-        self.agents = scene.agents
-        self.names = [a.name for a in scene.agents]
-        steps = plan["steps"]
-        self.N = len(steps)
-        self.poses = np.array([s["object_pose"] for s in steps], np.float64)
-        self.wrenches = np.array([s["external_wrench"] for s in steps], np.float64)
-        contacts = [s["contacts"] for s in steps]
-        self.points = np.array([[c["point"] for c in cs] for cs in contacts], np.float64)
-        self.normals = np.array([[c["normal"] for c in cs] for cs in contacts], np.float64)
-        self.forces = np.array([[c["force"] for c in cs] for cs in contacts], np.float64)
-        self.modes = np.array([[c["mode"] for c in cs] for cs in contacts], dtype=object)
-        self.q = [
-            np.array([cs[i]["q"] for cs in contacts], np.float64) for i in range(len(self.agents))
-        ]
-        self.R_O = quat_matrices(self.poses[:, 3:])  # (N, 3, 3)
-        self.p_O = self.poses[:, :3]
-        self.frames, self.torques = [], []
-        for agent, q_i, i in zip(self.agents, self.q, range(len(self.agents)), strict=True):
-            arm = spatial_arm.spatial_arm(
-                agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
-            )
-            T, tau = self._kinematics(arm, q_i, self.forces[:, i])
-            self.frames.append(T)
-            self.torques.append(tau)
 
-    @staticmethod
-    def _kinematics(arm, q, forces):
-        count = len(q)
-        T, tau = _arm_kinematics(arm, jnp.asarray(_pad(q)), jnp.asarray(_pad(forces)))
-        return np.asarray(T)[:count], np.asarray(tau)[:count]
+def _motion(steps: PlanSteps, kin: _Kinematics) -> dict[str, Residual]:
+    """Step translation ``|dp_O|`` (m), step rotation (angle of ``R_O,k^T R_O,k+1``,
+    rad) and joint steps."""
+    translation = np.linalg.norm(np.diff(kin.p_O, axis=0), axis=1)
+    relative = np.einsum("kji,kjl->kil", kin.R_O[:-1], kin.R_O[1:])
+    return tools.motion_residuals(steps, translation, rotation_angles(relative))
 
-    # -- reporting helpers
 
-    def _agent_where(self, motion: bool):
-        def where(index):
-            k = int(index[0])
-            step = f"step {k} (to {k + 1})" if motion else f"step {k}"
-            if len(index) > 1:
-                return f"{step}, agent {self.names[int(index[1])]!r}"
-            return step
+def _contact(
+    steps: PlanSteps, scene: sc.Scene, kin: _Kinematics, frames: _ContactFrames
+) -> dict[str, Residual]:
+    """Contact on the object (distance, normal, cylinder band) and fingertip on it."""
+    at_step = tools.agent_where(steps.names, motion=False)
+    shape = scene.object.shape
+    n_world = np.einsum("kij,knj->kni", kin.R_O, frames.n_o)
+    if isinstance(shape, sp.Cylinder):
+        band = np.abs(frames.p_o[..., 2]) - shape.length / 2
+    else:
+        band = np.full(frames.distance.shape, np.nan)
+    r = np.array([a.tip_radius for a in scene.agents])
+    centres = steps.points + r[None, :, None] * steps.normals
+    return {
+        "contact on object": Residual(np.abs(frames.distance), at_step),
+        "contact normal": Residual(np.linalg.norm(steps.normals - n_world, axis=2), at_step),
+        "contact on band": Residual(band, at_step),
+        "fingertip on contact": Residual(np.linalg.norm(kin.p_F - centres, axis=2), at_step),
+    }
 
-        return where
 
-    def _check(self, name, residual, where) -> ConstraintCheck:
-        tolerance, unit = _SPECS[name]
-        tolerance = _tolerance(tolerance, self.scene)
-        residual = np.asarray(residual, np.float64)
-        if residual.size == 0 or np.all(np.isnan(residual)):
-            return ConstraintCheck(name, 0.0, tolerance, unit, "")
-        index = np.unravel_index(int(np.nanargmax(residual)), residual.shape)
-        return ConstraintCheck(name, float(residual[index]), tolerance, unit, where(index))
-
-    # -- all checks
-
-    def checks(self) -> list[ConstraintCheck]:
-        out: list[ConstraintCheck] = []
-        out += self._pose_checks()
-        out += self._contact_checks()
-        out += self._force_checks()
-        out += self._collision_checks()
-        return out
-
-    def _pose_checks(self) -> list[ConstraintCheck]:
-        scene, N, n = self.scene, self.N, len(self.agents)
-        at_step, in_motion = self._agent_where(False), self._agent_where(True)
-        out = [
-            self._check(
-                "start pose",
-                np.array([_pose_error(self.poses[0], scene.object.start)]),
-                lambda _: "step 0",
-            )
-        ]
-        start = np.asarray(scene.object.start, np.float64)
-        local = chart_points(scene.object.shape, np.array([a.contact for a in self.agents]))
-        expected = start[:3] + local @ quat_matrices(start[3:]).T
-        out.append(
-            self._check(
-                "start contacts", np.linalg.norm(self.points[0] - expected, axis=1)[None], at_step
-            )
+def _kinematics(
+    steps: PlanSteps, scene: sc.Scene, kin: _Kinematics, frames: _ContactFrames
+) -> dict[str, Residual]:
+    """Contact kinematics of the motion from step k to k + 1, by the mode of step k."""
+    in_motion = tools.agent_where(steps.names, motion=True)
+    nan = np.full((max(steps.N - 1, 0), len(scene.agents)), np.nan)
+    if steps.N < 2:
+        fixed = rolling = spin = sliding = nan
+    else:
+        R_O, p_o, n_o, p_f = kin.R_O, frames.p_o, frames.n_o, frames.p_f
+        r = np.array([a.tip_radius for a in scene.agents])
+        R_rel = np.einsum("kji,knjl->knil", R_O, kin.R_F)  # (N, n, 3, 3)
+        c_o = np.einsum("kji,knj->kni", R_O, kin.p_F - kin.p_O[:, None])
+        dR = np.einsum("knij,knlj->knil", R_rel[1:], R_rel[:-1])  # R_rel,k+1 R_rel,k^T
+        w = rotation_vectors(dR)  # object frame, rad
+        turn = r[None] * np.linalg.norm(w, axis=-1)
+        dp_o = np.linalg.norm(np.diff(p_o, axis=0), axis=-1)
+        dp_f = np.linalg.norm(np.diff(p_f, axis=0), axis=-1)
+        leaving = steps.modes[:-1]
+        fixed = np.where(leaving == "fixed", np.maximum.reduce([dp_o, dp_f, turn]), np.nan)
+        sliding = np.where(leaving == "slide", turn, np.nan)
+        n_mid = _unit(n_o[:-1] + n_o[1:])
+        slip = np.diff(c_o, axis=0) - r[None, :, None] * np.cross(w, n_mid)
+        arc_o = _arc(dp_o, n_o[:-1], n_o[1:])
+        arc_f = _arc(dp_f, _unit(p_f[:-1]), _unit(p_f[1:]))
+        rolling = np.where(
+            leaving == "roll",
+            np.maximum(np.linalg.norm(slip, axis=-1), np.abs(arc_o - arc_f)),
+            np.nan,
         )
-        if self.plan["status"] == "solved":
-            goal = np.array([_pose_error(self.poses[-1], scene.object.goal)])
-        else:
-            goal = np.full(1, np.nan)
-        out.append(self._check("goal pose", goal, lambda _: f"step {N - 1}"))
-        translation = np.linalg.norm(np.diff(self.p_O, axis=0), axis=1)
-        relative = np.einsum("kji,kjl->kil", self.R_O[:-1], self.R_O[1:])
-        out.append(self._check("step translation", translation, in_motion))
-        out.append(self._check("step rotation", rotation_angles(relative), in_motion))
-        joint_step = np.full((max(N - 1, 0), n), np.nan)
-        if N > 1:
-            for i, q_i in enumerate(self.q):
-                joint_step[:, i] = np.max(np.abs(np.diff(q_i, axis=0)), axis=1)
-        out.append(self._check("joint step", joint_step, in_motion))
-        return out
+        spin = np.where(leaving == "roll", r[None] * np.abs(np.sum(w * n_mid, -1)), np.nan)
+    return {
+        "fixed kinematics": Residual(fixed, in_motion),
+        "rolling kinematics": Residual(rolling, in_motion),
+        "rolling spin": Residual(spin, in_motion),
+        "sliding kinematics": Residual(sliding, in_motion),
+    }
 
-    def _contact_checks(self) -> list[ConstraintCheck]:
-        shape, N = self.scene.object.shape, self.N
-        at_step, in_motion = self._agent_where(False), self._agent_where(True)
-        R_O, p_O = self.R_O, self.p_O
-        # Object frame (N, n, 3).
-        p_o = np.einsum("kji,knj->kni", R_O, self.points - p_O[:, None])
-        distance, n_o = surface_geometry(shape, p_o)
-        out = [self._check("contact on object", np.abs(distance), at_step)]
-        n_world = np.einsum("kij,knj->kni", R_O, n_o)
-        out.append(
-            self._check("contact normal", np.linalg.norm(self.normals - n_world, axis=2), at_step)
-        )
-        if isinstance(shape, sp.Cylinder):
-            band = np.abs(p_o[..., 2]) - shape.length / 2
-        else:
-            band = np.full(distance.shape, np.nan)
-        out.append(self._check("contact on band", band, at_step))
 
-        R_F = np.stack([T[:, -1, :3, :3] for T in self.frames], axis=1)  # (N, n, 3, 3)
-        p_F = np.stack([T[:, -1, :3, 3] for T in self.frames], axis=1)  # (N, n, 3)
-        r = np.array([a.tip_radius for a in self.agents])
-        centres = self.points + r[None, :, None] * self.normals
-        out.append(
-            self._check("fingertip on contact", np.linalg.norm(p_F - centres, axis=2), at_step)
-        )
-        self.R_F, self.p_F, self.p_o = R_F, p_F, p_o
+def _slips(steps: PlanSteps, kin: _Kinematics, frames: _ContactFrames) -> np.ndarray:
+    """(N - 1, n, 3) world slip of each contact per motion, m: the fingertip's material
+    point at the contact of step k, one step later, relative to the object (object frame
+    of k + 1), minus where it started, projected on the tangent plane."""
+    if steps.N < 2:
+        return np.zeros((0, len(steps.names), 3))
+    R_O, p_O, R_F, p_F = kin.R_O, kin.p_O, kin.R_F, kin.p_F
+    p_o, n_o = frames.p_o, frames.n_o
+    moved = np.einsum(
+        "kji,knj->kni",
+        R_O[1:],
+        np.einsum("knij,knj->kni", R_F[1:], frames.p_f[:-1]) + p_F[1:] - p_O[1:, None],
+    )
+    material = moved - p_o[:-1]
+    tangent = material - np.sum(material * n_o[:-1], -1, keepdims=True) * n_o[:-1]
+    return np.einsum("kij,knj->kni", R_O[:-1], tangent)  # world, m
 
-        nan = np.full((max(N - 1, 0), len(self.agents)), np.nan)
-        if N < 2:
-            fixed = rolling = spin = sliding = nan
-            self.slips = np.zeros((0, len(self.agents), 3))
-        else:
-            R_rel = np.einsum("kji,knjl->knil", R_O, R_F)  # (N, n, 3, 3)
-            p_f = np.einsum("knji,knj->kni", R_F, self.points - p_F)
-            c_o = np.einsum("kji,knj->kni", R_O, p_F - p_O[:, None])
-            dR = np.einsum("knij,knlj->knil", R_rel[1:], R_rel[:-1])  # R_rel,k+1 R_rel,k^T
-            w = rotation_vectors(dR)  # object frame, rad
-            turn = r[None] * np.linalg.norm(w, axis=-1)
-            dp_o = np.linalg.norm(np.diff(p_o, axis=0), axis=-1)
-            dp_f = np.linalg.norm(np.diff(p_f, axis=0), axis=-1)
-            leaving = self.modes[:-1]
-            fixed = np.where(leaving == "fixed", np.maximum.reduce([dp_o, dp_f, turn]), np.nan)
-            sliding = np.where(leaving == "slide", turn, np.nan)
-            n_mid = _unit(n_o[:-1] + n_o[1:])
-            slip = np.diff(c_o, axis=0) - r[None, :, None] * np.cross(w, n_mid)
-            arc_o = _arc(dp_o, n_o[:-1], n_o[1:])
-            arc_f = _arc(dp_f, _unit(p_f[:-1]), _unit(p_f[1:]))
-            rolling = np.where(
-                leaving == "roll",
-                np.maximum(np.linalg.norm(slip, axis=-1), np.abs(arc_o - arc_f)),
-                np.nan,
-            )
-            spin = np.where(leaving == "roll", r[None] * np.abs(np.sum(w * n_mid, -1)), np.nan)
-            # The fingertip's material point at the contact of step k, one step later,
-            # relative to the object (object frame of k + 1), minus where it started.
-            moved = np.einsum(
-                "kji,knj->kni",
-                R_O[1:],
-                np.einsum("knij,knj->kni", R_F[1:], p_f[:-1]) + p_F[1:] - p_O[1:, None],
-            )
-            material = moved - p_o[:-1]
-            tangent = material - np.sum(material * n_o[:-1], -1, keepdims=True) * n_o[:-1]
-            self.slips = np.einsum("kij,knj->kni", R_O[:-1], tangent)  # world, m
-        out.append(self._check("fixed kinematics", fixed, in_motion))
-        out.append(self._check("rolling kinematics", rolling, in_motion))
-        out.append(self._check("rolling spin", spin, in_motion))
-        out.append(self._check("sliding kinematics", sliding, in_motion))
-        not_fixed = [
-            name for name, m in zip(self.names, self.modes[-1], strict=True) if m != "fixed"
-        ]
-        listed = f", not fixed: {', '.join(map(repr, not_fixed))}" if not_fixed else ""
-        out.append(
-            self._check(
-                "last step at rest", np.array([len(not_fixed)]), lambda _: f"step {N - 1}{listed}"
-            )
-        )
-        return out
 
-    def _force_checks(self) -> list[ConstraintCheck]:
-        scene, N, n = self.scene, self.N, len(self.agents)
-        at_step, in_motion = self._agent_where(False), self._agent_where(True)
-        expected = external_wrenches(self.poses, scene)
-        out = [
-            self._check(
-                "external wrench", np.max(np.abs(self.wrenches - expected), axis=1), at_step
-            )
-        ]
-        force_sum = np.sum(self.forces, axis=1) + expected[:, :3]
-        lever = self.points - self.p_O[:, None]
-        moment_sum = np.sum(np.cross(lever, self.forces), axis=1) + expected[:, 3:]
-        out.append(
-            self._check(
-                "equilibrium",
-                np.maximum(np.linalg.norm(force_sum, axis=1), np.linalg.norm(moment_sum, axis=1)),
-                at_step,
-            )
-        )
-        f_n = np.sum(self.forces * self.normals, axis=-1)
-        f_t = self.forces - f_n[..., None] * self.normals
-        mu = np.array([a.friction for a in self.agents])[None]
-        fs = scene.forces
-        out.append(
-            self._check(
-                "normal force",
-                np.maximum(fs.min_normal_force + f_n, -f_n - fs.max_normal_force),
-                at_step,
-            )
-        )
-        cone = np.linalg.norm(f_t, axis=-1) + mu * f_n
-        sliding = self.modes == "slide"
-        out.append(self._check("friction (roll/fixed)", np.where(sliding, np.nan, cone), at_step))
-        out.append(
-            self._check("friction (slide)", np.where(sliding, np.abs(cone), np.nan), at_step)
-        )
-        slip_length = np.linalg.norm(self.slips, axis=-1)
-        slipping = sliding[:-1] & (slip_length > KINEMATICS_TOLERANCE)
-        along = -np.sum(f_t[:-1] * _unit(self.slips), axis=-1)
-        out.append(self._check("slip direction", np.where(slipping, along, np.nan), in_motion))
-        limit_excess = np.full((N, n), np.nan)
-        torque_excess = np.full((N, n), np.nan)
-        for i, (agent, q_i) in enumerate(zip(self.agents, self.q, strict=True)):
-            limits = np.asarray(agent.joint_limits, np.float64)
-            limit_excess[:, i] = np.max(np.maximum(limits[:, 0] - q_i, q_i - limits[:, 1]), 1)
-            if fs.torque_limits and agent.max_torque is not None:
-                over = np.abs(self.torques[i]) - np.asarray(agent.max_torque, np.float64)
-                torque_excess[:, i] = np.max(over, axis=1)
-        out.append(self._check("joint limits", limit_excess, at_step))
-        out.append(self._check("torque limits", torque_excess, at_step))
-        return out
+def _wrenches(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
+    """External wrench (gravity) and equilibrium about the COM (the object's origin)."""
+    expected = external_wrenches(steps.poses, scene)
+    lever = steps.points - kin.p_O[:, None]
+    moment_sum = np.sum(np.cross(lever, steps.forces), axis=1) + expected[:, 3:]
+    return tools.wrench_residuals(steps, expected, np.linalg.norm(moment_sum, axis=1))
 
-    # -- collisions
 
-    def _bodies(self, i: int):
-        """Agent ``i``'s bodies per step: axes ``(N, L+1, 2, 3)`` (the links, then the
-        fingertip sphere as a zero-length axis) and radii (L+1,)."""
-        origins = self.frames[i][:, :, :3, 3]  # (N, L+1, 3)
-        links = np.stack([origins[:, :-1], origins[:, 1:]], axis=2)
-        tip = np.repeat(origins[:, -1:, None], 2, axis=2)
-        agent = self.agents[i]
-        radii = np.array([agent.link_radius] * links.shape[1] + [agent.tip_radius])
-        return np.concatenate([links, tip], axis=1), radii
+def _friction(steps: PlanSteps, scene: sc.Scene, slips: np.ndarray) -> dict[str, Residual]:
+    """Normal force, friction per mode and slip direction (``f_t = f - f_n normal``
+    against the unit slip)."""
+    f_n = np.sum(steps.forces * steps.normals, axis=-1)
+    f_t = steps.forces - f_n[..., None] * steps.normals
+    along = -np.sum(f_t[:-1] * _unit(slips), axis=-1)
+    return tools.friction_residuals(
+        steps,
+        scene,
+        f_n,
+        np.linalg.norm(f_t, axis=-1),
+        np.linalg.norm(slips, axis=-1),
+        along,
+        KINEMATICS_TOLERANCE,
+    )
 
-    def _collision_checks(self) -> list[ConstraintCheck]:
-        scene, N, n = self.scene, self.N, len(self.agents)
-        clearance = scene.planner.clearance
-        bodies = [self._bodies(i) for i in range(n)]
-        out = []
 
-        pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
-        pair_distance = np.full((N, len(pairs)), np.nan)
-        for j, (a, b) in enumerate(pairs):
-            (axes_a, radii_a), (axes_b, radii_b) = bodies[a], bodies[b]
-            A = np.broadcast_to(axes_a[:, :, None], (N, len(radii_a), len(radii_b), 2, 3))
-            B = np.broadcast_to(axes_b[:, None], (N, len(radii_a), len(radii_b), 2, 3))
-            d = _padded_call(
-                _segment_distances,
-                A[..., 0, :].reshape(-1, 3),
-                A[..., 1, :].reshape(-1, 3),
-                B[..., 0, :].reshape(-1, 3),
-                B[..., 1, :].reshape(-1, 3),
-            ).reshape(N, len(radii_a), len(radii_b))
-            d = d - radii_a[None, :, None] - radii_b[None, None, :]
-            pair_distance[:, j] = d.reshape(N, -1).min(axis=1)
+# ------------------------------------------------------------------------ collisions
 
-        def pair_where(index):
-            a, b = pairs[int(index[1])]
-            return f"step {int(index[0])}, agents {self.names[a]!r} and {self.names[b]!r}"
 
-        out.append(self._check("collision: agent-agent", clearance - pair_distance, pair_where))
+def _bodies(kin: _Kinematics, agent: sp.SpatialArmSpec, i: int):
+    """Agent ``i``'s bodies per step: axes ``(N, L+1, 2, 3)`` (the links, then the
+    fingertip sphere as a zero-length axis) and radii (L+1,)."""
+    origins = kin.frames[i][:, :, :3, 3]  # (N, L+1, 3)
+    links = np.stack([origins[:, :-1], origins[:, 1:]], axis=2)
+    tip = np.repeat(origins[:, -1:, None], 2, axis=2)
+    radii = np.array([agent.link_radius] * links.shape[1] + [agent.tip_radius])
+    return np.concatenate([links, tip], axis=1), radii
 
-        obstacles = scene.environment.obstacles
-        to_obstacles = np.full((N, n, len(obstacles)), np.nan)
-        for m, obstacle in enumerate(obstacles):
-            for i, (axes, radii) in enumerate(bodies):
-                if isinstance(obstacle, sp.SphereObstacle):
-                    centre = np.broadcast_to(
-                        np.asarray(obstacle.center, np.float64), axes[..., 0, :].shape
-                    )
-                    d = _padded_call(
-                        _point_segment_distances,
-                        centre.reshape(-1, 3),
-                        axes[..., 0, :].reshape(-1, 3),
-                        axes[..., 1, :].reshape(-1, 3),
-                    ).reshape(axes.shape[:2])
-                    d = d - obstacle.radius
-                else:
-                    field = (
-                        _box_field(obstacle)
-                        if isinstance(obstacle, sp.BoxObstacle)
-                        else (_mesh_field(obstacle))
-                    )
-                    d = _segment_field_minimum(field, axes[..., 0, :], axes[..., 1, :])
-                to_obstacles[:, i, m] = np.min(d - radii[None], axis=1)
 
-        def obstacle_where(index):
-            k, i, m = (int(x) for x in index)
-            return f"step {k}, agent {self.names[i]!r}, obstacle {m}"
+def _collisions(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
+    """The collision checks: ``planner.clearance - distance``, m."""
+    clearance = scene.planner.clearance
+    bodies = [_bodies(kin, agent, i) for i, agent in enumerate(scene.agents)]
+    return tools.collision_residuals(
+        steps,
+        clearance - _agent_agent_distances(bodies, steps.N),
+        clearance - _agent_obstacle_distances(bodies, scene, steps.N),
+        clearance - _agent_object_distances(bodies, scene, kin),
+        clearance - _object_obstacle_distances(scene, kin),
+    )
 
-        out.append(
-            self._check("collision: agent-obstacle", clearance - to_obstacles, obstacle_where)
-        )
 
-        shape = scene.object.shape
-        to_object = np.full((N, n), np.nan)
-        for i, (axes, _) in enumerate(bodies):
-            links = axes[:, :-1].copy()  # (N, L, 2, 3): no fingertip sphere
-            last = links[:, -1]
-            direction = last[:, 1] - last[:, 0]
-            length = np.linalg.norm(direction, axis=-1)
-            keep = np.maximum(length - self.agents[i].tip_radius, 0.0) / np.maximum(length, 1e-12)
-            links[:, -1, 1] = last[:, 0] + keep[:, None] * direction
-            # Into the object frame of each step.
-            local = np.einsum("kji,kasj->kasi", self.R_O, links - self.p_O[:, None, None])
-            d = _segment_field_minimum(
-                lambda p: object_field(shape, p), local[..., 0, :], local[..., 1, :]
-            )
-            to_object[:, i] = np.min(d, axis=1) - self.agents[i].link_radius
-        out.append(
-            self._check("collision: agent-object", clearance - to_object, self._agent_where(False))
-        )
+def _agent_agent_distances(bodies, N: int) -> np.ndarray:
+    """(N, pairs) the least distance between any body of one agent and any of another
+    (exact segment distances), m."""
+    pairs = tools.agent_pairs(len(bodies))
+    pair_distance = np.full((N, len(pairs)), np.nan)
+    for j, (a, b) in enumerate(pairs):
+        (axes_a, radii_a), (axes_b, radii_b) = bodies[a], bodies[b]
+        A = np.broadcast_to(axes_a[:, :, None], (N, len(radii_a), len(radii_b), 2, 3))
+        B = np.broadcast_to(axes_b[:, None], (N, len(radii_a), len(radii_b), 2, 3))
+        d = _padded_call(
+            _segment_distances,
+            A[..., 0, :].reshape(-1, 3),
+            A[..., 1, :].reshape(-1, 3),
+            B[..., 0, :].reshape(-1, 3),
+            B[..., 1, :].reshape(-1, 3),
+        ).reshape(N, len(radii_a), len(radii_b))
+        d = d - radii_a[None, :, None] - radii_b[None, None, :]
+        pair_distance[:, j] = d.reshape(N, -1).min(axis=1)
+    return pair_distance
 
-        object_distance = np.full((N, len(obstacles)), np.nan)
-        samples = None
-        for m, obstacle in enumerate(obstacles):
-            if isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.SphereObstacle):
-                centre = np.asarray(obstacle.center, np.float64)
-                d = np.linalg.norm(self.p_O - centre, axis=1) - obstacle.radius - shape.radius
-            elif isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.BoxObstacle):
-                d = _box_field(obstacle)(self.p_O) - shape.radius
+
+def _agent_obstacle_distances(bodies, scene: sc.Scene, N: int) -> np.ndarray:
+    """(N, n, M) the least distance of each agent's bodies to each obstacle, m."""
+    obstacles = scene.environment.obstacles
+    to_obstacles = np.full((N, len(bodies), len(obstacles)), np.nan)
+    for m, obstacle in enumerate(obstacles):
+        for i, (axes, radii) in enumerate(bodies):
+            if isinstance(obstacle, sp.SphereObstacle):
+                centre = np.broadcast_to(
+                    np.asarray(obstacle.center, np.float64), axes[..., 0, :].shape
+                )
+                d = _padded_call(
+                    _point_segment_distances,
+                    centre.reshape(-1, 3),
+                    axes[..., 0, :].reshape(-1, 3),
+                    axes[..., 1, :].reshape(-1, 3),
+                ).reshape(axes.shape[:2])
+                d = d - obstacle.radius
             else:
-                if samples is None:
-                    name, dims = _shape_dims(shape)
-                    local = surface_samples(name, dims, OBJECT_SAMPLES)
-                    samples = np.einsum("kij,sj->ksi", self.R_O, local) + self.p_O[:, None]
-                if isinstance(obstacle, sp.SphereObstacle):
-                    centre = np.asarray(obstacle.center, np.float64)
-                    values = np.linalg.norm(samples - centre, axis=-1) - obstacle.radius
-                elif isinstance(obstacle, sp.BoxObstacle):
-                    values = _box_field(obstacle)(samples)
-                else:
-                    values = _mesh_field(obstacle)(samples)
-                d = values.min(axis=1)
-            object_distance[:, m] = d
-        out.append(
-            self._check(
-                "collision: object-obstacle",
-                clearance - object_distance,
-                lambda index: f"step {int(index[0])}, obstacle {int(index[1])}",
-            )
+                field = (
+                    box_field(obstacle)
+                    if isinstance(obstacle, sp.BoxObstacle)
+                    else (mesh_field(obstacle))
+                )
+                d = segment_field_minimum(field, axes[..., 0, :], axes[..., 1, :])
+            to_obstacles[:, i, m] = np.min(d - radii[None], axis=1)
+    return to_obstacles
+
+
+def _agent_object_distances(bodies, scene: sc.Scene, kin: _Kinematics) -> np.ndarray:
+    """(N, n) the least distance of each agent's links to the object, the last link
+    shortened by the tip radius at the fingertip (the fingertip touches by design), m."""
+    shape = scene.object.shape
+    N = len(kin.p_O)
+    to_object = np.full((N, len(bodies)), np.nan)
+    for i, (axes, _) in enumerate(bodies):
+        agent = scene.agents[i]
+        links = axes[:, :-1].copy()  # (N, L, 2, 3): no fingertip sphere
+        last = links[:, -1]
+        direction = last[:, 1] - last[:, 0]
+        length = np.linalg.norm(direction, axis=-1)
+        keep = np.maximum(length - agent.tip_radius, 0.0) / np.maximum(length, 1e-12)
+        links[:, -1, 1] = last[:, 0] + keep[:, None] * direction
+        # Into the object frame of each step.
+        local = np.einsum("kji,kasj->kasi", kin.R_O, links - kin.p_O[:, None, None])
+        d = segment_field_minimum(
+            lambda p: object_field(shape, p), local[..., 0, :], local[..., 1, :]
         )
-        return out
+        to_object[:, i] = np.min(d, axis=1) - agent.link_radius
+    return to_object
+
+
+def _object_obstacle_distances(scene: sc.Scene, kin: _Kinematics) -> np.ndarray:
+    """(N, M) the object's distance to each obstacle: a sphere exactly against sphere and
+    box obstacles, otherwise the least over OBJECT_SAMPLES surface points, m."""
+    shape, obstacles, p_O = scene.object.shape, scene.environment.obstacles, kin.p_O
+    object_distance = np.full((len(p_O), len(obstacles)), np.nan)
+    samples = None
+    for m, obstacle in enumerate(obstacles):
+        if isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.SphereObstacle):
+            centre = np.asarray(obstacle.center, np.float64)
+            d = np.linalg.norm(p_O - centre, axis=1) - obstacle.radius - shape.radius
+        elif isinstance(shape, sp.Sphere) and isinstance(obstacle, sp.BoxObstacle):
+            d = box_field(obstacle)(p_O) - shape.radius
+        else:
+            if samples is None:
+                name, dims = _shape_dims(shape)
+                local = surface_samples(name, dims, OBJECT_SAMPLES)
+                samples = np.einsum("kij,sj->ksi", kin.R_O, local) + p_O[:, None]
+            if isinstance(obstacle, sp.SphereObstacle):
+                centre = np.asarray(obstacle.center, np.float64)
+                values = np.linalg.norm(samples - centre, axis=-1) - obstacle.radius
+            elif isinstance(obstacle, sp.BoxObstacle):
+                values = box_field(obstacle)(samples)
+            else:
+                values = mesh_field(obstacle)(samples)
+            d = values.min(axis=1)
+        object_distance[:, m] = d
+    return object_distance
 
 
 def _arc(chord: np.ndarray, n_a: np.ndarray, n_b: np.ndarray) -> np.ndarray:

@@ -12,19 +12,26 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from reconfig.config import scene as sc
-from reconfig.figures.plan_path import check_output_path
-from reconfig.io.atomic_files import atomic_path
-from reconfig.spatial.animation import spatial_plan_arrays
+from reconfig.figures.drawing import check_output_path, free_figure, write_png
+from reconfig.figures.plan_path import CONTACT_MODES, PlanArrays, plan_arrays
 from reconfig.spatial.scene_view import DPI, FIGURE_SIZE, draw_spatial_scene
+
+__all__ = ["save_plan_path_figure", "spatial_plan_arrays"]
 
 PATH_COLOUR = "#222222"
 
 
-def save_spatial_plan_figure(
+def spatial_plan_arrays(scene: sc.Scene, plan: Mapping) -> PlanArrays:
+    """The steps of a spatial plan document (FORMATS.md) as arrays
+    (:func:`reconfig.figures.plan_path.plan_arrays`, every contact's mode checked);
+    :class:`ReconfigError` if the plan is not of the scene's dimension or the contacts do
+    not match the agents."""
+    return plan_arrays(scene, plan, modes=CONTACT_MODES)
+
+
+def save_plan_path_figure(
     path: str | os.PathLike[str], scene: sc.Scene, plan: Mapping, dpi: int = DPI
 ) -> Path:
     """Write the figure of ``plan`` (a spatial FORMATS.md document) as a PNG, atomically."""
@@ -32,10 +39,8 @@ def save_spatial_plan_figure(
     data = spatial_plan_arrays(scene, plan)
     last = data.steps - 1
     q = np.stack([q_i[last] for q_i in data.q])
-    figure = Figure(figsize=FIGURE_SIZE, layout="constrained")
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot(projection="3d")
-    try:
+    with free_figure(figsize=FIGURE_SIZE, layout="constrained") as figure:
+        ax = figure.add_subplot(projection="3d")
         draw_spatial_scene(
             ax,
             scene,
@@ -52,8 +57,4 @@ def save_spatial_plan_figure(
             ax.scatter(*data.subgoals[:, :3].T, s=10, color=PATH_COLOUR, zorder=51, gid="subgoals")
         status = plan.get("status", "")
         ax.set_title(f"{scene.name}: {status}, {data.steps} steps (shown: the last)")
-        with atomic_path(target) as temporary:
-            figure.savefig(temporary, format="png", dpi=dpi)
-    finally:
-        figure.clear()
-    return target
+        return write_png(figure, target, dpi)

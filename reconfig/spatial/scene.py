@@ -1,11 +1,13 @@
 """Spatial scenes (``dimension = 3``): the object, obstacles and arms of FORMATS.md.
 
-:func:`read_spatial` is called by :mod:`reconfig.config.scene` for a scene whose ``dimension``
-is 3; like the planar reader it collects every problem, each naming its key as a dotted
-path and what is allowed. Poses are ``(x, y, z, qw, qx, qy, qz)`` with a unit quaternion
-(scalar first; ``|q|`` within :data:`UNIT_TOLERANCE` of 1, then normalised). Lengths m,
-masses kg, angles rad. A mesh obstacle's path is resolved against the scene file's folder
-and the file is checked (readable, a closed triangle mesh) here, before any planning.
+:func:`read_world` is the spatial world's reader of a scene's ``[object]``,
+``[environment]`` and ``[[agents]]`` tables (``reconfig.world.scene_reader``, for a scene
+whose ``dimension`` is 3); like the planar reader it collects every problem, each naming
+its key as a dotted path and what is allowed. Poses are ``(x, y, z, qw, qx, qy, qz)``
+with a unit quaternion (scalar first; ``|q|`` within :data:`UNIT_TOLERANCE` of 1, then
+normalised). Lengths m, masses kg, angles rad. A mesh obstacle's path is resolved
+against the scene file's folder and the file is checked (readable, a closed triangle
+mesh) here, before any planning.
 """
 
 from __future__ import annotations
@@ -16,6 +18,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from reconfig.config.scene import (
+    read_joint_limits,
+    read_max_torque,
+    read_object_table,
+    read_world_tables,
+)
 from reconfig.config.settings import (
     Number,
     Numbers,
@@ -142,7 +150,6 @@ class SpatialArmSpec:
         return tuple(math.hypot(a, d) for a, _, d, _ in self.dh)
 
 
-OBJECT_KEYS = ("shape", "mass", "start", "goal")
 SHAPE_KEYS = {"sphere": ("radius",), "ellipsoid": ("semi_axes",), "cylinder": ("radius", "length")}
 """Spatial ``object.shape`` values and the keys each one adds to ``[object]``."""
 ENVIRONMENT_KEYS = ("gravity", "obstacles")
@@ -168,31 +175,29 @@ _LENGTH = Number(gt=0, unit="m")
 _POINT = Numbers(3, Number(unit="m"), "(x, y, z)")
 
 
-class _Pose:
-    """Check for a spatial pose ``[x, y, z, qw, qx, qy, qz]`` with a unit quaternion."""
+class _WithUnitQuaternion:
+    """Check for ``size`` numbers whose last four are a unit quaternion (scalar first),
+    returned with the quaternion normalised."""
 
-    what = "[x, y, z, qw, qx, qy, qz]: a position (m) and a unit quaternion, scalar first"
+    def __init__(self, size: int, what: str):
+        self.size, self.what = size, what
 
     def describe(self) -> str:
         return self.what
 
     def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
-        numbers = Numbers(7, Number(), self.what).read(value, path, problems)
+        numbers = Numbers(self.size, Number(), self.what).read(value, path, problems)
         if numbers is None:
             return None
-        q = _unit(numbers[3:], path, problems)
-        return None if q is None else (*numbers[:3], *q)
+        q = _unit(numbers[-4:], path, problems)
+        return None if q is None else (*numbers[:-4], *q)
 
 
-class _Quaternion:
-    what = "[qw, qx, qy, qz]: a unit quaternion, scalar first"
-
-    def describe(self) -> str:
-        return self.what
-
-    def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
-        numbers = Numbers(4, Number(), self.what).read(value, path, problems)
-        return None if numbers is None else _unit(numbers, path, problems)
+_POSE = _WithUnitQuaternion(
+    7, "[x, y, z, qw, qx, qy, qz]: a position (m) and a unit quaternion, scalar first"
+)
+"""Check for a spatial pose ``[x, y, z, qw, qx, qy, qz]`` with a unit quaternion."""
+_QUATERNION = _WithUnitQuaternion(4, "[qw, qx, qy, qz]: a unit quaternion, scalar first")
 
 
 def _unit(q, path: str, problems: Problems) -> tuple[float, ...] | None:
@@ -207,43 +212,23 @@ def _unit(q, path: str, problems: Problems) -> tuple[float, ...] | None:
     return tuple(x / norm for x in q)
 
 
-def read_spatial(top: Mapping[str, Any], problems: Problems, base_dir: Path | None) -> dict:
+def read_world(top: Mapping[str, Any], problems: Problems, base_dir: Path | None) -> dict:
     """``object``, ``environment`` and ``agents`` of a spatial scene (``None`` where a
-    part had problems, which are in ``problems``)."""
-    out: dict[str, Any] = {"object": None, "environment": None, "agents": None}
-    if _present(top, "object", problems, "a table [object]"):
-        out["object"] = _read_object(top["object"], "object", problems)
-    if _present(top, "environment", problems, "a table [environment]"):
-        out["environment"] = _read_environment(
-            top["environment"], "environment", problems, base_dir
-        )
-    if _present(top, "agents", problems, "an array of tables [[agents]], at least one"):
-        out["agents"] = _read_agents(top["agents"], "agents", problems)
-    return out
+    part had problems, which are in ``problems``); mesh obstacles' paths are resolved
+    against ``base_dir`` (the scene file's folder; ``None``: the working directory)."""
 
+    def read_environment(value: Any, path: str, problems: Problems):
+        return _read_environment(value, path, problems, base_dir)
 
-def _present(table: Mapping[str, Any], key: str, problems: Problems, allowed: str) -> bool:
-    if key not in table:
-        problems.add(key, f"missing required key; allowed: {allowed}")
-        return False
-    return True
+    return read_world_tables(top, problems, _read_object, read_environment, _read_agents)
 
 
 def _read_object(value: Any, path: str, problems: Problems) -> SpatialObject | None:
     before = len(problems)
-    shape_name = value.get("shape") if isinstance(value, Mapping) else None
-    known = isinstance(shape_name, str) and shape_name in SHAPE_KEYS
-    allowed = OBJECT_KEYS + (SHAPE_KEYS[shape_name] if known else ())
-    if not known:
-        allowed += tuple({k for keys in SHAPE_KEYS.values() for k in keys})
-    where = f"[{path}] with shape = {shape_name!r}" if known else f"[{path}]"
-    table = read_table(value, path, problems, allowed, where)
-    if table is None:
+    common = read_object_table(value, path, problems, SHAPE_KEYS, _POSE)
+    if common is None:
         return None
-    read_key(table, "shape", path, Text(choices=tuple(SHAPE_KEYS)), problems)
-    mass = read_key(table, "mass", path, Number(gt=0, unit="kg"), problems)
-    start = read_key(table, "start", path, _Pose(), problems)
-    goal = read_key(table, "goal", path, _Pose(), problems)
+    table, shape_name, mass, start, goal = common
     shape: SpatialShape | None = None
     if shape_name == "sphere":
         shape = Sphere(read_key(table, "radius", path, _LENGTH, problems))
@@ -299,14 +284,14 @@ def _read_obstacle(item: Mapping, path: str, problems: Problems, base_dir: Path 
     if kind == "box":
         center = read_key(spec, "center", spec_path, _POINT, problems)
         half = read_key(spec, "half_extents", spec_path, Numbers(3, _LENGTH), problems)
-        quat = read_key(spec, "quat", spec_path, _Quaternion(), problems, (1.0, 0.0, 0.0, 0.0))
+        quat = read_key(spec, "quat", spec_path, _QUATERNION, problems, (1.0, 0.0, 0.0, 0.0))
         return None if len(problems) > before else BoxObstacle(center, half, quat)
     if kind == "sphere":
         center = read_key(spec, "center", spec_path, _POINT, problems)
         radius = read_key(spec, "radius", spec_path, _LENGTH, problems)
         return None if len(problems) > before else SphereObstacle(center, radius)
     name = read_key(spec, "path", spec_path, Text(), problems)
-    pose = read_key(spec, "pose", spec_path, _Pose(), problems, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    pose = read_key(spec, "pose", spec_path, _POSE, problems, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
     if name is None or pose is None:
         return None
     resolved = Path(name) if base_dir is None else Path(base_dir) / name
@@ -342,22 +327,15 @@ def _read_arm(table: Mapping[str, Any], path: str, problems: Problems) -> Spatia
     before = len(problems)
     name = read_key(table, "name", path, Text(), problems)
     read_key(table, "kind", path, Text(choices=("spatial_arm",)), problems)
-    base = read_key(table, "base", path, _Pose(), problems)
+    base = read_key(table, "base", path, _POSE, problems)
     dh = _read_dh(table, path, problems)
     joints = len(dh) if dh else None
-    limits = _read_limits(table, path, joints, problems)
+    limits = read_joint_limits(table, path, joints, problems, "joint")
     tip_radius = read_key(table, "tip_radius", path, _LENGTH, problems)
     link_radius = read_key(table, "link_radius", path, _LENGTH, problems)
     friction = read_key(table, "friction", path, Number(ge=0), problems)
     contact = read_key(table, "contact", path, Numbers(2, Number(), "(u, v)"), problems)
-    torque = Numbers(None, Number(gt=0, unit="N m"), "(one per joint)")
-    max_torque = read_key(table, "max_torque", path, torque, problems, default=None)
-    if max_torque is not None and joints is not None and len(max_torque) != joints:
-        problems.add(
-            key_path(path, "max_torque"),
-            f"got {len(max_torque)} numbers for {joints} joints; allowed: one limit > 0 "
-            f"(N m) per joint ({joints})",
-        )
+    max_torque = read_max_torque(table, path, joints, problems, "joint")
     if len(problems) > before:
         return None
     return SpatialArmSpec(
@@ -381,31 +359,3 @@ def _read_dh(table: Mapping[str, Any], path: str, problems: Problems):
         for i, row in enumerate(value)
     ]
     return None if len(problems) > before else tuple(rows)
-
-
-def _read_limits(table: Mapping[str, Any], path: str, joints: int | None, problems: Problems):
-    path = key_path(path, "joint_limits")
-    count = f" ({joints})" if joints is not None else ""
-    allowed = f"one [lower, upper] pair (rad, lower < upper) per joint{count}"
-    value = table.get("joint_limits")
-    if "joint_limits" not in table:
-        problems.add(path, f"missing required key; allowed: {allowed}")
-        return None
-    if not isinstance(value, (list, tuple)) or not value:
-        problems.add(path, f"got {show(value)}; allowed: {allowed}")
-        return None
-    if joints is not None and len(value) != joints:
-        problems.add(path, f"got {len(value)} pairs for {joints} joints; allowed: {allowed}")
-    before = len(problems)
-    limits = []
-    for i, pair in enumerate(value):
-        item = index_path(path, i)
-        checked = Numbers(2, Number(unit="rad"), "[lower, upper]").read(pair, item, problems)
-        if checked is not None and not checked[0] < checked[1]:
-            problems.add(
-                item,
-                f"lower limit {checked[0]:g} is not below upper limit {checked[1]:g}; "
-                "allowed: [lower, upper] with lower < upper (rad)",
-            )
-        limits.append(checked)
-    return None if len(problems) > before else tuple(limits)

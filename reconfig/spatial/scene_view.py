@@ -18,7 +18,7 @@ contact point with one scale (``1 cm = X N``, in the legend).
   forces) rather than by matplotlib's per-artist depth sort, which flickers in 3D.
 
 Artists carry a ``gid`` (``"arm-<name>"``, ``"object"``, ``"force"``, ...) so tests and the
-animation can find them. No global backend is touched: :func:`save_spatial_scene_figure`
+animation can find them. No global backend is touched: :func:`save_scene_figure`
 renders through ``FigureCanvasAgg`` on a free-standing ``Figure``.
 """
 
@@ -32,9 +32,7 @@ from pathlib import Path
 import jax
 import numpy as np
 from matplotlib import patheffects
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import to_rgba
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d import Axes3D
@@ -43,18 +41,20 @@ from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 from kernels.spatial import arm as spatial_arm
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
-from reconfig.figures.plan_path import check_output_path
-from reconfig.io.atomic_files import atomic_path
-from reconfig.planar import model as geometry
-from reconfig.planar.scene_view import (
-    ARM_COLOURS,
+from reconfig.figures.drawing import (
     FORCE_COLOUR,
     OBJECT_EDGE,
     OBJECT_FACE,
     OBSTACLE_EDGE,
     OBSTACLE_FACE,
-    _nice_ceiling,
+    arm_colour,
+    check_output_path,
+    force_scale,
+    free_figure,
+    legend_outside,
+    write_png,
 )
+from reconfig.planar import model as geometry
 from reconfig.spatial import scene as sp
 from reconfig.spatial.mesh import load_mesh
 from reconfig.spatial.model import bounding_radius
@@ -66,7 +66,7 @@ __all__ = [
     "choose_view",
     "arm_origins",
     "draw_spatial_scene",
-    "save_spatial_scene_figure",
+    "save_scene_figure",
 ]
 
 ELEVATION, AZIMUTH = 25.0, -60.0  # degrees, the preferred camera
@@ -491,16 +491,6 @@ def draw_arm(ax: Axes3D, view: View, agent: sp.SpatialArmSpec, origins: np.ndarr
     return artists
 
 
-def force_scale(largest: float, size: float) -> tuple[float, str]:
-    """(m per N, legend label) for arrows of forces up to ``largest`` N on an object of
-    bounding radius ``size`` m: the largest arrow is about ``FORCE_LENGTH * size`` long,
-    the scale rounded to 1, 2 or 5 times a power of ten newtons per centimetre."""
-    if not largest > 0.0:
-        return 0.0, "force on object (all zero)"
-    newtons_per_cm = _nice_ceiling(largest / (100.0 * FORCE_LENGTH * size))
-    return 0.01 / newtons_per_cm, f"force on object (1 cm = {newtons_per_cm:g} N)"
-
-
 def draw_contacts(ax: Axes3D, points, forces=None, modes=None, metres_per_newton=0.0) -> list:
     """Contact points (n, 3), coloured by mode when ``modes`` are given, and the forces
     on the object (n, 3) N as arrows from them, ``metres_per_newton`` long per newton."""
@@ -536,7 +526,7 @@ def draw_contacts(ax: Axes3D, points, forces=None, modes=None, metres_per_newton
 def legend_handles(scene: sc.Scene, force_label: str | None, modes: bool = False) -> list:
     """Proxy handles: agents, object, goal, obstacles, contact modes, force scale."""
     handles = [
-        Line2D([], [], color=ARM_COLOURS[k % len(ARM_COLOURS)], linewidth=4.0, label=a.name)
+        Line2D([], [], color=arm_colour(k), linewidth=4.0, label=a.name)
         for k, a in enumerate(scene.agents)
     ]
     handles.append(Patch(facecolor=OBJECT_FACE, edgecolor=OBJECT_SHADE, label="object"))
@@ -561,11 +551,6 @@ def legend_handles(scene: sc.Scene, force_label: str | None, modes: bool = False
 
 
 def _check_state(scene: sc.Scene, pose, q, forces, points):
-    if scene.dimension != 3:
-        raise ReconfigError(
-            f"scene {scene.name!r} has dimension {scene.dimension}; the spatial figure draws "
-            "dimension 3 scenes (use the planar scene figure for dimension 2)"
-        )
     n = len(scene.agents)
     pose = np.asarray(pose, float)
     if pose.shape != (7,):
@@ -607,7 +592,7 @@ def draw_spatial_scene(
     if forces is not None:
         forces = np.asarray(forces, float)
         metres_per_newton, force_label = force_scale(
-            float(np.max(np.linalg.norm(forces, axis=1))), size
+            float(np.max(np.linalg.norm(forces, axis=1))), size, FORCE_LENGTH
         )
         reach.append(points + metres_per_newton * forces)
     for agent, chain in zip(scene.agents, chains, strict=True):
@@ -622,20 +607,15 @@ def draw_spatial_scene(
     draw_goal(ax, view, scene)
     draw_object(ax, view, scene, pose)
     for k, (agent, chain) in enumerate(zip(scene.agents, chains, strict=True)):
-        draw_arm(ax, view, agent, chain, ARM_COLOURS[k % len(ARM_COLOURS)])
+        draw_arm(ax, view, agent, chain, arm_colour(k))
     draw_contacts(ax, points, forces, modes, metres_per_newton)
     set_view(ax, view, extent)
     ax.set_title(scene.name)
-    ax.figure.legend(
-        handles=legend_handles(scene, force_label, modes=modes is not None),
-        loc="outside right upper",
-        fontsize="small",
-        frameon=False,
-    )
+    legend_outside(ax.figure, legend_handles(scene, force_label, modes=modes is not None))
     return extent
 
 
-def save_spatial_scene_figure(
+def save_scene_figure(
     scene: sc.Scene,
     output_path: str | os.PathLike[str],
     q=None,
@@ -652,13 +632,7 @@ def save_spatial_scene_figure(
         from reconfig.spatial.placement import initial_state  # JAX compile: only if needed
 
         _, q = initial_state(scene)
-    figure = Figure(figsize=FIGURE_SIZE, layout="constrained")
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot(projection="3d")
-    try:
+    with free_figure(figsize=FIGURE_SIZE, layout="constrained") as figure:
+        ax = figure.add_subplot(projection="3d")
         draw_spatial_scene(ax, scene, scene.object.start, np.asarray(q, float), forces, points)
-        with atomic_path(target) as temporary:
-            figure.savefig(temporary, format="png", dpi=dpi)
-    finally:
-        figure.clear()
-    return target
+        return write_png(figure, target, dpi)

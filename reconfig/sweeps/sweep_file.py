@@ -43,7 +43,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from reconfig.config.scene import Scene, load_scene, override_settings
+from reconfig.config.loading import load_scene, override_settings
+from reconfig.config.scene import Scene
 from reconfig.config.settings import SETTINGS_TABLES, show
 from reconfig.errors import ReconfigError, SceneError
 

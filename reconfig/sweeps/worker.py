@@ -34,7 +34,7 @@ def worker_environment(devices: int = 1) -> dict[str, str]:
 def configure_worker(env: dict[str, str]) -> None:
     """Apply ``env`` before JAX starts its backend (a process pool's initializer)."""
     os.environ.update(env)
-    from reconfig.app.cli import enable_compilation_cache
+    from reconfig.app.runtime import enable_compilation_cache
 
     enable_compilation_cache()
 
@@ -70,9 +70,9 @@ def execute_run(spec: dict[str, Any]) -> dict[str, Any]:
 
 def _plan(spec: dict[str, Any]) -> tuple[dict[str, Any], dict]:
     import reconfig  # noqa: F401  (float64 on the host)
-    from reconfig.config.scene import load_scene, override_settings
+    from reconfig.config.loading import load_scene, override_settings
     from reconfig.errors import ReconfigError
-    from reconfig.pipeline import plan_scene
+    from reconfig.pipeline import plan
     from reconfig.verify import verify_plan
 
     scene = load_scene(spec["scene_path"])
@@ -84,12 +84,7 @@ def _plan(spec: dict[str, Any]) -> tuple[dict[str, Any], dict]:
     scene = override_settings(scene, {**spec["settings"], "annealer.seed": spec["seed"]})
     import jax
 
-    if scene.dimension == 3:
-        from reconfig.spatial.pipeline import plan_spatial_scene
-
-        result = plan_spatial_scene(scene)
-    else:
-        result = plan_scene(scene)
+    result = plan(scene)
     # Every plan is re-checked from its document and scene alone, as `reconfig verify`
     # would: a solved plan that fails a check is a planner bug, and the report says so.
     verified = verify_plan(result.document, scene)

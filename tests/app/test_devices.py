@@ -13,10 +13,11 @@ from pathlib import Path
 
 import jax
 import numpy as np
+import pytest
 
-from reconfig.config.scene import load_scene, override_settings
+from reconfig import pipeline
+from reconfig.config.loading import load_scene, override_settings
 from reconfig.io.plan_file import dumps
-from reconfig.pipeline import plan_scene
 from reconfig.planar.local_planner import chain_mesh
 from tests.paths import ROOT
 from tests.scenes import disc_scene, toml_text
@@ -32,7 +33,7 @@ print("RESULT " + json.dumps(_plan_here(Path(sys.argv[1]))))
 
 
 def _plan_here(scene_path: Path) -> dict:
-    result = plan_scene(override_settings(load_scene(scene_path), SETTINGS))
+    result = pipeline.plan(override_settings(load_scene(scene_path), SETTINGS))
     return {
         "devices": len(jax.devices()),
         "sharded": chain_mesh(SETTINGS["annealer.chains"]) is not None,
@@ -56,6 +57,7 @@ def _plan_on_two_devices(scene_path: Path) -> dict:
     return json.loads(line[len("RESULT ") :])
 
 
+@pytest.mark.slow
 def test_one_and_two_devices_give_the_same_plan(tmp_path):
     """The whole plan: the plan file byte for byte, and every attempt's every chain's
     energy after every iteration, bit for bit."""

@@ -14,18 +14,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from reconfig.config.scene import (
-    Disc,
-    Ellipse,
-    PlanarArmSpec,
-    RoundedPolygon,
-    Scene,
-    load_scene,
-    max_corner_radius,
-    override_settings,
-    parse_scene,
-    parse_scene_text,
-)
+from reconfig.config.loading import load_scene, override_settings, parse_scene, parse_scene_text
+from reconfig.config.scene import Scene
 from reconfig.config.settings import (
     AnnealerSettings,
     ForceSettings,
@@ -34,6 +24,7 @@ from reconfig.config.settings import (
     parse_override,
 )
 from reconfig.errors import SceneError
+from reconfig.planar.scene import Disc, Ellipse, PlanarArmSpec, RoundedPolygon, max_corner_radius
 from tests.paths import ROOT
 from tests.scenes import (
     PENTAGON,

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 import scipy.optimize
 
-from kernels.planar import contact as planar_contact
-from reconfig.config.scene import load_scene
+from kernels.modes import ROLL
+from reconfig.config.loading import load_scene
 from reconfig.forces.contact_forces import solve_contact_forces
 from reconfig.io.plan_file import write_plan
 from reconfig.planar.document import contact_frames, plan_document, plan_external_wrenches
@@ -148,7 +148,7 @@ def test_cone_qp_matches_an_independent_solve(solved):
         if checked[feasible] >= 4:
             continue
         checked[feasible] += 1
-        assert np.all(problems.modes[k] == planar_contact.ROLL)
+        assert np.all(problems.modes[k] == ROLL)
         status, f = _independent_qp(
             problems.G[k], problems.w_ext[k], problems.mu[k], problems.f_min, problems.f_max
         )
@@ -170,14 +170,14 @@ def _holding_plan(scene, steps: int) -> dict:
     points, normals, _ = (np.asarray(a) for a in contact_frames(scene, poses, u))
     G = experiment.grasp_matrix(points[0] - poses[0, :2], normals[0])
     mu = [a.friction for a in scene.agents]
-    forces = solve_contact_forces(G, w_ext[0], mu, [planar_contact.ROLL] * n, [1.0] * n, 0.1, 50.0)
+    forces = solve_contact_forces(G, w_ext[0], mu, [ROLL] * n, [1.0] * n, 0.1, 50.0)
     assert forces.solved
     return plan_document(
         scene,
         poses=poses,
         u=u,
         q=np.zeros((steps, n, 3)),
-        modes=np.full((steps, n), planar_contact.ROLL),
+        modes=np.full((steps, n), ROLL),
         forces=np.repeat(forces.forces[None], steps, axis=0),
         external_wrenches=w_ext,
         status="solved",

@@ -16,12 +16,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.errors import ReconfigError
+from reconfig.figures.gif import frame_duration_ms
 from reconfig.figures.plan_forces import draw_plan_forces, save_plan_forces_figure
-from reconfig.figures.plan_path import draw_plan_path, evenly_spaced, save_plan_path_figure
-from reconfig.planar.animation import frame_duration_ms, save_plan_animation
+from reconfig.figures.plan_path import evenly_spaced
+from reconfig.planar.animation import save_plan_animation
 from reconfig.planar.placement import place_agents
+from reconfig.planar.plan_path import draw_plan_path, save_plan_path_figure
 from tests.plan_fixtures import static_plan
 from tests.scenes import obstacle_scene
 
@@ -269,6 +271,7 @@ def test_bad_output_folder_fails_before_drawing(tmp_path, save, monkeypatch, mov
     import reconfig.figures.plan_forces
     import reconfig.figures.plan_path
     import reconfig.planar.animation
+    import reconfig.planar.plan_path
 
     def no_drawing(*args, **kwargs):
         raise AssertionError("drew before checking the output path")
@@ -277,6 +280,7 @@ def test_bad_output_folder_fails_before_drawing(tmp_path, save, monkeypatch, mov
         reconfig.figures.plan_path,
         reconfig.figures.plan_forces,
         reconfig.planar.animation,
+        reconfig.planar.plan_path,
     ):
         monkeypatch.setattr(module, "plan_arrays", no_drawing, raising=False)
     with pytest.raises(ReconfigError, match="does not exist"):

@@ -11,6 +11,7 @@ from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from scipy.spatial import ConvexHull, QhullError  # noqa: E402
 
+from kernels.modes import ROLL, SLIDE  # noqa: E402
 from kernels.planar import contact as planar_contact  # noqa: E402
 from reconfig.forces import contact_forces as forces  # noqa: E402
 
@@ -32,7 +33,7 @@ def reference_qp(G, w_ext, mu, modes, slip):
     A_eq, b_eq = [G], [-w_ext]
     for i in range(n):
         t, nn = 2 * i, 2 * i + 1
-        if modes[i] == planar_contact.SLIDE:
+        if modes[i] == SLIDE:
             row = np.zeros(2 * n)
             row[t], row[nn] = 1.0, mu[i] * slip[i]
             A_eq.append(row[None])
@@ -97,7 +98,7 @@ def test_force_qp_matches_second_solver_and_its_own_post_check(angles, mu, modes
     assert np.linalg.norm(np.concatenate([world.sum(0), [torque]]) + w_ext) < 1e-8
     for i in range(n):
         assert -f[i, 1] >= F_MIN - 1e-8
-        if modes[i] == planar_contact.SLIDE:
+        if modes[i] == SLIDE:
             assert abs(f[i, 0] + mu * slip[i] * f[i, 1]) < 1e-8
         else:
             assert abs(f[i, 0]) <= -mu * f[i, 1] + 1e-8
@@ -107,7 +108,7 @@ def test_force_qp_matches_second_solver_and_its_own_post_check(angles, mu, modes
 def test_warm_started_path_agrees_with_cold_solves():
     qp = forces.ContactForceQP(3)
     mu = np.full(3, 0.6)
-    modes = np.full(3, planar_contact.ROLL)
+    modes = np.full(3, ROLL)
     slip = np.ones(3)
     for k in range(20):
         G, _ = disc_grasp([0.1 * k / 20, 2.1, 4.2])
@@ -123,7 +124,7 @@ def test_infeasible_grasp_is_reported_not_solved():
     G, _ = disc_grasp([0.0, 0.2, -0.2])
     mu = np.full(3, 0.3)
     solution = forces.solve_contact_forces(
-        G, np.array([-5.0, 0.0, 0.0]), mu, np.full(3, planar_contact.ROLL), np.ones(3), F_MIN, F_MAX
+        G, np.array([-5.0, 0.0, 0.0]), mu, np.full(3, ROLL), np.ones(3), F_MIN, F_MAX
     )
     assert solution.status == "infeasible"
     assert "no contact forces" in solution.message

@@ -12,15 +12,22 @@ import pytest  # noqa: E402
 import qpsolvers  # noqa: E402
 import scipy.optimize  # noqa: E402
 
+from kernels.modes import FIXED, ROLL, SLIDE  # noqa: E402
 from kernels.planar import arm as planar_arm  # noqa: E402
 from kernels.planar import contact as planar_contact  # noqa: E402
 from reconfig.errors import ReconfigError  # noqa: E402
-from reconfig.forces import refinement  # noqa: E402
-from reconfig.forces.qp_backends import QPBackend  # noqa: E402
+from reconfig.forces.cone_qp import solve_cone_qp  # noqa: E402
+from reconfig.forces.qp_backends import (  # noqa: E402
+    ProxSuiteBackend,
+    QPBackend,
+    QpsolversBackend,
+    make_backend,
+)
+from reconfig.planar.forces import refine_segment_forces, torque_maps_from  # noqa: E402
 from tests import scenes  # noqa: E402
 
 F_MIN, F_MAX = 0.1, 50.0
-FIXED, ROLL, SLIDE = planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE
+FIXED, ROLL, SLIDE = FIXED, ROLL, SLIDE
 SEMI_AXES = (0.06, 0.04)
 CONTACTS = (1.5708, -2.7153, -0.4263)  # examples/three-arms-ellipse.toml
 MU = np.full(3, 0.6)
@@ -115,7 +122,7 @@ def test_refined_forces_are_in_equilibrium_and_obey_each_mode():
     modes = np.tile([ROLL, SLIDE, FIXED], (steps, 1))
     modes[::3, 2] = SLIDE  # two contacts slide at every third step
     slip = np.ones((steps, 3))
-    result = refinement.refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
+    result = refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
     assert result.solved, result.reason
     assert result.reason == "" and result.first_failure is None
     assert result.forces.shape == (steps, 3, 2)
@@ -138,8 +145,8 @@ def test_proxsuite_and_a_second_solver_agree_on_the_optimum(second):
     _, _, _, G, w_ext = segment()
     modes, slip = rolling(len(G))
     modes[:, 2] = SLIDE
-    native = refinement.refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
-    other = refinement.refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX, second)
+    native = refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
+    other = refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX, second)
     assert native.solved and other.solved
     assert native.solvers[0] == "proxsuite" and set(other.solvers) == {second}
     np.testing.assert_allclose(native.forces, other.forces, atol=1e-6)
@@ -152,7 +159,7 @@ class Recording(QPBackend):
 
     def __init__(self):
         super().__init__()
-        self.inner = refinement.QpsolversBackend("daqp")
+        self.inner = QpsolversBackend("daqp")
         self.warm = []
 
     def solve(self, H, g, A, b, C, lower, upper, warm=False):
@@ -164,13 +171,13 @@ class Recording(QPBackend):
 def test_one_backend_object_serves_the_segment_warm_started_after_the_first_step():
     _, _, _, G, w_ext = segment(steps=5)
     backend = Recording()
-    result = refinement.refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, backend)
+    result = refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, backend)
     assert result.solved and result.solvers == ("recording",) * 5
     assert backend.warm == [False, True, True, True, True]
-    native = refinement.ProxSuiteBackend()
-    refinement.refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, native)
+    native = ProxSuiteBackend()
+    refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, native)
     qp_object = native._qp
-    refinement.refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, native)
+    refine_segment_forces(G, w_ext, MU, *rolling(5), F_MIN, F_MAX, native)
     assert native._qp is qp_object  # same size: updated in place, never rebuilt
 
 
@@ -178,13 +185,13 @@ def test_an_infeasible_step_is_reported_with_its_index_not_raised():
     _, _, _, G, w_ext = segment(steps=6)
     w_ext = w_ext.copy()
     w_ext[3] = [0.0, 0.0, 20.0]  # 20 N m: beyond what 50 N normal forces can resist
-    result = refinement.refine_segment_forces(G, w_ext, MU, *rolling(6), F_MIN, F_MAX)
+    result = refine_segment_forces(G, w_ext, MU, *rolling(6), F_MIN, F_MAX)
     assert result.status == "infeasible" and result.first_failure == 3
     assert result.reason.startswith("step 3 of 6") and "no contact forces" in result.reason
     assert result.statuses[3] == "infeasible"
     assert [s for k, s in enumerate(result.statuses) if k != 3] == ["solved"] * 5
     for backend in ("daqp", "quadprog"):
-        other = refinement.refine_segment_forces(G, w_ext, MU, *rolling(6), F_MIN, F_MAX, backend)
+        other = refine_segment_forces(G, w_ext, MU, *rolling(6), F_MIN, F_MAX, backend)
         assert other.status == "infeasible" and other.first_failure == 3
 
 
@@ -194,7 +201,7 @@ def test_an_infeasible_step_is_reported_with_its_index_not_raised():
 def test_torque_maps_match_kernel_joint_torques_at_the_contact_point():
     poses, points, normals, _, _ = segment(steps=4)
     arms, q_steps = arms_and_configurations(poses, points, normals)
-    maps = refinement.torque_maps_from(arms, q_steps, points, normals)
+    maps = torque_maps_from(arms, q_steps, points, normals)
     assert maps.shape == (4, 3, 3, 2)
     forces = np.random.default_rng(3).normal(size=(4, 3, 2))
     mapped = np.einsum("kilc,kic->kil", maps, forces)
@@ -208,23 +215,21 @@ def test_torque_maps_match_kernel_joint_torques_at_the_contact_point():
     assert np.max(np.abs(np.asarray(at_centre) - np.asarray(at_point))) > 1e-3
     # A stacked PlanarArm gives the same maps as the list.
     stacked = jax.tree_util.tree_map(lambda *x: np.stack(x), *arms)
-    np.testing.assert_array_equal(
-        refinement.torque_maps_from(stacked, q_steps, points, normals), maps
-    )
+    np.testing.assert_array_equal(torque_maps_from(stacked, q_steps, points, normals), maps)
 
 
 def test_torque_limits_are_respected_and_a_binding_limit_changes_the_answer():
     poses, points, normals, G, w_ext = segment()
     arms, q_steps = arms_and_configurations(poses, points, normals)
-    maps = refinement.torque_maps_from(arms, q_steps, points, normals)
+    maps = torque_maps_from(arms, q_steps, points, normals)
     modes, slip = rolling(len(G))
-    free = refinement.refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
+    free = refine_segment_forces(G, w_ext, MU, modes, slip, F_MIN, F_MAX)
     tau_free = torques_by_kernel(arms, q_steps, free.forces, points, normals)
     # Limit the joint that works hardest to 70% of its unlimited peak; others unlimited.
     k, i, j = np.unravel_index(np.argmax(np.abs(tau_free)), tau_free.shape)
     limits = np.full((3, 3), np.inf)
     limits[i, j] = 0.7 * abs(tau_free[k, i, j])
-    limited = refinement.refine_segment_forces(
+    limited = refine_segment_forces(
         G, w_ext, MU, modes, slip, F_MIN, F_MAX, torque_limits=limits, torque_maps=maps
     )
     assert limited.solved, limited.reason
@@ -235,13 +240,13 @@ def test_torque_limits_are_respected_and_a_binding_limit_changes_the_answer():
     for s, f in zip(limited.steps, limited.forces, strict=True):
         assert s.equilibrium_residual <= 1e-8 and s.torque_violation <= 1e-8
         assert np.all(np.abs(f[:, 0]) <= -MU * f[:, 1] + 1e-8)
-    daqp = refinement.refine_segment_forces(
+    daqp = refine_segment_forces(
         G, w_ext, MU, modes, slip, F_MIN, F_MAX, "daqp", torque_limits=limits, torque_maps=maps
     )
     np.testing.assert_allclose(daqp.forces, limited.forces, atol=1e-6)
     # Limits no forces can meet: infeasible, and the reason names the torque limits.
     tiny_limits = np.full((3, 3), 1e-4)
-    tiny = refinement.refine_segment_forces(
+    tiny = refine_segment_forces(
         G, w_ext, MU, modes, slip, F_MIN, F_MAX, torque_limits=tiny_limits, torque_maps=maps
     )
     assert tiny.status == "infeasible" and tiny.first_failure == 0
@@ -254,13 +259,13 @@ def test_torque_limits_are_respected_and_a_binding_limit_changes_the_answer():
 def test_unknown_backend_is_a_clear_error_listing_the_allowed_names():
     _, _, _, G, w_ext = segment(steps=2)
     with pytest.raises(ReconfigError, match="unknown QP backend 'gurobi'") as info:
-        refinement.refine_segment_forces(G, w_ext, MU, *rolling(2), F_MIN, F_MAX, "gurobi")
+        refine_segment_forces(G, w_ext, MU, *rolling(2), F_MIN, F_MAX, "gurobi")
     for name in ("'proxsuite'", *(repr(s) for s in qpsolvers.available_solvers)):
         assert name in str(info.value)
     with pytest.raises(ReconfigError, match="unknown QP backend"):
-        refinement.QpsolversBackend("proxsuite-but-misspelt")
+        QpsolversBackend("proxsuite-but-misspelt")
     with pytest.raises(ReconfigError, match="unknown QP backend"):
-        refinement.solve_cone_qp(np.zeros((6, 3)), np.zeros(6), [0.5], 0.1, 1.0, "nope")
+        solve_cone_qp(np.zeros((6, 3)), np.zeros(6), [0.5], 0.1, 1.0, "nope")
 
 
 @pytest.mark.parametrize(
@@ -287,23 +292,23 @@ def test_bad_input_is_rejected_before_any_solve(change, message):
     arguments.update(f_min=F_MIN, f_max=F_MAX, backend=backend)
     arguments.update(change)
     with pytest.raises(ReconfigError, match=message):
-        refinement.refine_segment_forces(**arguments)
+        refine_segment_forces(**arguments)
     assert backend.warm == []  # nothing was solved
 
 
 def test_backends_reject_malformed_qps_and_survive_solver_trouble():
     with pytest.raises(ReconfigError, match="C has shape"):
-        refinement.QpsolversBackend("daqp").solve(
+        QpsolversBackend("daqp").solve(
             np.eye(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.ones((1, 3)), [0.0], [1.0]
         )
     with pytest.raises(ReconfigError, match="lower <= upper"):
-        refinement.ProxSuiteBackend().solve(
+        ProxSuiteBackend().solve(
             np.eye(2), np.zeros(2), np.zeros((0, 2)), np.zeros(0), np.ones((1, 2)), [1.0], [0.0]
         )
     # x <= 1 and x >= 2 at once: every backend says infeasible and returns None.
     C, lower, upper = np.array([[1.0], [-1.0]]), np.full(2, -np.inf), np.array([1.0, -2.0])
     for name in ("proxsuite", "daqp", "quadprog", "piqp"):
-        backend = refinement.make_backend(name)
+        backend = make_backend(name)
         x = backend.solve(np.eye(1), np.zeros(1), np.zeros((0, 1)), np.zeros(0), C, lower, upper)
         assert x is None and backend.status == "infeasible", name
 
@@ -429,7 +434,7 @@ def test_exact_cone_differs_from_the_pyramid_when_a_pyramid_corner_is_active():
     w_ext = np.array([0.0, 0.0, -weight, 0.0, 0.0, 0.0])
     mu = np.full(3, 0.5)
     for backend in ("daqp", "proxsuite"):
-        exact = refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, backend)
+        exact = solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, backend)
         exact_cone_checks(exact, G, w_ext, mu)
         # Each contact carries a third of the weight with its friction on the cone.
         np.testing.assert_allclose(np.hypot(exact.forces[:, 0], exact.forces[:, 1]), weight / 3)
@@ -439,7 +444,7 @@ def test_exact_cone_differs_from_the_pyramid_when_a_pyramid_corner_is_active():
         np.testing.assert_allclose(np.abs(pyramid[:, axis]), 0.5 * -pyramid[:, 2], rtol=1e-9)
     assert np.max(np.abs(exact.forces - pyramid)) > 0.5  # the pyramid is 29% too light
     assert np.all(np.hypot(pyramid[:, 0], pyramid[:, 1]) > -mu * pyramid[:, 2] + 0.1)
-    pure = refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", polish=False)
+    pure = solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", polish=False)
     assert pure.solved and not pure.polished and pure.rounds >= 2 and pure.cuts >= 3
     np.testing.assert_allclose(pure.forces, exact.forces, atol=1e-6)
 
@@ -447,7 +452,7 @@ def test_exact_cone_differs_from_the_pyramid_when_a_pyramid_corner_is_active():
 @pytest.mark.parametrize("seed", range(8))
 def test_cone_qp_agrees_with_an_independent_nonlinear_oracle(seed):
     G, w_ext, mu = random_spatial_problem(seed)
-    solution = refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp")
+    solution = solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp")
     inscribed = polyhedral_qp(G, w_ext, mu, 256, inscribed=True)
     circumscribed = polyhedral_qp(G, w_ext, mu, 256, inscribed=False)
     if circumscribed is None:  # even the outer pyramid is infeasible
@@ -464,7 +469,7 @@ def test_cone_qp_agrees_with_an_independent_nonlinear_oracle(seed):
     np.testing.assert_allclose(f, oracle, atol=1e-6)
     # Pure cutting planes stop within tol of the cones; their forces are within about
     # sqrt(2 |f| tol) of the optimum (the last two cuts bracket the tangential direction).
-    pure = refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", polish=False)
+    pure = solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", polish=False)
     exact_cone_checks(pure, G, w_ext, mu)
     bound = 2 * math.sqrt(2 * np.max(np.abs(f)) * 1e-9)
     assert np.max(np.abs(pure.forces - oracle)) <= bound
@@ -476,14 +481,14 @@ def test_cone_qp_reports_infeasible_and_unconverged_problems_and_bad_input():
     G = spatial_grasp(normals, np.zeros(2))
     pull = np.array([-5.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # pulls away from both contacts
     mu = np.full(2, 0.3)
-    solution = refinement.solve_cone_qp(G, pull, mu, F_MIN, F_MAX, "daqp")
+    solution = solve_cone_qp(G, pull, mu, F_MIN, F_MAX, "daqp")
     assert solution.status == "infeasible" and "no contact forces" in solution.reason
     G, w_ext, mu = random_spatial_problem(1)
-    short = refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", max_rounds=2, polish=False)
+    short = solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", max_rounds=2, polish=False)
     assert short.status == "failed" and short.rounds == 2 and "not converged" in short.reason
     with pytest.raises(ReconfigError, match=r"G has shape \(6, 9\); expected \(6, 6\)"):
-        refinement.solve_cone_qp(G, w_ext, mu[:2], F_MIN, F_MAX, "daqp")
+        solve_cone_qp(G, w_ext, mu[:2], F_MIN, F_MAX, "daqp")
     with pytest.raises(ReconfigError, match="tol"):
-        refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", tol=0.0)
+        solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", tol=0.0)
     with pytest.raises(ReconfigError, match="max_rounds"):
-        refinement.solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", max_rounds=0)
+        solve_cone_qp(G, w_ext, mu, F_MIN, F_MAX, "daqp", max_rounds=0)

@@ -119,11 +119,12 @@ def test_annealing_beats_random_selection_at_equal_evaluations():
 def test_anneals_the_planar_energy_of_a_shipped_scene():
     """The kernel composes with the real energy under vmap over chains: every chain ends
     no worse than it started, and the traces are finite."""
+    from kernels.energy_weights import default_weights
     from kernels.planar import energy as planar_energy
     from tests.planar.test_planar_energy import setup
 
     scene, segment, model, contacts, q0 = setup("three-arms-ellipse")
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     n, K = 3, 4
 
     energy = planar_energy.annealer_energy(

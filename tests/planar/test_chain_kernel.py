@@ -9,13 +9,14 @@ import pytest
 
 import reconfig  # noqa: F401  (x64)
 from kernels import counter_rng
+from kernels.energy_weights import default_weights
 from kernels.planar import energy as planar_energy
 from kernels.planar import rollout as planar_rollout
 from kernels.planar import shapes as planar_shapes
 from kernels.planar.chain import annealer as chain_annealer
 from kernels.planar.chain import energy as chain_energy
 from kernels.planar.chain import geometry as chain_geometry
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.planar import model as geometry
 from reconfig.planar.placement import initial_state
 from tests.paths import ROOT
@@ -81,7 +82,7 @@ def random_candidates(n, chains=12, seed=0, scale=0.004):
 def test_chain_energy_equals_the_readable_energy_in_float64(name):
     scene, segment, model, contacts, q0, problem = setup(name)
     n = len(scene.agents)
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     X, modes, lam = random_candidates(n)
     ref = readable_energy()(segment, model, weights, contacts, q0, X, modes, lam)
     # Exact clearances (40 golden steps) and 4 RK4 substeps, as the readable code.
@@ -122,7 +123,7 @@ def test_joint_step_excess_is_counted_alike_in_both_energies():
     readable rollout's joint angles."""
     scene, segment, model, contacts, q0, problem = setup("three-arms-ellipse")
     n = len(scene.agents)
-    weights = planar_energy.default_weights(jnp.float64)._replace(joint_step=jnp.asarray(0.02))
+    weights = default_weights(jnp.float64)._replace(joint_step=jnp.asarray(0.02))
     X, modes, lam = random_candidates(n, seed=5)
     ref = readable_energy()(segment, model, weights, contacts, q0, X, modes, lam)
     fast = fast_energy(40, 4)(
@@ -143,7 +144,7 @@ def test_default_accuracy_stays_close_to_the_exact_energy():
     """12 clearance steps and one RK4 step (the kernel's defaults) change little."""
     scene, segment, model, contacts, q0, problem = setup("three-arms-ellipse-obstacle")
     n = len(scene.agents)
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     X, modes, lam = random_candidates(n, seed=3)
     args = (
         problem,

@@ -20,11 +20,12 @@ import jax.numpy as jnp
 import numpy as np
 
 import reconfig  # noqa: F401  (x64)
-from kernels.planar import contact as planar_contact
+from kernels.energy_weights import default_weights
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import energy as planar_energy
 from kernels.planar import rollout as planar_rollout
 from kernels.planar.chain import energy as chain_energy
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.planar import local_planner
 from reconfig.planar import model as geometry
 from reconfig.planar.document import plan_document, plan_external_wrenches
@@ -33,7 +34,7 @@ from reconfig.verify import verify_plan
 from tests.paths import ROOT
 
 EXAMPLES = ROOT / "examples"
-FIXED, ROLL = planar_contact.FIXED, planar_contact.ROLL
+FIXED, ROLL = FIXED, ROLL
 K = 2
 ROLLING_AGENT = 0  # "top"
 LONG_ROLL = 0.058  # m in one step: 4.83 rad of a 12 mm fingertip
@@ -132,7 +133,7 @@ def test_both_energies_penalise_the_long_roll_alike():
     scene, segment, model, contacts, q0 = setup()
     X, modes = long_roll()
     n = len(scene.agents)
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     # Jitted: op-by-op evaluation of these kernels takes a minute.
     readable = jax.jit(
         lambda X, m, lam: planar_energy.candidate_energy(
@@ -194,7 +195,7 @@ def test_half_turn_bound_in_the_judgement():
     X[1, 2] = -0.04
     reason = local_planner._geometric_violation(rollout, names, 0.5, X, modes, radii)
     assert reason.startswith("step 3: agent 'b' rolls 4.00e-02 m in the step from 2, 4.00 rad")
-    modes[1, 2] = planar_contact.SLIDE  # sliding does not move the point on the fingertip
+    modes[1, 2] = SLIDE  # sliding does not move the point on the fingertip
     assert local_planner._geometric_violation(rollout, names, 0.5, X, modes, radii) == ""
 
 
@@ -204,7 +205,7 @@ def test_ordinary_and_wide_candidates_agree_in_both_energies():
     both energies count them like an independent NumPy sum over the readable rollouts."""
     scene, segment, model, contacts, q0 = setup()
     n = len(scene.agents)
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     problem = chain_energy.chain_problem(segment, model, contacts, q0, 6)
     r = np.array([a.tip_radius for a in scene.agents])
     readable = jax.jit(

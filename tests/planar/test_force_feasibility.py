@@ -11,10 +11,12 @@ import scipy.optimize  # noqa: E402
 from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
+from kernels.modes import SLIDE  # noqa: E402
+from kernels.nnls import nnls_residual  # noqa: E402
 from kernels.planar import contact as planar_contact  # noqa: E402
 from kernels.planar import force_feasibility as ff  # noqa: E402
 
-nnls = jax.jit(ff.nnls_residual, static_argnames="iterations")
+nnls = jax.jit(nnls_residual, static_argnames="iterations")
 F_MIN = 0.1
 
 
@@ -90,7 +92,7 @@ def floored_cone_feasible(G, w_ext, mu, modes, slip, f_min):
     A_ub, b_ub, A_eq, b_eq = [], [], [G], list(-w_ext)
     for i in range(n):
         t, nn = 2 * i, 2 * i + 1
-        if modes[i] == planar_contact.SLIDE:
+        if modes[i] == SLIDE:
             row = np.zeros(2 * n)
             row[t], row[nn] = 1.0, mu[i] * slip[i]
             A_eq.append(row[None])
@@ -129,7 +131,7 @@ def test_batches_under_vmap():
         bs.append(-w_ext)
     W, b = jnp.stack(Ws), jnp.asarray(np.stack(bs))
     floor = jnp.full(6, F_MIN / 2)
-    batched = jax.jit(jax.vmap(lambda W, b: ff.nnls_residual(W, b, jnp.zeros(6), floor, 200)))
+    batched = jax.jit(jax.vmap(lambda W, b: nnls_residual(W, b, jnp.zeros(6), floor, 200)))
     _, residuals = batched(W, b)
     for k in range(8):
         _, one = nnls(W[k], b[k], jnp.zeros(6), floor, iterations=200)

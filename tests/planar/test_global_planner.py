@@ -16,7 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import reconfig  # noqa: F401
-from reconfig.config.scene import load_scene, parse_scene
+from reconfig.config.loading import load_scene, parse_scene
 from reconfig.errors import ReconfigError
 from reconfig.planar import lattice as gp
 from tests import scenes
@@ -148,7 +148,7 @@ def obstacle_scene():
 
 @cache
 def obstacle_path():
-    return gp.search(obstacle_scene())
+    return gp.PlanarLattice(obstacle_scene()).search()
 
 
 def free_scene(goal=(0.043, 0.321, 1.0)):
@@ -190,8 +190,8 @@ def test_straight_motion_on_the_obstacle_example_collides():
     scene = obstacle_scene()
     straight = np.array([scene.object.start, scene.object.goal])
     assert path_clearance(scene, straight) < -0.003
-    assert not gp.motion_valid(scene, *straight)
-    assert gp.pose_valid(scene, straight).all()
+    assert not gp.PlanarLattice(scene).motion_valid(*straight)
+    assert gp.PlanarLattice(scene).pose_valid(straight).all()
 
 
 def test_obstacle_example_path_keeps_clear_of_the_box():
@@ -211,12 +211,15 @@ def test_obstacle_example_path_keeps_clear_of_the_box():
     assert result.cost == pytest.approx(cost, abs=1e-12)
     assert result.cost >= gp.metric(poses[0], poses[-1], scene.planner.rotation_weight)
 
-    short = gp.shortcut(scene, poses)
+    short = gp.PlanarLattice(scene).shortcut(poses)
     assert len(short) < len(poses)
     np.testing.assert_array_equal(short[0], poses[0])
     np.testing.assert_array_equal(short[-1], poses[-1])
     assert all(any(np.array_equal(p, q) for q in poses) for p in short)
-    assert all(gp.motion_valid(scene, a, b) for a, b in zip(short[:-1], short[1:], strict=True))
+    assert all(
+        gp.PlanarLattice(scene).motion_valid(a, b)
+        for a, b in zip(short[:-1], short[1:], strict=True)
+    )
     assert path_clearance(scene, short) >= c * (1 - EDGE_LOSS) - 1e-7
 
 
@@ -231,19 +234,19 @@ def test_pose_valid_agrees_with_numpy_reference():
         scene.object.shape.semi_axes, poses, scene.environment.obstacles[0].vertices, 4096
     )
     reference = (clearance >= c) & reach_ok(scene, poses)
-    got = gp.pose_valid(scene, poses)
+    got = gp.PlanarLattice(scene).pose_valid(poses)
     decided = np.abs(clearance - c) > 1e-5
     assert 50 < reference.sum() < 350  # both kinds present
     np.testing.assert_array_equal(got[decided], reference[decided])
-    assert not gp.pose_valid(scene, [[np.nan, 0.3, 0.0]])[0]
+    assert not gp.PlanarLattice(scene).pose_valid([[np.nan, 0.3, 0.0]])[0]
 
 
 def test_pose_valid_does_not_recompile():
     scene = obstacle_scene()
-    gp.pose_valid(scene, np.zeros((5, 3)) + scene.object.start)
+    gp.PlanarLattice(scene).pose_valid(np.zeros((5, 3)) + scene.object.start)
     sizes = gp._cheap._cache_size(), gp._exact._cache_size()
     for n in (1, 7, 30, 64):
-        gp.pose_valid(scene, np.zeros((n, 3)) + scene.object.start)
+        gp.PlanarLattice(scene).pose_valid(np.zeros((n, 3)) + scene.object.start)
     assert (gp._cheap._cache_size(), gp._exact._cache_size()) == sizes
 
 
@@ -255,8 +258,8 @@ def test_pose_valid_does_not_recompile():
 def test_astar_cost_equals_dijkstra():
     scene = obstacle_scene()
     settings_ = coarse(scene)
-    astar = gp.search(scene, settings=settings_)
-    dijkstra = gp.search(scene, settings=settings_, heuristic_weight=0.0)
+    astar = gp.PlanarLattice(scene, settings_).search()
+    dijkstra = gp.PlanarLattice(scene, settings_).search(heuristic_weight=0.0)
     assert astar.found and dijkstra.found
     assert astar.cost == pytest.approx(dijkstra.cost, abs=1e-12)
     assert astar.expansions < dijkstra.expansions
@@ -313,7 +316,7 @@ def test_heuristic_is_admissible_and_consistent(dxy, dtheta, weight, data):
 
 def test_without_obstacles_cost_is_within_one_step_of_the_heuristic():
     scene = free_scene()
-    result = gp.search(scene)
+    result = gp.PlanarLattice(scene).search()
     assert result.found
     w = scene.planner.rotation_weight
     h = float(gp.metric(scene.object.start, scene.object.goal, w))
@@ -323,7 +326,7 @@ def test_without_obstacles_cost_is_within_one_step_of_the_heuristic():
     assert reach_ok(scene, result.poses).all()
     # Without obstacles the whole path shortcuts to the straight motion.
     np.testing.assert_array_equal(
-        gp.shortcut(scene, result.poses), [scene.object.start, scene.object.goal]
+        gp.PlanarLattice(scene).shortcut(result.poses), [scene.object.start, scene.object.goal]
     )
 
 
@@ -335,7 +338,7 @@ def test_without_obstacles_cost_is_within_one_step_of_the_heuristic():
 def test_caged_start_exhausts_the_lattice():
     scene = caged_scene()
     calls = []
-    result = gp.search(scene, progress=calls.append)
+    result = gp.PlanarLattice(scene).search(progress=calls.append)
     assert result.status == "failed" and not result.found
     assert "exhausted the free lattice" in result.reason
     assert f"after {result.expansions} expansions" in result.reason
@@ -344,7 +347,7 @@ def test_caged_start_exhausts_the_lattice():
     # The cage lets the object shift right by two lattice steps: the closest reached node.
     np.testing.assert_allclose(result.poses[-1], [0.02, 0.30, 0.0], atol=1e-12)
     assert all(
-        gp.motion_valid(scene, a, b)
+        gp.PlanarLattice(scene).motion_valid(a, b)
         for a, b in zip(result.poses[:-1], result.poses[1:], strict=True)
     )
     polygons = [o.vertices for o in scene.environment.obstacles]
@@ -354,7 +357,7 @@ def test_caged_start_exhausts_the_lattice():
 def test_max_expansions_is_respected_and_reported():
     scene = obstacle_scene()
     limited = dataclasses.replace(scene.planner, max_expansions=5)
-    result = gp.search(scene, settings=limited)
+    result = gp.PlanarLattice(scene, limited).search()
     assert result.status == "failed"
     assert "max_expansions=5" in result.reason
     assert result.expansions == 5
@@ -369,7 +372,7 @@ def test_progress_is_reported_every_500_expansions():
     scene = obstacle_scene()
     limited = dataclasses.replace(scene.planner, max_expansions=1001)
     calls = []
-    result = gp.search(scene, settings=limited, heuristic_weight=0.0, progress=calls.append)
+    result = gp.PlanarLattice(scene, limited).search(progress=calls.append, heuristic_weight=0.0)
     assert result.expansions == 1001
     assert calls == [500, 1000, 1001]
 
@@ -399,28 +402,30 @@ def tube_violations(poses, blocked, unit, pieces=20):
 def test_blocked_motion_forces_a_different_route():
     scene = free_scene(goal=(0.05, 0.30, 0.0))
     unit = np.array([0.01, 0.01, scene.planner.angle_step])
-    first = gp.search(scene)
+    first = gp.PlanarLattice(scene).search()
     assert first.found and first.cost == pytest.approx(0.05)
     motion = (first.poses[0], first.poses[-1])
     assert tube_violations(first.poses, motion, unit) > 0  # the check can fail
 
-    second = gp.search(scene, blocked=[motion])
+    second = gp.PlanarLattice(scene).search(blocked=[motion])
     assert second.found
     assert second.cost > first.cost + 0.01
     assert tube_violations(second.poses, motion, unit) == 0
     # The route leaves the blocked motion's tube by more than one lattice step.
     offsets = np.abs(second.poses - [0.0, 0.30, 0.0]) / unit
     assert np.max(np.maximum(offsets[:, 1], offsets[:, 2])) >= 2 - 1e-9
-    short = gp.shortcut(scene, second.poses, blocked=[motion])
+    short = gp.PlanarLattice(scene).shortcut(second.poses, blocked=[motion])
     assert len(short) > 2
     assert tube_violations(short, motion, unit) == 0
-    assert len(gp.shortcut(scene, second.poses)) == 2  # unblocked: the straight motion
+    assert (
+        len(gp.PlanarLattice(scene).shortcut(second.poses)) == 2
+    )  # unblocked: the straight motion
 
 
 def test_search_can_leave_a_blocked_motion_it_starts_on():
     scene = free_scene(goal=(0.05, 0.30, 0.0))
     motion = (np.array(scene.object.start), np.array(scene.object.goal))
-    result = gp.search(scene, start=(0.02, 0.30, 0.0), blocked=[motion])
+    result = gp.PlanarLattice(scene).search((0.02, 0.30, 0.0), blocked=[motion])
     assert result.found
     unit = np.array([0.01, 0.01, scene.planner.angle_step])
     assert tube_violations(result.poses, motion, unit) == 0
@@ -445,6 +450,6 @@ def test_search_can_leave_a_blocked_motion_it_starts_on():
 )
 def test_bad_input_raises_a_clear_error(kwargs, words):
     with pytest.raises(ReconfigError) as error:
-        gp.search(obstacle_scene(), **kwargs)
+        gp.PlanarLattice(obstacle_scene()).search(**kwargs)
     for word in words:
         assert word in str(error.value)

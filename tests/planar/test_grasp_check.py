@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from kernels.planar import shapes as planar_shapes
-from reconfig.config.scene import load_scene, parse_scene
+from reconfig.config.loading import load_scene, parse_scene
 from reconfig.errors import SceneError
 from reconfig.planar import model as geometry
 from reconfig.planar.grasp_check import check_grasp, format_report, validate_grasp

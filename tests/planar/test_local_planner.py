@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 
 import reconfig  # noqa: F401
-from kernels.planar import contact as planar_contact
+from kernels.energy_weights import default_weights
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import energy as planar_energy
-from reconfig.config.scene import load_scene
+from reconfig.annealing import EXECUTABLES
+from reconfig.config.loading import load_scene
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
 from reconfig.planar import local_planner
@@ -104,12 +106,12 @@ def test_same_seed_same_result_and_another_seed_differs():
 def test_temperatures_weights_and_targets_do_not_recompile():
     scene, state = scene_and_state()
     planned()  # compiled here (or by an earlier test)
-    before = local_planner.compile_count["count"]
+    before = EXECUTABLES.compile_count
     planned(initial_temperature=3.0)
     hotter = planned(initial_temperature=30.0)
-    weights = planar_energy.default_weights()._replace(sliding=np.float32(5.0))
+    weights = default_weights()._replace(sliding=np.float32(5.0))
     LocalPlanner(scene, SETTINGS, weights=weights).plan(state, state.pose + 0.5 * STEP)
-    assert local_planner.compile_count["count"] == before
+    assert EXECUTABLES.compile_count == before
     np.testing.assert_allclose(hotter.temperatures[0], 30.0)
 
 
@@ -141,11 +143,11 @@ def test_bad_target_is_rejected_before_any_work():
 def test_modes_are_canonical():
     result = planned()
     assert set(np.unique(result.modes)) <= {
-        planar_contact.FIXED,
-        planar_contact.ROLL,
-        planar_contact.SLIDE,
+        FIXED,
+        ROLL,
+        SLIDE,
     }
-    sliding = result.modes == planar_contact.SLIDE
+    sliding = result.modes == SLIDE
     assert np.all(result.X[sliding] != 0.0)
 
 
@@ -250,7 +252,7 @@ def test_a_nan_residual_in_the_judgement_is_a_violation():
     )
     clean.tip_poses = np.zeros((K + 1, n, 3))
     names = ["a", "b", "c"]
-    X, modes, radii = np.zeros((n, K)), np.full((n, K), planar_contact.ROLL), np.full(n, 0.01)
+    X, modes, radii = np.zeros((n, K)), np.full((n, K), ROLL), np.full(n, 0.01)
 
     def violation(rollout):
         return local_planner._geometric_violation(rollout, names, 0.5, X, modes, radii)

@@ -17,7 +17,7 @@ import pytest
 from PIL import Image
 
 from reconfig.app.cli import main
-from reconfig.config.scene import parse_scene
+from reconfig.config.loading import parse_scene
 from reconfig.io.plan_file import read_plan
 from reconfig.planar.placement import place_agents
 from reconfig.verify import verify_file
@@ -194,27 +194,59 @@ def test_an_interrupt_while_writing_leaves_no_partial_file(planned, tmp_path, mo
             image.verify()
 
 
+@pytest.mark.slow
 def test_ctrl_c_during_planning_writes_nothing(tmp_path):
-    """A real SIGINT to ``reconfig plan`` while it compiles: exit 130, no output."""
+    """A real SIGINT to ``reconfig plan`` while it plans: exit 130, no output. The signal
+    is sent once the process shows it has begun the local planner (its progress bar on a
+    terminal), not after a fixed sleep that a loaded machine can outrun."""
+    import fcntl
     import os
+    import pty
+    import select
     import signal
+    import struct
     import subprocess
     import sys
+    import termios
     import time
 
     scene_path = tmp_path / "disc.toml"
     scene_path.write_text(toml_text(_small_disc()))
     out = tmp_path / "out"
+    terminal, stderr = pty.openpty()  # progress is drawn only on a terminal, with a width
+    fcntl.ioctl(stderr, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
     process = subprocess.Popen(
-        [sys.executable, "-m", "reconfig", "plan", str(scene_path), "-o", str(out), "-q"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "RECONFIG_CACHE_DIR": "off"},  # it compiles: still busy at 6 s
+        [sys.executable, "-m", "reconfig", "plan", str(scene_path), "-o", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=stderr,
+        env={**os.environ, "RECONFIG_CACHE_DIR": "off"},  # it compiles: still busy then
     )
-    time.sleep(6.0)  # past start-up, into the grasp check and compilation
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=60)
+    os.close(stderr)
+
+    def read(until: bytes | None, seconds: float) -> bytes:
+        seen, deadline = b"", time.monotonic() + seconds
+        while time.monotonic() < deadline and (until is None or until not in seen):
+            if select.select([terminal], [], [], 0.5)[0]:
+                try:
+                    chunk = os.read(terminal, 4096)
+                except OSError:  # the process closed its end
+                    break
+                if not chunk:
+                    break
+                seen += chunk
+            elif process.poll() is not None:
+                break
+        return seen
+
+    try:
+        started = read(b"segment 1/", 300)  # compiling the annealer now
+        assert b"segment 1/" in started, started[-2000:]
+        process.send_signal(signal.SIGINT)
+        process.wait(timeout=60)
+        err = (started + read(None, 5)).decode(errors="replace")
+    finally:
+        process.kill()
+        os.close(terminal)
     assert process.returncode == 130, err[-2000:]
     assert "interrupted" in err and "Traceback" not in err
     assert not out.exists() or not list(out.iterdir())

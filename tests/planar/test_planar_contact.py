@@ -19,6 +19,7 @@ from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from kernels.lie.se2 import rotation  # noqa: E402
+from kernels.modes import FIXED, ROLL, SLIDE  # noqa: E402
 from kernels.planar import contact, shapes  # noqa: E402
 from tests.shape_builders import ellipse_shape, planar_shapes, rounded_square  # noqa: E402
 
@@ -165,9 +166,7 @@ def test_advance_contact_matches_rigid_rolling(shape, fraction, ds_total):
     twist = jnp.zeros(3)
     u0 = start_parameter(shape, fraction)
     start = contact.ContactState(jnp.asarray(u0), jnp.asarray(0.4))
-    advanced = advance_contact(
-        shape, TIP_RADIUS, start, jnp.asarray(ds_total), contact.ROLL, substeps=64
-    )
+    advanced = advance_contact(shape, TIP_RADIUS, start, jnp.asarray(ds_total), ROLL, substeps=64)
     # Rigid rolling at unit relative angular velocity until the same arc length is covered.
     s_target = float(shapes.arc_length(shape, advanced.u) - shapes.arc_length(shape, u0))
     assert s_target == pytest.approx(ds_total, rel=1e-7, abs=1e-12)
@@ -192,11 +191,11 @@ def test_advance_contact_matches_rigid_rolling(shape, fraction, ds_total):
 def test_sliding_keeps_relative_orientation_and_fixed_does_not_move():
     shape = ellipse_shape()
     start = contact.ContactState(jnp.asarray(1.0), jnp.asarray(0.25))
-    slid = contact.advance_contact(shape, TIP_RADIUS, start, jnp.asarray(0.01), contact.SLIDE)
+    slid = contact.advance_contact(shape, TIP_RADIUS, start, jnp.asarray(0.01), SLIDE)
     assert float(slid.phi_rel) == 0.25
     moved = float(shapes.arc_length(shape, slid.u) - shapes.arc_length(shape, start.u))
     assert moved == pytest.approx(0.01, rel=1e-7)
-    fixed = contact.advance_contact(shape, TIP_RADIUS, start, jnp.asarray(0.01), contact.FIXED)
+    fixed = contact.advance_contact(shape, TIP_RADIUS, start, jnp.asarray(0.01), FIXED)
     assert float(fixed.u) == 1.0 and float(fixed.phi_rel) == 0.25
 
 
@@ -251,18 +250,16 @@ def test_grasp_matrix_maps_internal_force_to_zero():
 def test_friction_laws_per_mode(mu, f_t, f_n, slip):
     force = jnp.asarray([f_t, f_n])
     inside = f_n <= 0 and abs(f_t) <= -mu * f_n
-    violation = float(contact.friction_violation(force, mu, contact.ROLL, slip))
+    violation = float(contact.friction_violation(force, mu, ROLL, slip))
     assert (violation <= 1e-12) == inside or abs(abs(f_t) + mu * f_n) < 1e-9
-    assert float(contact.friction_violation(force, mu, contact.FIXED, slip)) == violation
+    assert float(contact.friction_violation(force, mu, FIXED, slip)) == violation
     margin = float(contact.friction_margin(force, mu))
     assert (margin >= 0) == (abs(f_t) <= -mu * f_n) or abs(margin) < 1e-9
     # A sliding force is admissible only on the boundary ray along the slip.
     on_ray = jnp.asarray([mu * slip * 2.0, -2.0])
-    assert float(contact.friction_violation(on_ray, mu, contact.SLIDE, slip)) < 1e-12
+    assert float(contact.friction_violation(on_ray, mu, SLIDE, slip)) < 1e-12
     against = jnp.asarray([-mu * slip * 2.0, -2.0])
-    assert float(contact.friction_violation(against, mu, contact.SLIDE, slip)) == pytest.approx(
-        4 * mu
-    )
+    assert float(contact.friction_violation(against, mu, SLIDE, slip)) == pytest.approx(4 * mu)
 
 
 @SETTINGS

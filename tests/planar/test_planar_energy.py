@@ -7,9 +7,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kernels.planar import contact as planar_contact
+from kernels.energy_weights import default_weights
+from kernels.modes import ROLL, SLIDE
 from kernels.planar import energy as planar_energy
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.planar import model as geometry
 from tests.paths import ROOT
 from tests.planar.test_planar_rollout import start_of
@@ -40,11 +41,11 @@ def test_holding_motion_is_admissible_and_terms_match_closed_forms():
     scene, segment, model, contacts, q0 = setup("disc-vertical")
     n, K = 3, 6
     X = jnp.asarray(np.linspace(-0.001, 0.001, n * K).reshape(n, K))
-    modes = jnp.full((n, K), planar_contact.ROLL).at[0].set(planar_contact.SLIDE)
+    modes = jnp.full((n, K), ROLL).at[0].set(SLIDE)
     terms = energy(
         segment,
         model,
-        planar_energy.default_weights(jnp.float64),
+        default_weights(jnp.float64),
         contacts,
         q0,
         X,
@@ -63,7 +64,7 @@ def test_holding_motion_is_admissible_and_terms_match_closed_forms():
 def test_unreachable_and_penetrating_motions_are_penalised():
     scene, segment, model, contacts, q0 = setup("three-arms-ellipse")
     n, K = 3, 4
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     fixed = jnp.zeros((n, K), int)
     base = energy(
         segment,
@@ -78,7 +79,7 @@ def test_unreachable_and_penetrating_motions_are_penalised():
     )
     # Sliding every contact half way round the ellipse leaves the arms behind.
     far = jnp.full((n, K), 0.04)
-    slide = jnp.full((n, K), planar_contact.SLIDE)
+    slide = jnp.full((n, K), SLIDE)
     away = energy(
         segment, model, weights, contacts, q0, far, slide, jnp.zeros(2 * n), force_iterations=50
     )
@@ -93,8 +94,8 @@ def test_force_term_sees_a_grasp_that_cannot_hold():
     scene, segment, model, contacts, q0 = setup("disc-vertical", motion=(0.0, 0.0, 0.1))
     n, K = 3, 2
     table = model._replace(support_friction=jnp.asarray(0.5), gravity=jnp.zeros(2))
-    frictionless = table._replace(friction=jnp.zeros(3))
-    weights = planar_energy.default_weights(jnp.float64)
+    frictionless = table._replace(mu=jnp.zeros(3))
+    weights = default_weights(jnp.float64)
     args = (contacts, q0, jnp.zeros((n, K)), jnp.zeros((n, K), int), jnp.zeros(2 * n))
     held = energy(segment, table, weights, *args, force_iterations=400)
     slipping = energy(segment, frictionless, weights, *args, force_iterations=400)
@@ -116,7 +117,7 @@ def test_weights_are_traced_not_static():
 
     n, K = 3, 3
     for hard in (1e3, 1e4, 1e5):
-        weights = planar_energy.default_weights(jnp.float64)._replace(hard=jnp.asarray(hard))
+        weights = default_weights(jnp.float64)._replace(hard=jnp.asarray(hard))
         counted(
             segment,
             model,

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from kernels.lie import se2
+from kernels.modes import ROLL
 from kernels.planar import collision as planar_collision
-from kernels.planar import contact as planar_contact
 from kernels.planar import rollout as planar_rollout
-from reconfig.config.scene import load_scene, parse_scene
+from reconfig.config.loading import load_scene, parse_scene
 from reconfig.errors import ReconfigError
 from reconfig.planar import model as geometry
 from reconfig.planar.placement import initial_state, place_agents
@@ -52,7 +52,7 @@ def test_rolling_on_a_disc_matches_the_closed_form():
     K, ds = 8, 0.0015
     n = len(scene.agents)
     X = jnp.full((n, K), ds)
-    modes = jnp.full((n, K), planar_contact.ROLL)
+    modes = jnp.full((n, K), ROLL)
     out = rollout(geometry.segment(scene, start, end), contacts, q0, X, modes)
     k = np.arange(K + 1)[:, None]
     u = np.asarray(contacts.u)[None] + k * ds / R

@@ -28,9 +28,9 @@ import pytest
 
 import reconfig  # noqa: F401  (enables float64)
 from benchmarks import numpy_energy, python_energy
-from kernels.planar import energy as planar_energy
+from kernels.energy_weights import default_weights
 from kernels.planar.chain import energy as chain_energy
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.planar import model as geometry
 from reconfig.planar.placement import initial_state
 from tests.paths import ROOT
@@ -68,7 +68,7 @@ def case(name: str):
     model = geometry.force_model(scene, lever=0.05)
     contacts, q0 = initial_state(scene)
     problem = _problem(segment, model, contacts, q0, steps=STEPS)
-    weights = planar_energy.default_weights(jnp.float64)
+    weights = default_weights(jnp.float64)
     n = len(scene.agents)
 
     rng = np.random.default_rng(20240611)

@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from kernels.lie import se2
 from kernels.planar import shapes as planar_shapes
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.errors import ReconfigError
 from reconfig.planar import model as geometry
 from reconfig.planar.placement import place_agents

@@ -19,29 +19,25 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import arm as planar_arm
 from kernels.planar import contact as planar_contact
 from kernels.planar import rollout as planar_rollout
 from kernels.planar import shapes as planar_shapes
-from reconfig.config.scene import PolygonObstacle, load_scene
+from reconfig.config.loading import load_scene
 from reconfig.errors import ReconfigError
 from reconfig.forces.contact_forces import solve_contact_forces
 from reconfig.io.plan_file import PlanError, write_plan
 from reconfig.planar import model as geometry
 from reconfig.planar.document import plan_document, plan_external_wrenches
 from reconfig.planar.placement import initial_state
-from reconfig.verify import (
-    KINEMATICS_TOLERANCE,
-    ConstraintCheck,
-    external_wrenches,
-    format_report,
-    verify_file,
-    verify_plan,
-)
+from reconfig.planar.plan_checks import KINEMATICS_TOLERANCE, contact_geometry, external_wrenches
+from reconfig.planar.scene import PolygonObstacle
+from reconfig.verify import ConstraintCheck, format_report, verify_file, verify_plan
 from tests.plan_fixtures import static_plan
 from tests.scenes import ellipse_scene, toml_text
 
-FIXED, ROLL, SLIDE = planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE
+FIXED, ROLL, SLIDE = FIXED, ROLL, SLIDE
 
 # ------------------------------------------------------------------ a moving plan
 
@@ -541,8 +537,7 @@ def test_kinematics_tolerance_is_far_above_rounding(moving):
 
 @pytest.mark.parametrize("name", ["disc", "ellipse", "rounded_polygon"])
 def test_contact_parameter_is_recovered_from_the_point(name):
-    from reconfig.config.scene import parse_scene
-    from reconfig.verify import _contact_geometry
+    from reconfig.config.loading import parse_scene
     from tests.scenes import SCENES
 
     shape = geometry.object_shape(parse_scene(SCENES[name]()).object.shape)
@@ -556,7 +551,7 @@ def test_contact_parameter_is_recovered_from_the_point(name):
         jnp.asarray(u),
     )
     distance, recovered, normal, arc = geometry.evaluate(
-        _contact_geometry, shape, jnp.asarray(pose[None]), jnp.asarray(points[None])
+        contact_geometry, shape, jnp.asarray(pose[None]), jnp.asarray(points[None])
     )
     gap = (recovered[0] - u + period / 2) % period - period / 2
     assert np.max(np.abs(gap)) < 1e-9

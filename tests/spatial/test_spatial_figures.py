@@ -13,15 +13,16 @@ from matplotlib.figure import Figure
 from PIL import Image
 
 from kernels.lie import se3
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.errors import ReconfigError
 from reconfig.spatial import scene as sp
-from reconfig.spatial.animation import save_spatial_plan_animation, spatial_plan_arrays
+from reconfig.spatial.animation import save_plan_animation
+from reconfig.spatial.plan_path import spatial_plan_arrays
 from reconfig.spatial.scene_view import (
     FIGURE_SIZE,
     choose_view,
     draw_spatial_scene,
-    save_spatial_scene_figure,
+    save_scene_figure,
 )
 from tests.paths import ROOT
 
@@ -208,7 +209,7 @@ def test_the_view_looks_at_the_arms_from_the_side(scene):
 
 
 def test_scene_png_is_written_with_the_expected_size_and_is_not_blank(scene, start_q, tmp_path):
-    out = save_spatial_scene_figure(scene, tmp_path / "start.png", start_q, dpi=60)
+    out = save_scene_figure(scene, tmp_path / "start.png", start_q, dpi=60)
     assert out == tmp_path / "start.png"
     with Image.open(out) as image:
         assert image.format == "PNG"
@@ -224,7 +225,7 @@ def test_scene_png_is_written_with_the_expected_size_and_is_not_blank(scene, sta
 def test_scene_png_into_a_missing_folder_is_a_clear_error(scene, start_q, tmp_path):
     target = tmp_path / "missing" / "start.png"
     with pytest.raises(ReconfigError, match="does not exist"):
-        save_spatial_scene_figure(scene, target, start_q)
+        save_scene_figure(scene, target, start_q)
     assert not target.parent.exists() and list(tmp_path.iterdir()) == []
 
 
@@ -240,7 +241,7 @@ def test_scene_figure_rejects_wrong_shapes(scene, start_q):
 
 @pytest.mark.parametrize("max_frames, expected", [(4, 4), (50, STEPS)])
 def test_gif_has_one_frame_per_shown_step(scene, plan, tmp_path, max_frames, expected):
-    out = save_spatial_plan_animation(
+    out = save_plan_animation(
         tmp_path / "plan.gif", scene, plan, fps=10, max_frames=max_frames, dpi=40
     )
     with Image.open(out) as image:
@@ -267,17 +268,17 @@ def test_plan_arrays_read_the_plan_in_scene_order(scene, plan):
 @pytest.mark.parametrize("fps", [0, -5])
 def test_bad_fps_is_rejected_before_drawing(scene, plan, tmp_path, fps):
     with pytest.raises(ReconfigError, match="fps"):
-        save_spatial_plan_animation(tmp_path / "plan.gif", scene, plan, fps=fps)
+        save_plan_animation(tmp_path / "plan.gif", scene, plan, fps=fps)
     assert list(tmp_path.iterdir()) == []
 
 
 def test_bad_max_frames_and_paths_are_rejected(scene, plan, tmp_path):
     with pytest.raises(ReconfigError, match="max_frames"):
-        save_spatial_plan_animation(tmp_path / "plan.gif", scene, plan, max_frames=0)
+        save_plan_animation(tmp_path / "plan.gif", scene, plan, max_frames=0)
     with pytest.raises(ReconfigError, match="does not exist"):
-        save_spatial_plan_animation(tmp_path / "nope" / "plan.gif", scene, plan)
+        save_plan_animation(tmp_path / "nope" / "plan.gif", scene, plan)
     with pytest.raises(ReconfigError, match="is a folder"):
-        save_spatial_plan_animation(tmp_path, scene, plan)
+        save_plan_animation(tmp_path, scene, plan)
     assert list(tmp_path.iterdir()) == []
 
 

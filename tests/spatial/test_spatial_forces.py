@@ -14,13 +14,13 @@ import scipy.optimize
 import scipy.sparse
 
 import reconfig  # noqa: F401  (turns on float64)
-from kernels.planar import contact as planar_contact
-from kernels.planar import force_feasibility
+from kernels.modes import FIXED, ROLL, SLIDE
+from kernels.nnls import nnls_residual
 from kernels.spatial import force_feasibility as sff
 from reconfig.errors import ReconfigError
 from reconfig.spatial import forces as spatial_forces
 
-FIXED, ROLL, SLIDE = planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE
+FIXED, ROLL, SLIDE = FIXED, ROLL, SLIDE
 F_MIN, F_MAX = 0.1, 50.0
 SQRT2 = math.sqrt(2.0)
 
@@ -245,7 +245,7 @@ def test_sliding_generators_put_the_force_on_the_cone_along_the_slip():
     np.testing.assert_allclose(W @ np.asarray(lam), G @ forces.reshape(-1), atol=1e-13)
 
 
-_NNLS = jax.jit(force_feasibility.nnls_residual, static_argnums=4)
+_NNLS = jax.jit(nnls_residual, static_argnums=4)
 _W = jax.jit(sff.generator_matrix)
 
 

@@ -122,7 +122,7 @@ def test_interpolate_and_metric_agree_with_se3_and_scipy():
 def test_free_world_takes_the_straight_route_at_metric_cost_in_power_of_two_batches():
     start, goal = pose([0, 0, 0]), pose([0.2, 0.2, 0.2])
     valid = Counting(free)
-    path = sgp.search(start, goal, valid, Steps(), RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(valid, Steps(), RADIUS, POINT_STEP).search(start, goal)
     assert path.found and path.reason == ""
     assert path.cost == pytest.approx(0.2 * math.sqrt(3), abs=1e-12)
     assert path_cost(path.poses, 1.0) == pytest.approx(path.cost, abs=1e-12)
@@ -131,13 +131,14 @@ def test_free_world_takes_the_straight_route_at_metric_cost_in_power_of_two_batc
     # One batched call per expansion (plus the start/goal check), padded to powers of two.
     assert len(valid.sizes) <= path.expansions + 1
     assert all(n >= sgp.MIN_BATCH and n & (n - 1) == 0 for n in valid.sizes)
-    short = sgp.shortcut(path.poses, free, Steps(), RADIUS, POINT_STEP)
+    short = sgp.SpatialLattice.over(free, Steps(), RADIUS, POINT_STEP).shortcut(path.poses)
     np.testing.assert_array_equal(short, np.stack([start, goal]))
 
 
 def test_wall_is_routed_around_and_every_pose_along_path_and_shortcut_is_valid():
     start, goal = pose([0, 0, 0]), pose([0.5, 0, 0])
-    path = sgp.search(start, goal, wall_world(), Steps(), RADIUS, POINT_STEP)
+    wall = sgp.SpatialLattice.over(wall_world(), Steps(), RADIUS, POINT_STEP)
+    path = wall.search(start, goal)
     assert path.found
     np.testing.assert_array_equal(path.poses[-1], goal)
     assert path.cost > 0.5 + 0.3  # it must climb over z = 0.3
@@ -147,21 +148,21 @@ def test_wall_is_routed_around_and_every_pose_along_path_and_shortcut_is_valid()
     guaranteed = wall_world(shrink=POINT_STEP / 2)
     assert wall_world()(path.poses).all()
     assert guaranteed(dense(path.poses)).all()
-    short = sgp.shortcut(path.poses, wall_world(), Steps(), RADIUS, POINT_STEP)
+    short = wall.shortcut(path.poses)
     np.testing.assert_array_equal(short[[0, -1]], path.poses[[0, -1]])
     assert len(short) < len(path.poses)
     assert guaranteed(dense(short)).all()
     assert path_cost(short, 1.0) <= path_cost(path.poses, 1.0) + 1e-12
     # The straight motion is invalid, the shortcut's first one valid.
-    assert not sgp.motion_valid(start, goal, wall_world(), Steps(), RADIUS, POINT_STEP)
-    assert sgp.motion_valid(short[0], short[1], wall_world(), Steps(), RADIUS, POINT_STEP)
+    assert not wall.motion_valid(start, goal)
+    assert wall.motion_valid(short[0], short[1])
 
 
 def test_quarter_turn_about_horizontal_axis_is_reached_exactly():
     start = pose([0, 0, 0])
     goal = pose([0.2, 0, 0], [math.pi / 2, 0, 0])
     settings = Steps(rotation_weight=0.1)
-    path = sgp.search(start, goal, free, settings, RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(free, settings, RADIUS, POINT_STEP).search(start, goal)
     assert path.found
     np.testing.assert_array_equal(path.poses[-1], goal)
     assert path.cost == pytest.approx(reference_metric(start, goal, 0.1), abs=1e-12)
@@ -176,7 +177,7 @@ def test_off_lattice_goal_orientation_is_reached_by_the_goal_connection():
     start = pose([0, 0, 0])
     goal = pose([0.2, 0, 0], [0, math.radians(50), 0])
     settings = Steps(rotation_weight=0.1)
-    path = sgp.search(start, goal, free, settings, RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(free, settings, RADIUS, POINT_STEP).search(start, goal)
     assert path.found
     np.testing.assert_array_equal(path.poses[-1], goal)
     assert path.cost == pytest.approx(reference_metric(start, goal, 0.1), abs=1e-12)
@@ -284,7 +285,7 @@ def test_astar_cost_equals_brute_force_dijkstra_through_a_gate():
         max_step_rotation=0.4,
     )
     start, goal = pose([0, 0, 0]), pose([0.4, 0, 0])
-    path = sgp.search(start, goal, gate_world, settings, 0.05, 0.03)
+    path = sgp.SpatialLattice.over(gate_world, settings, 0.05, 0.03).search(start, goal)
     assert path.found
     expected = dijkstra_cost(start, goal, GATE_STEP, math.pi / 2, GATE_WEIGHT)
     assert path.cost == pytest.approx(expected, abs=1e-9)
@@ -295,7 +296,9 @@ def test_astar_cost_equals_brute_force_dijkstra_through_a_gate():
     body_x = Rotation.from_quat(path.poses[:, 3:], scalar_first=True).as_matrix()[:, :, 0]
     assert np.any(np.abs(body_x[:, 2]) > 0.99)
     assert gate_world(path.poses).all()
-    greedy = sgp.search(start, goal, gate_world, settings, 0.05, 0.03, heuristic_weight=3.0)
+    greedy = sgp.SpatialLattice.over(gate_world, settings, 0.05, 0.03).search(
+        start, goal, heuristic_weight=3.0
+    )
     assert greedy.found and greedy.cost > expected + 1e-3
 
 
@@ -318,7 +321,7 @@ def enclosed_world(poses):
 def test_enclosed_goal_exhausts_the_lattice_and_returns_the_route_to_the_closest_node():
     settings = Steps(position_step=0.1, max_step_translation=0.05)
     start, goal = pose([0, 0, 0]), pose([0.3, 0.3, 0.3])
-    path = sgp.search(start, goal, enclosed_world, settings, 0.05, 0.05)
+    path = sgp.SpatialLattice.over(enclosed_world, settings, 0.05, 0.05).search(start, goal)
     assert path.status == "failed" and "exhausted" in path.reason
     # Independent flood fill over the valid positions reachable from the start.
     valid = {
@@ -345,8 +348,8 @@ def test_enclosed_goal_exhausts_the_lattice_and_returns_the_route_to_the_closest
 def test_expansion_limit_fails_cleanly_and_progress_is_reported():
     reported = []
     start, goal = pose([0, 0, 0]), pose([1.0, 0, 0])
-    path = sgp.search(
-        start, goal, free, Steps(max_expansions=5), RADIUS, POINT_STEP, progress=reported.append
+    path = sgp.SpatialLattice.over(free, Steps(max_expansions=5), RADIUS, POINT_STEP).search(
+        start, goal, progress=reported.append
     )
     assert path.status == "failed" and "max_expansions=5" in path.reason
     assert path.expansions == 5 and reported == [5]
@@ -356,9 +359,9 @@ def test_expansion_limit_fails_cleanly_and_progress_is_reported():
 
 def test_invalid_start_or_goal_fails_with_reason():
     start, goal = pose([0.25, 0, 0]), pose([0.5, 0, 0])
-    path = sgp.search(start, goal, wall_world(), Steps(), RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(wall_world(), Steps(), RADIUS, POINT_STEP).search(start, goal)
     assert path.status == "failed" and "start" in path.reason and "invalid" in path.reason
-    path = sgp.search(goal, start, wall_world(), Steps(), RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(wall_world(), Steps(), RADIUS, POINT_STEP).search(goal, start)
     assert path.status == "failed" and "goal" in path.reason and "invalid" in path.reason
 
 
@@ -376,12 +379,18 @@ def test_invalid_start_or_goal_fails_with_reason():
 def test_bad_input_raises_before_searching(start, settings, words):
     valid = Counting(free)
     with pytest.raises(ReconfigError, match=words):
-        sgp.search(start, pose([0.2, 0, 0]), valid, settings, RADIUS, POINT_STEP)
+        sgp.SpatialLattice.over(valid, settings, RADIUS, POINT_STEP).search(
+            start, pose([0.2, 0, 0])
+        )
     assert valid.sizes == []
     with pytest.raises(ReconfigError, match="point_step"):
-        sgp.search(pose([0, 0, 0]), pose([0.2, 0, 0]), valid, Steps(), RADIUS, 0.0)
+        sgp.SpatialLattice.over(valid, Steps(), RADIUS, 0.0).search(
+            pose([0, 0, 0]), pose([0.2, 0, 0])
+        )
     with pytest.raises(ReconfigError, match="blocked"):
-        sgp.search(pose([0, 0, 0]), pose([0.2, 0, 0]), valid, Steps(), RADIUS, 0.02, [(1, 2)])
+        sgp.SpatialLattice.over(valid, Steps(), RADIUS, 0.02).search(
+            pose([0, 0, 0]), pose([0.2, 0, 0]), blocked=[(1, 2)]
+        )
     assert valid.sizes == []
 
 
@@ -393,10 +402,11 @@ def test_bad_input_raises_before_searching(start, settings, words):
 def test_blocked_motion_is_avoided_by_search_and_shortcut():
     settings = Steps()
     start, goal = pose([0, 0, 0]), pose([0.3, 0, 0])
-    straight = sgp.search(start, goal, free, settings, RADIUS, POINT_STEP)
+    lattice = sgp.SpatialLattice.over(free, settings, RADIUS, POINT_STEP)
+    straight = lattice.search(start, goal)
     assert straight.cost == pytest.approx(0.3, abs=1e-12)
     blocked = [(start, goal)]
-    path = sgp.search(start, goal, free, settings, RADIUS, POINT_STEP, blocked=blocked)
+    path = lattice.search(start, goal, blocked=blocked)
     assert path.found and path.cost > 0.3 + 1e-9
     np.testing.assert_array_equal(path.poses[-1], goal)
     # No piece of the route advances along +x within one lattice step of the blocked
@@ -407,20 +417,20 @@ def test_blocked_motion_is_avoided_by_search_and_shortcut():
     beside = (np.abs(mid[:, 1]) < 0.05 - 1e-6) & (np.abs(mid[:, 2]) < 0.05 - 1e-6)
     along = (mid[:, 0] > -0.05 + 1e-6) & (mid[:, 0] < 0.35 - 1e-6)
     assert not np.any(advance & beside & along)
-    short = sgp.shortcut(path.poses, free, settings, RADIUS, POINT_STEP, blocked=blocked)
+    short = lattice.shortcut(path.poses, blocked=blocked)
     assert len(short) > 2  # the straight start -> goal motion is blocked
     assert path_cost(short, 1.0) <= path_cost(path.poses, 1.0) + 1e-12
-    assert len(sgp.shortcut(path.poses, free, settings, RADIUS, POINT_STEP)) == 2
+    assert len(lattice.shortcut(path.poses)) == 2
 
 
 def test_planner_settings_work_through_their_angle_step():
     settings = PlannerSettings(position_step=0.05, angle_step=math.pi / 4)
     start, goal = pose([0, 0, 0]), pose([0.1, 0, 0], [0, 0, math.pi / 2])
-    path = sgp.search(start, goal, free, settings, RADIUS, POINT_STEP)
+    path = sgp.SpatialLattice.over(free, settings, RADIUS, POINT_STEP).search(start, goal)
     assert path.found
     np.testing.assert_array_equal(path.poses[-1], goal)
     assert path.cost == pytest.approx(reference_metric(start, goal, 0.05), abs=1e-12)
     # Samples honour max_step_rotation = 0.05 rad: a quarter turn takes >= 32 of them.
     valid = Counting(free)
-    assert sgp.motion_valid(start, goal, valid, settings, RADIUS, POINT_STEP)
+    assert sgp.SpatialLattice.over(valid, settings, RADIUS, POINT_STEP).motion_valid(start, goal)
     assert valid.sizes == [64]

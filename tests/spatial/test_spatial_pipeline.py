@@ -13,15 +13,18 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from kernels.planar.contact import FIXED, ROLL, SLIDE
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.spatial import rollout as spatial_rollout
 from reconfig.app.cli import main
-from reconfig.config.scene import load_scene
+from reconfig.config.loading import load_scene
 from reconfig.spatial import model as sg
-from reconfig.spatial.document import spatial_plan_document
+from reconfig.spatial.document import plan_document
 from reconfig.spatial.placement import initial_state
-from reconfig.spatial.plan_checks import verify_spatial_plan
+from reconfig.verify import verify_plan
 from tests.paths import ROOT
+
+# End to end through the CLI, compiling the spatial kernels: run by .ci/run's slow pass.
+pytestmark = pytest.mark.slow
 
 EXAMPLES = ROOT / "examples"
 SPHERE = EXAMPLES / "spatial-sphere.toml"
@@ -92,7 +95,7 @@ def _document(scene, segment, rollout, modes):
     n = len(scene.agents)
     steps = segment.poses.shape[0]
     modes_at = np.concatenate([np.asarray(modes), np.full((n, 1), FIXED)], axis=1).T
-    return spatial_plan_document(
+    return plan_document(
         scene,
         poses=np.asarray(segment.poses),
         contacts=jax.tree_util.tree_map(np.asarray, rollout.contacts),
@@ -129,8 +132,7 @@ def test_rolled_out_rolling_and_sliding_satisfy_the_independent_kinematics_check
         rollout = run(segment, contacts, jnp.asarray(q), jnp.asarray(X), modes, ik_iterations=12)
         assert float(np.max(rollout.position_error)) < 1e-6
         checks = {
-            c.name: c
-            for c in verify_spatial_plan(_document(scene, segment, rollout, modes), scene).checks
+            c.name: c for c in verify_plan(_document(scene, segment, rollout, modes), scene).checks
         }
         for name in (*check, "fingertip on contact", "contact on object", "contact normal"):
             assert checks[name].ok, (name, checks[name])
@@ -138,9 +140,7 @@ def test_rolled_out_rolling_and_sliding_satisfy_the_independent_kinematics_check
         mislabelled = jnp.full((n, K), other, jnp.int32)
         wrong = {
             c.name: c
-            for c in verify_spatial_plan(
-                _document(scene, segment, rollout, mislabelled), scene
-            ).checks
+            for c in verify_plan(_document(scene, segment, rollout, mislabelled), scene).checks
         }
         name = "sliding kinematics" if other == SLIDE else "rolling kinematics"
         assert not wrong[name].ok, (name, wrong[name])

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from reconfig.config.scene import load_scene, parse_scene_text
+from reconfig.config.loading import load_scene, parse_scene_text
 from reconfig.errors import SceneError
 from reconfig.spatial import scene as sp
 from tests.paths import ROOT

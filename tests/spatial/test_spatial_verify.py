@@ -20,14 +20,14 @@ import numpy as np
 import pytest
 
 import reconfig  # noqa: F401  (float64)
-from kernels.planar.contact import FIXED, ROLL, SLIDE
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial.force_feasibility import grasp_matrix
-from reconfig.config import scene as sc
+from reconfig.config import loading
 from reconfig.spatial import plan_checks as sv
 from reconfig.spatial import scene as sp
 from reconfig.spatial.forces import refine_spatial_forces
-from reconfig.verify import format_report
+from reconfig.verify import format_report, verify_plan
 from tests.paths import ROOT
 
 SCENE = ROOT / "examples" / "spatial-sphere.toml"
@@ -60,7 +60,7 @@ def _ik(arm, R, p, q0):
 def world():
     from reconfig.spatial.placement import initial_state
 
-    scene = sc.load_scene(SCENE)
+    scene = loading.load_scene(SCENE)
     _, q0 = initial_state(scene)
     arms = [
         spatial_arm.spatial_arm(a.base, a.dh, a.joint_limits, a.tip_radius, a.link_radius)
@@ -222,7 +222,7 @@ def failed(report) -> set[str]:
 
 
 def verify(plan, scene):
-    return sv.verify_spatial_plan(plan, scene)
+    return verify_plan(plan, scene)
 
 
 # ------------------------------------------------------------------------ valid plans
@@ -429,18 +429,18 @@ def test_mesh_and_box_fields_and_segment_minimum(world):
     scene = world[0]
     pillar = scene.environment.obstacles[0]
     assert isinstance(pillar, sp.MeshObstacle)
-    field = sv._mesh_field(pillar)  # the pillar: x, y within 4 cm of (0, 0.21), z in [0, 0.5]
+    field = sv.mesh_field(pillar)  # the pillar: x, y within 4 cm of (0, 0.21), z in [0, 0.5]
     points = np.array([[0.0, 0.21, 0.6], [0.0, 0.21, 0.45], [0.0, 0.21, -0.02]])
     assert np.allclose(field(points), [0.1, -0.04, 0.02], atol=1e-12)
     box = sp.BoxObstacle(
         (0.1, 0.0, 0.2), (0.02, 0.03, 0.01), tuple(quaternion(rotation([0.2, -0.5, 0.7], 0.9)))
     )
-    box_field = sv._box_field(box)
+    box_field = sv.box_field(box)
     rng = np.random.default_rng(1)
     a, b = rng.uniform(0.0, 0.3, (2, 40, 3))
     t = np.linspace(0.0, 1.0, 20001)
     brute = box_field(a[:, None] + t[:, None] * (b - a)[:, None]).min(axis=1)
-    found = sv._segment_field_minimum(box_field, a, b)
+    found = sv.segment_field_minimum(box_field, a, b)
     # The brute force overstates the minimum by at most half a gap (1-Lipschitz field).
     slack = 0.5 / 20000 * np.linalg.norm(b - a, axis=1)
     assert np.all(found <= brute + 1e-12) and np.all(found >= brute - slack - 1e-12)

@@ -20,11 +20,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from reconfig import pipeline
 from reconfig.app.cli import main
-from reconfig.config.scene import load_scene, override_settings
+from reconfig.config.loading import load_scene, override_settings
 from reconfig.errors import ReconfigError
 from reconfig.io.plan_file import dumps, read_plan
-from reconfig.pipeline import plan_scene
 from reconfig.sweeps.report import write_report
 from reconfig.sweeps.results import RESULTS, ResultsFile, read_results
 from reconfig.sweeps.runner import run_sweep
@@ -204,6 +204,7 @@ def swept(tmp_path_factory):
     return path, folder / "out", summary
 
 
+@pytest.mark.slow
 def test_every_run_is_recorded_once_with_its_plan(swept):
     path, out, summary = swept
     sweep = load_sweep(path)
@@ -229,6 +230,7 @@ def test_every_run_is_recorded_once_with_its_plan(swept):
     assert all(r["verified"] for r in solved)
 
 
+@pytest.mark.slow
 def test_a_sweep_run_is_the_plan_that_reconfig_plan_makes(swept):
     """The worker's plan equals one made here, in this process, from the same scene,
     settings and seed: byte for byte once both name the same scene file. (A greedy run:
@@ -237,7 +239,7 @@ def test_a_sweep_run_is_the_plan_that_reconfig_plan_makes(swept):
     records = [json.loads(line) for line in (out / RESULTS).read_text().splitlines()]
     record = next(r for r in records if r["method"] == "greedy")
     scene = load_scene(path.parent / "disc.toml")
-    here = plan_scene(
+    here = pipeline.plan(
         override_settings(scene, {**record["settings"], "annealer.seed": record["seed"]})
     )
     there = read_plan(out / record["plan"])
@@ -245,6 +247,7 @@ def test_a_sweep_run_is_the_plan_that_reconfig_plan_makes(swept):
     assert dumps(document) == (out / record["plan"]).read_text()
 
 
+@pytest.mark.slow
 def test_a_finished_sweep_started_again_runs_nothing(swept):
     path, out, _ = swept
     before = (out / RESULTS).read_bytes()
@@ -253,6 +256,7 @@ def test_a_finished_sweep_started_again_runs_nothing(swept):
     assert (out / RESULTS).read_bytes() == before
 
 
+@pytest.mark.slow
 def test_report_counts_every_group_and_draws_both_figures(swept, tmp_path):
     _, out, _ = swept
     text, paths, _ = write_report(out, tmp_path)
@@ -276,6 +280,7 @@ def test_report_of_a_folder_without_results_is_a_clear_error(tmp_path, capsys):
     assert "no results.jsonl" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_a_killed_sweep_resumes_and_loses_no_finished_run(tmp_path):
     body = SMALL_SWEEP.replace("seeds = [0, 1]", "seeds = [0, 1, 2]\nworkers = 2")
     path = _sweep_file(tmp_path, body)
@@ -308,6 +313,7 @@ def test_a_killed_sweep_resumes_and_loses_no_finished_run(tmp_path):
     assert sorted(ids) == sorted(r.run_id for r in load_sweep(path).runs)  # each once
 
 
+@pytest.mark.slow
 def test_a_sweep_runs_on_a_local_ray_cluster(tmp_path):
     import ray  # noqa: F401  (the test extra installs it: a missing Ray fails here)
 

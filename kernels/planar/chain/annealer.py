@@ -24,11 +24,10 @@ import numpy as np
 from jax import Array
 
 from kernels import counter_rng
+from kernels.energy_weights import EnergyWeights
+from kernels.modes import MODE_COUNT
 from kernels.planar.chain import energy as chain_energy
 from kernels.planar.chain.energy import ChainProblem
-from kernels.planar.energy import EnergyWeights
-
-MODES = 3  # fixed, roll, slide
 
 # Random streams of one iteration (each its own seed; the counter is the chain).
 _AGENT, _FIRST, _ACCEPT, _NOISE, _FLIP, _MODE = range(6)
@@ -98,7 +97,7 @@ def propose(
         offset = _PER_ENTRY * (j + 1)
         z = counter_rng.normal(_stream(seed, iteration, _NOISE + offset), chain, X.dtype)
         u = counter_rng.uniform(_stream(seed, iteration, _FLIP + offset), chain, X.dtype)
-        m = counter_rng.integers(_stream(seed, iteration, _MODE + offset), chain, MODES)
+        m = counter_rng.integers(_stream(seed, iteration, _MODE + offset), chain, MODE_COUNT)
         noise = jnp.where(here, z[None], noise)
         flip = jnp.where(here, (u < flip_probability)[None], flip)
         redrawn = jnp.where(here, m.astype(modes.dtype)[None], redrawn)
@@ -201,5 +200,5 @@ def random_candidates(seed: Array, draw: Array, shape: tuple[int, int, int], sca
     K, n, C = shape
     counter = jnp.arange(K * n * C, dtype=jnp.uint32).reshape(K, n, C)
     X = scale * counter_rng.normal(counter_rng.bits(seed, 2 * draw), counter, dtype)
-    modes = counter_rng.integers(counter_rng.bits(seed, 2 * draw + 1), counter, MODES)
+    modes = counter_rng.integers(counter_rng.bits(seed, 2 * draw + 1), counter, MODE_COUNT)
     return X, modes

@@ -30,12 +30,14 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from kernels.energy_weights import EnergyParts, EnergyWeights, weighted_energy
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import collision as planar_collision
 from kernels.planar import contact as planar_contact
 from kernels.planar import energy as planar_energy
 from kernels.planar import rollout as planar_rollout
 from kernels.planar.chain import geometry as cg
-from kernels.planar.energy import EnergyWeights, ForceModel
+from kernels.planar.energy import ForceModel
 from kernels.planar.shapes import Shape
 
 
@@ -51,7 +53,7 @@ class ChainProblem(NamedTuple):
     joint_limits: Array  # (n, 3, 2) rad
     tip_radius: Array  # (n,) m
     link_radius: Array  # (n,) m
-    friction: Array  # (n,)
+    mu: Array  # (n,) agents' friction coefficients
     com_object: Array  # (2,) m, object frame
     inv_lever: Array  # () 1/m, torque-row scale
     weight_floor: Array  # () N
@@ -115,7 +117,7 @@ def chain_problem(
         joint_limits=arms.joint_limits,
         tip_radius=arms.tip_radius,
         link_radius=arms.link_radius,
-        friction=model.friction,
+        mu=model.mu,
         com_object=model.com_object,
         inv_lever=inv_lever,
         weight_floor=model.weight_floor,
@@ -173,8 +175,8 @@ def _generator_matrix(problem, T, px, py, nx, ny, mode, slip) -> Array:
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu = problem.friction[:, None]
-    sliding = mode == planar_contact.SLIDE
+    mu = problem.mu[:, None]
+    sliding = mode == SLIDE
     first = jnp.where(sliding, mu * slip, mu)
     second = jnp.where(sliding, mu * slip, -mu)
     columns = []
@@ -206,26 +208,26 @@ def _arm_triples(problem):
     return base, links
 
 
+class _StateInputs(NamedTuple):
+    """One state as :func:`_state_terms` sees it."""
+
+    T: Array  # (3,) object pose, world
+    b: Array  # (3,) NNLS target (the torque row divided by the lever)
+    object_obstacle: Array  # () object-obstacle clearance, m
+    local: tuple  # contact points and normals (px, py, nx, ny), object frame, each (n, C)
+    q: tuple  # joint angles, a triple of (n, C), rad
+    tip_x: Array  # (n, C) fingertip target centres, world, m
+    tip_y: Array  # (n, C)
+    mode: Array  # (n, C) mode of the motion leaving the state
+    slip: Array  # (n, C) slip sign of the motion leaving the state
+    lam: Array  # (2n, C) NNLS warm start
+
+
 def _state_terms(
-    problem,
-    weights,
-    T,
-    b,
-    object_obstacle,
-    local,
-    q,
-    tip_x,
-    tip_y,
-    mode,
-    slip,
-    lam,
-    force_iterations,
-    clearance_iterations,
+    problem, weights, state: _StateInputs, force_iterations, clearance_iterations
 ) -> _StateTerms:
-    """Residuals of one state: object at ``T``, contact points and normals ``local`` (object
-    frame, each (n, C)), joints ``q``
-    (triple of (n, C)), targets ``tip_x, tip_y``; ``mode, slip`` (n, C) of the motion
-    leaving the state."""
+    """Residuals of one state (see :class:`_StateInputs`)."""
+    T, b, object_obstacle, local, q, tip_x, tip_y, mode, slip, lam = state
     relu = jax.nn.relu
     base, links = _arm_triples(problem)
     joints, _ = cg.forward_kinematics(base, links, q)
@@ -368,16 +370,18 @@ def chain_energy(
     first = _state_terms(
         problem,
         weights,
-        T0,
-        problem.targets[0],
-        problem.object_obstacle[0],
-        local0,
-        q0,
-        tx,
-        ty,
-        leaving_modes[0],
-        leaving_slips[0],
-        lam_start[0],
+        _StateInputs(
+            T0,
+            problem.targets[0],
+            problem.object_obstacle[0],
+            local0,
+            q0,
+            tx,
+            ty,
+            leaving_modes[0],
+            leaving_slips[0],
+            lam_start[0],
+        ),
         **kwargs,
     )
     base, links = _arm_triples(problem)
@@ -386,8 +390,8 @@ def chain_energy(
     def step(carry, inputs):
         u, psi, phi, q = carry
         T, dtheta, b, clearance, ds, mode, mode_out, slip_out, lam = inputs
-        moving = (mode != planar_contact.FIXED).astype(dtype)
-        rolling = (mode == planar_contact.ROLL).astype(dtype)
+        moving = (mode != FIXED).astype(dtype)
+        rolling = (mode == ROLL).astype(dtype)
         ds = moving * ds
         u_new = cg.advance(problem.shape, u, ds, substeps)
         psi_new = cg.normal_angle(problem.shape, u_new)
@@ -410,16 +414,7 @@ def chain_energy(
         terms = _state_terms(
             problem,
             weights,
-            T,
-            b,
-            clearance,
-            local,
-            q_new,
-            tx,
-            ty,
-            mode_out,
-            slip_out,
-            lam,
+            _StateInputs(T, b, clearance, local, q_new, tx, ty, mode_out, slip_out, lam),
             **kwargs,
         )
         per_step = (
@@ -470,10 +465,9 @@ def chain_energy(
     )
     quality = jnp.sum(residuals, axis=0)
 
-    sliding = jnp.sum(jnp.where(modes == planar_contact.SLIDE, jnp.abs(X), 0.0), axis=(0, 1))
+    sliding = jnp.sum(jnp.where(modes == SLIDE, jnp.abs(X), 0.0), axis=(0, 1))
     smoothness = jnp.sum(jnp.diff(X, axis=0) ** 2, axis=(0, 1))
-    energy = planar_energy.weighted_energy(
-        weights,
+    parts = EnergyParts(
         reach,
         joint_limits,
         penetration,
@@ -484,16 +478,5 @@ def chain_energy(
         joint_margin,
         quality,
     )
-    return ChainTerms(
-        energy,
-        reach,
-        joint_limits,
-        penetration,
-        force,
-        sliding,
-        smoothness,
-        shortfall,
-        joint_margin,
-        quality,
-        jnp.concatenate([first.lam[None], lams], axis=0),
-    )
+    lam = jnp.concatenate([first.lam[None], lams], axis=0)
+    return ChainTerms(weighted_energy(weights, parts), *parts, lam)

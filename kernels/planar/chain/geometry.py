@@ -21,6 +21,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from kernels.planar.shapes import Disc, Ellipse, RoundedPolygon, Shape
+from kernels.rk4 import rk4
 
 _INV_PHI = 0.6180339887498949  # 1 / golden ratio
 TWO_PI = 2.0 * math.pi
@@ -138,13 +139,7 @@ def advance(shape: Shape, u: Array, ds: Array, substeps: int = 1) -> Array:
         def rate(v):
             return 1.0 / jnp.sqrt((a * jnp.sin(v)) ** 2 + (b * jnp.cos(v)) ** 2)
 
-        for _ in range(substeps):
-            k1 = rate(u)
-            k2 = rate(u + 0.5 * h * k1)
-            k3 = rate(u + 0.5 * h * k2)
-            k4 = rate(u + h * k3)
-            u = u + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        return u
+        return rk4(rate, u, h, substeps)
     raise TypeError(f"unknown shape type {type(shape).__name__}")
 
 

@@ -1,24 +1,16 @@
-"""Host-side force refinement: the planned motion's contact forces, exactly (MODEL.md §4).
+"""The exact-cone contact-force QP of frictional point contacts in space (MODEL.md §4),
+dimension-free host code (the round cone only arises in space; in the plane the cone is
+linear and :mod:`reconfig.forces.contact_forces` solves it exactly):
 
-The annealer only checks that forces exist (an NNLS residual over pyramid generators).
-Once a motion is chosen, every step of its segment gets its contact forces from a QP:
+    minimise 1/2 |f|^2  s.t.  G f = -w_ext,  f_min <= -f_z <= f_max,
+                              sqrt(f_x^2 + f_y^2) <= -mu f_z  (rolling, fixed)
+                              f_t = -mu f_z s_hat             (sliding)
+                              optionally |tau_ij| <= tau_max,ij
 
-    minimise 1/2 |f|^2  s.t.  G f = -w_ext, the friction law of each contact's mode,
-                              f_min <= -f_n <= f_max, optionally |tau_ij| <= tau_max,ij
-
-(:func:`refine_segment_forces`, planar; the QP is
-:func:`reconfig.forces.contact_forces.force_qp`). In
-the plane the friction cone ``|f_t| <= -mu f_n`` is already linear, so this QP is the
-exact-cone problem, with no linearisation. In space the cone is round;
-:func:`solve_cone_qp` restores it exactly by cutting planes.
-
-Joint torques: :func:`torque_maps_from` gives, per step and contact, the (L, 2) matrix
-from the contact force on the object ``(f_t, f_n)`` to the agent's joint torques.
-
-Backends (:mod:`reconfig.forces.qp_backends`, re-exported here): ``"proxsuite"`` (native
-ProxSuite, DAQP second opinion), or any installed qpsolvers backend by name.
-Every answer is re-checked whatever the solver says: equilibrium residual <= 1e-8,
-friction violation <= 1e-8 N, torque excess <= 1e-8 N m.
+:func:`solve_cone_qp` restores the round cone exactly by cutting planes and a
+KKT-certified Newton polish; :class:`ConeSolution` is its answer. Backends: those of
+:mod:`reconfig.forces.qp_backends`. Every answer is re-checked whatever the solver says:
+equilibrium residual <= 1e-8, friction violation <= 1e-8 N, torque excess <= 1e-8 N m.
 
 Frames and units: SI; ``G`` and ``w_ext`` as in MODEL.md §1 and §4 (the world frame's
 axes, moments about the COM); contact forces in their contact frames, on the object.
@@ -29,293 +21,26 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
-from kernels.lie.se2 import perp
-from kernels.planar import arm as planar_arm
-from kernels.planar import contact as planar_contact
+from kernels.modes import FIXED, ROLL, SLIDE
 from reconfig.errors import ReconfigError
 from reconfig.forces.contact_forces import (
     EQUILIBRIUM_TOLERANCE,
     FRICTION_TOLERANCE,
     TORQUE_TOLERANCE,
-    ContactForceQP,
-    ForceSolution,
 )
-from reconfig.forces.qp_backends import (
-    NATIVE_PROXSUITE,
-    ProxSuiteBackend,
-    QPBackend,
-    QpsolversBackend,
-    WithSecondOpinion,
-    backend_names,
-    make_backend,
-)
+from reconfig.forces.inputs import check_friction, check_normal_bounds, checked_array
+from reconfig.forces.qp_backends import QPBackend, make_backend
 
 __all__ = [
+    "ACTIVE_MARGIN",
+    "DROP_SLACK",
+    "POLISH_RESIDUAL",
+    "SLIP_UNIT_TOLERANCE",
     "ConeSolution",
-    "ProxSuiteBackend",
-    "QPBackend",
-    "QpsolversBackend",
-    "SegmentForces",
-    "WithSecondOpinion",
-    "backend_names",
-    "make_backend",
-    "refine_segment_forces",
     "solve_cone_qp",
-    "torque_maps_from",
 ]
-
-# ------------------------------------------------------------------ input checks
-
-
-def _array(value, name: str, shape: tuple, finite: bool = True) -> np.ndarray:
-    """``value`` as float64 of exactly ``shape`` (``-1`` = any length), else a clear error."""
-    array = np.asarray(value, np.float64)
-    if array.ndim != len(shape) or any(
-        s not in (-1, a) for s, a in zip(shape, array.shape, strict=True)
-    ):
-        wanted = "(" + ", ".join("any" if s == -1 else str(s) for s in shape) + ")"
-        raise ReconfigError(f"{name} has shape {array.shape}; expected {wanted}")
-    if finite and not np.all(np.isfinite(array)):
-        raise ReconfigError(f"{name} must be finite")
-    return array
-
-
-def _check_normal_bounds(f_min, f_max) -> tuple[float, float]:
-    f_min, f_max = float(f_min), float(f_max)
-    if not (np.isfinite(f_min) and f_min >= 0.0):
-        raise ReconfigError(f"f_min must be a finite number >= 0 N, got {f_min}")
-    if not f_max > f_min:
-        raise ReconfigError(f"f_max must be > f_min ({f_min} N), got {f_max}")
-    return f_min, f_max
-
-
-def _check_friction(mu) -> np.ndarray:
-    mu = _array(mu, "mu", (-1,))
-    if np.any(mu < 0):
-        raise ReconfigError(f"mu must be >= 0 at every contact, got {mu}")
-    return mu
-
-
-# ------------------------------------------------------------------ joint torques
-
-
-def _contact_torque_map(arm: planar_arm.PlanarArm, q, point, normal):
-    """(L, 2): ``(f_t, f_n)`` on the object at ``point`` -> actuator torques."""
-    J = planar_arm.jacobian(arm, q)  # (3, L): the fingertip centre's x, y and phi rows
-    centre = planar_arm.tip_pose(arm, q)[:2]
-    # The contact point as a material point of the last link: v = v_centre + omega perp(r).
-    J_point = J[:2] + perp(point - centre)[:, None] * J[2][None, :]
-    frame = jnp.stack([perp(normal), normal], axis=1)  # columns t, n (world)
-    return J_point.T @ frame
-
-
-_TORQUE_MAPS = jax.jit(jax.vmap(_contact_torque_map, in_axes=(None, 0, 0, 0)))
-
-
-def torque_maps_from(arms, q_steps, contact_points, normals) -> np.ndarray:
-    """(K+1, n, L, 2) maps from each contact's force on the object to its agent's
-    joint torques, N m per N.
-
-    ``arms``: n :class:`kernels.planar.arm.PlanarArm` (a sequence, or one stacked
-    along a leading agent axis), one link count ``L``; ``q_steps`` (K+1, n, L) joint
-    angles, rad; ``contact_points`` (K+1, n, 2) world contact points, m, and
-    ``normals`` (K+1, n, 2) the object's outward unit normals there (world); the
-    contact frame's tangent is ``t = J n`` (MODEL.md §3.1).
-
-    Derivation. Agent ``i`` pushes on the object with ``f = f_t t + f_n n`` (world) at
-    the contact point ``c``; the object pushes back on the fingertip with ``-f`` at
-    ``c``. ``c`` is taken as a material point of the last link (the force acts at the
-    contact, not at the fingertip centre ``p``: a tangential force has a moment
-    ``r f_t`` about ``p``), so its velocity Jacobian is ``J_c = J_xy + perp(c - p)
-    J_phi``, with ``J_xy`` and ``J_phi`` the position and orientation rows of
-    :func:`kernels.planar.arm.jacobian` and ``perp`` the rotation by +90 degrees. By
-    virtual work the reaction loads the joints with ``J_c^T (-f)``, and quasi-static
-    balance of the (massless, MODEL.md §9) arm needs actuator torques ``tau`` with
-    ``tau + J_c^T (-f) = 0``, so
-
-        tau_i = J_c^T [t n] (f_t, f_n) = torque_map[k, i] @ (f_t, f_n),
-
-    the convention of :func:`kernels.planar.arm.joint_torques` for a force on the
-    object (positive ``tau_j`` turns joint ``j`` counter-clockwise). The load torque
-    ``J_c^T (-f)`` is its negative; a symmetric limit ``|tau_j| <= tau_max`` bounds both.
-    """
-    if isinstance(arms, planar_arm.PlanarArm) and np.ndim(arms.links) == 2:
-        count = np.shape(arms.links)[0]
-        arms = [jax.tree_util.tree_map(lambda x, i=i: x[i], arms) for i in range(count)]
-    arms = list(arms)
-    n = len(arms)
-    links = {int(np.shape(a.links)[0]) for a in arms}
-    if len(links) != 1:
-        raise ReconfigError(f"arms have different link counts {sorted(links)}; need one")
-    L = links.pop()
-    q_steps = _array(q_steps, "q_steps", (-1, n, L))
-    steps = q_steps.shape[0]
-    contact_points = _array(contact_points, "contact_points", (steps, n, 2))
-    normals = _array(normals, "normals", (steps, n, 2))
-    if not np.allclose(np.linalg.norm(normals, axis=-1), 1.0, atol=1e-9):
-        raise ReconfigError("normals must be unit vectors")
-    maps = np.empty((steps, n, L, 2))
-    for i, arm in enumerate(arms):
-        arm64 = jax.tree_util.tree_map(lambda x: jnp.asarray(x, jnp.float64), arm)
-        maps[:, i] = np.asarray(
-            _TORQUE_MAPS(arm64, q_steps[:, i], contact_points[:, i], normals[:, i])
-        )
-    return maps
-
-
-# ------------------------------------------------------------------ planar segment
-
-
-@dataclass(frozen=True)
-class SegmentForces:
-    """Refined contact forces at every step of a segment."""
-
-    status: str
-    """"solved" when every step is; else the status of the first step that is not
-    ("infeasible" or "failed", see :class:`reconfig.forces.contact_forces.ForceSolution`)."""
-    reason: str
-    """"" when solved; else which step failed first and why."""
-    steps: tuple[ForceSolution, ...]
-    """One solution per step (every step is solved, even after a failure)."""
-    first_failure: int | None
-    """Index of the first step that is not solved (None when all are)."""
-
-    @classmethod
-    def from_steps(cls, solutions, why):
-        """The segment's result from its steps' solutions: solved when all are, else the
-        status of the first that is not, and a reason naming it (``why(solution)``)."""
-        failures = [k for k, s in enumerate(solutions) if not s.solved]
-        if not failures:
-            return cls("solved", "", tuple(solutions), None)
-        first = failures[0]
-        bad = solutions[first]
-        reason = (
-            f"step {first} of {len(solutions)} (0-based; {len(failures)} step(s) not solved) "
-            f"is {bad.status}: {why(bad)}"
-        )
-        return cls(bad.status, reason, tuple(solutions), first)
-
-    @property
-    def solved(self) -> bool:
-        return self.status == "solved"
-
-    @property
-    def forces(self) -> np.ndarray:
-        """(K+1, n, 2) ``(f_t, f_n)`` per step and contact, N (object contact frames)."""
-        return np.stack([s.forces for s in self.steps])
-
-    @property
-    def statuses(self) -> tuple[str, ...]:
-        return tuple(s.status for s in self.steps)
-
-    @property
-    def equilibrium_residuals(self) -> np.ndarray:
-        """(K+1,) |G f + w_ext| per step, N (and N m)."""
-        return np.array([s.equilibrium_residual for s in self.steps])
-
-    @property
-    def friction_violations(self) -> np.ndarray:
-        """(K+1,) worst friction-law or normal-bound violation per step, N."""
-        return np.array([s.friction_violation for s in self.steps])
-
-    @property
-    def torque_violations(self) -> np.ndarray:
-        """(K+1,) worst joint-torque excess per step, N m (0 without limits)."""
-        return np.array([s.torque_violation for s in self.steps])
-
-    @property
-    def solve_times_s(self) -> np.ndarray:
-        """(K+1,) wall time of each step's solve, s."""
-        return np.array([s.solve_time_s for s in self.steps])
-
-    @property
-    def solvers(self) -> tuple[str, ...]:
-        """Which solver produced each step's forces."""
-        return tuple(s.solver for s in self.steps)
-
-
-def refine_segment_forces(
-    G_steps,
-    w_ext_steps,
-    mu,
-    modes_steps,
-    slip_steps,
-    f_min: float,
-    f_max: float,
-    backend: str | QPBackend = NATIVE_PROXSUITE,
-    torque_limits=None,
-    torque_maps=None,
-) -> SegmentForces:
-    """The minimum-norm contact forces at every step of a planar segment.
-
-    ``G_steps`` (K+1, 3, 2n) grasp matrices; ``w_ext_steps`` (K+1, 3) external
-    wrenches, N and N m about the COM (world axes); ``mu`` (n,); ``modes_steps``
-    (K+1, n) of FIXED, ROLL, SLIDE (:mod:`kernels.planar.contact`); ``slip_steps``
-    (K+1, n) the slip sign of each sliding contact (+-1; ignored otherwise);
-    ``f_min``, ``f_max`` normal-force bounds, N. ``torque_limits`` (n, L), N m, > 0
-    (``inf`` = that joint unlimited) with ``torque_maps`` (K+1, n, L, 2) from
-    :func:`torque_maps_from` add ``|tau_ij| <= torque_limits[i, j]``; give both or
-    neither. ``backend``: a name (:func:`backend_names`) or a
-    :class:`~reconfig.forces.qp_backends.QPBackend`.
-
-    One QP object is reused along the segment and warm-started from the previous
-    step. Every step is solved and re-checked; ``status`` and ``reason`` name the first
-    step that is not solved. All inputs are checked before any solve.
-    """
-    mu = _check_friction(mu)
-    n = mu.shape[0]
-    qp = ContactForceQP(n, backend=backend)  # an unknown backend fails here, first
-    G_steps = _array(G_steps, "G_steps", (-1, 3, 2 * n))
-    steps = G_steps.shape[0]
-    if steps < 1:
-        raise ReconfigError("G_steps has no steps; expected (K+1, 3, 2n) with K+1 >= 1")
-    w_ext_steps = _array(w_ext_steps, "w_ext_steps", (steps, 3))
-    modes_steps = _array(modes_steps, "modes_steps", (steps, n))
-    modes = (planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE)
-    if not np.all(np.isin(modes_steps, modes)):
-        raise ReconfigError(f"modes_steps must hold FIXED, ROLL or SLIDE {modes}")
-    modes_steps = modes_steps.astype(np.int64)
-    slip_steps = _array(slip_steps, "slip_steps", (steps, n))
-    sliding = modes_steps == planar_contact.SLIDE
-    if not np.all(np.isin(slip_steps[sliding], (-1.0, 1.0))):
-        raise ReconfigError("slip_steps must be +1 or -1 at every sliding contact")
-    f_min, f_max = _check_normal_bounds(f_min, f_max)
-    if (torque_limits is None) != (torque_maps is None):
-        raise ReconfigError("give both torque_limits and torque_maps, or neither")
-    if torque_limits is not None:
-        torque_limits = _array(torque_limits, "torque_limits", (n, -1), finite=False)
-        if np.any(np.isnan(torque_limits)) or np.any(torque_limits <= 0):
-            raise ReconfigError(
-                "torque_limits must be > 0 N m (inf for an unlimited joint), got "
-                f"{torque_limits.tolist()}"
-            )
-        L = torque_limits.shape[1]
-        torque_maps = _array(torque_maps, "torque_maps", (steps, n, L, 2))
-
-    solutions = []
-    for k in range(steps):
-        maps = None if torque_maps is None else torque_maps[k]
-        solutions.append(
-            qp.solve(
-                G_steps[k],
-                w_ext_steps[k],
-                mu,
-                modes_steps[k],
-                slip_steps[k],
-                f_min,
-                f_max,
-                maps,
-                None if maps is None else torque_limits,
-            )
-        )
-    return SegmentForces.from_steps(solutions, lambda s: s.message)
-
-
-# ------------------------------------------------------------ spatial exact cone
 
 DROP_SLACK = 1e-9
 """A cut with more slack than this (N per N of normal force, at least per 1 N) at the
@@ -534,14 +259,14 @@ def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20, rolling=None, li
 def _check_modes(modes, slips, n):
     """``(modes (n,) int, slips (n, 2), sliding (n,) bool)``; default: all rolling."""
     if modes is None:
-        modes = np.full(n, planar_contact.ROLL)
-    modes = _array(modes, "modes", (n,))
-    allowed = (planar_contact.FIXED, planar_contact.ROLL, planar_contact.SLIDE)
+        modes = np.full(n, ROLL)
+    modes = checked_array(modes, "modes", (n,))
+    allowed = (FIXED, ROLL, SLIDE)
     if not np.all(np.isin(modes, allowed)):
         raise ReconfigError(f"modes must hold FIXED, ROLL or SLIDE {allowed}, got {modes}")
     modes = modes.astype(np.int64)
-    sliding = modes == planar_contact.SLIDE
-    slips = np.zeros((n, 2)) if slips is None else _array(slips, "slips", (n, 2))
+    sliding = modes == SLIDE
+    slips = np.zeros((n, 2)) if slips is None else checked_array(slips, "slips", (n, 2))
     lengths = np.linalg.norm(slips[sliding], axis=1)
     if np.any(np.abs(lengths - 1.0) > SLIP_UNIT_TOLERANCE):
         raise ReconfigError(
@@ -557,12 +282,12 @@ def _check_torques(torque_maps, max_torque, n):
         raise ReconfigError("give both torque_maps and max_torque, or neither")
     if torque_maps is None:
         return None, None
-    max_torque = _array(max_torque, "max_torque", (n, -1), finite=False)
+    max_torque = checked_array(max_torque, "max_torque", (n, -1), finite=False)
     if np.any(np.isnan(max_torque)) or np.any(max_torque <= 0):
         raise ReconfigError(
             f"max_torque must be > 0 N m (inf for an unlimited joint), got {max_torque.tolist()}"
         )
-    torque_maps = _array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
+    torque_maps = checked_array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
     return torque_maps, max_torque
 
 
@@ -625,14 +350,14 @@ def solve_cone_qp(
     :func:`reconfig.forces.contact_forces.force_qp`); the residual is checked unscaled.
 
     In the plane the cone ``|f_t| <= -mu f_n`` is already linear and exact: use
-    :func:`refine_segment_forces` (or :class:`reconfig.forces.contact_forces.ContactForceQP`), which
-    needs no cuts.
+    :func:`reconfig.planar.forces.refine_segment_forces` (or
+    :class:`reconfig.forces.contact_forces.ContactForceQP`), which needs no cuts.
     """
-    mu = _check_friction(mu)
+    mu = check_friction(mu)
     n = mu.shape[0]
-    G = _array(G, "G", (6, 3 * n))
-    w_ext = _array(w_ext, "w_ext", (6,))
-    f_min, f_max = _check_normal_bounds(f_min, f_max)
+    G = checked_array(G, "G", (6, 3 * n))
+    w_ext = checked_array(w_ext, "w_ext", (6,))
+    f_min, f_max = check_normal_bounds(f_min, f_max)
     if not (np.isfinite(tol) and tol > 0):
         raise ReconfigError(f"tol must be a finite number > 0 N, got {tol}")
     if int(max_rounds) < 1:

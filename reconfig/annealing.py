@@ -1,0 +1,211 @@
+"""The annealing driver both worlds' local planners share (MODEL.md §7).
+
+Dimension free: the compiled-executable cache (:data:`EXECUTABLES`), the schedule
+(geometric temperatures from ``T_0`` down to ``final_temperature_ratio * T_0``, proposal
+scales shrinking with them), ``T_0`` calibrated from the energy rises of uphill moves,
+the parallel-tempering ladder, the block loop with its progress callback and early stop,
+and the result fields every local plan has (:class:`AnnealingResult`). The worlds
+(``reconfig.planar.local_planner``, ``reconfig.spatial.local_planner``) build their
+problems, call their kernels and judge their candidates.
+
+Energies are the kernels' energy units; temperatures are in the same units.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from reconfig.config.settings import AnnealerSettings
+
+# The temperature that makes this fraction of the first uphill moves acceptable is T_0.
+INITIAL_ACCEPTANCE = 0.8
+# Proposals shrink with the temperature: scale * max((T / T_0)**exponent, fraction).
+SCALE_EXPONENT = 0.5
+MIN_SCALE_FRACTION = 0.05
+# Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
+TEMPERING_RUNGS = 8
+# Early stop: the best energy "stalls" when it falls by less than this fraction.
+STALL_FRACTION = 0.01
+
+
+class ExecutableCache:
+    """Ahead-of-time compiled functions keyed by a name, a hashable ``static`` (what the
+    function closes over) and their arguments' tree structure, shapes and dtypes; kept for
+    the process. ``compile_count`` counts compilations."""
+
+    def __init__(self):
+        self._cache: dict = {}
+        self.compile_count = 0
+
+    def get(self, name: str, function, static, *args):
+        """(executable, compile seconds) of ``function`` for ``args``; 0.0 s on a hit."""
+        leaves, tree = jax.tree_util.tree_flatten(args)
+        key = (name, static, tree, tuple((np.shape(x), jnp.asarray(x).dtype) for x in leaves))
+        hit = self._cache.get(key)
+        if hit is not None:
+            return hit, 0.0
+        t0 = time.perf_counter()
+        compiled = jax.jit(function).lower(*args).compile()
+        self.compile_count += 1
+        self._cache[key] = compiled
+        return compiled, time.perf_counter() - t0
+
+    def caller(self, function, timings: dict, name: str | None = None, static=None):
+        """``function`` as a callable that runs its executable for its arguments (named
+        ``function.__name__`` unless ``name``); compile seconds add to
+        ``timings["compile_s"]``."""
+
+        def call(*args):
+            run, seconds = self.get(name or function.__name__, function, static, *args)
+            timings["compile_s"] = timings.get("compile_s", 0.0) + seconds
+            return run(*args)
+
+        return call
+
+
+EXECUTABLES = ExecutableCache()
+"""The process's one executable cache (both worlds)."""
+
+
+# ---------------------------------------------------------------------- schedule
+
+
+def block_count(settings: AnnealerSettings) -> int:
+    """Blocks of ``block_iterations`` that cover ``iterations`` (at least one)."""
+    return max(1, math.ceil(settings.iterations / settings.block_iterations))
+
+
+def cooling_fractions(iterations: int) -> np.ndarray:
+    """(iterations,) how far along the schedule each iteration is, 0 to 1."""
+    return np.arange(iterations) / max(iterations - 1, 1)
+
+
+def geometric_temperatures(T0: float, ratio: float, iterations: int) -> np.ndarray:
+    """(iterations,) ``T0 * ratio**fraction``: geometric cooling to ``ratio * T0``."""
+    return T0 * ratio ** cooling_fractions(iterations)
+
+
+def proposal_scales(scale: float, relative: np.ndarray, floor_first: bool = False) -> np.ndarray:
+    """Proposal scales (units of ``scale``) per iteration at ``relative`` temperatures
+    (``T / T_0``): ``scale * max(relative**SCALE_EXPONENT, MIN_SCALE_FRACTION)``, or with
+    ``floor_first`` ``scale * max(relative, MIN_SCALE_FRACTION)**SCALE_EXPONENT``."""
+    if floor_first:
+        return scale * np.maximum(relative, MIN_SCALE_FRACTION) ** SCALE_EXPONENT
+    return scale * np.maximum(relative**SCALE_EXPONENT, MIN_SCALE_FRACTION)
+
+
+def calibrated_temperature(dE: np.ndarray, typical=np.median) -> float | None:
+    """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of the uphill moves whose energy rises
+    are ``dE``: ``typical(uphill dE) / -ln(acceptance)``; None when no move is a finite
+    rise."""
+    uphill = dE[np.isfinite(dE) & (dE > 0)]
+    if uphill.size == 0:
+        return None
+    return float(typical(uphill) / -math.log(INITIAL_ACCEPTANCE))
+
+
+def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:
+    """(rungs, (chains,) each chain's temperature factor): ``min(TEMPERING_RUNGS, chains)``
+    rungs from 1 to ``1 / ratio`` (geometric), repeated over the chains."""
+    rungs = min(TEMPERING_RUNGS, chains)
+    rung_values = (1.0 / ratio) ** (np.arange(rungs) / max(rungs - 1, 1))
+    return rungs, np.resize(rung_values, chains)
+
+
+# ---------------------------------------------------------------------- blocks
+
+
+def stalled(old: float, new: float) -> bool:
+    """The best energy fell from ``old`` to ``new`` by less than :data:`STALL_FRACTION`
+    of ``old`` (NaN counts as stalled)."""
+    return not new < (1.0 - STALL_FRACTION) * old
+
+
+def stalled_by_difference(old: float, new: float) -> bool:
+    """:func:`stalled` written ``old - new < STALL_FRACTION * |old|`` (NaN is not
+    stalled): the spatial planner's form, kept so its plans stay the same."""
+    return old - new < STALL_FRACTION * abs(old)
+
+
+def should_stop(
+    settings: AnnealerSettings,
+    bests: list[float],
+    admissible: Callable[[], bool],
+    stall: Callable[[float, float], bool] = stalled,
+) -> bool:
+    """Early stop after a block (``bests``: the best energy after each block so far): the
+    best is down to ``stop_energy``, or it has stalled over ``patience_blocks`` blocks and
+    ``admissible()`` (asked only then) says the best candidate is admissible."""
+    if bests[-1] <= settings.stop_energy:
+        return True
+    patience = settings.patience_blocks
+    if not patience or len(bests) <= patience or not stall(bests[-1 - patience], bests[-1]):
+        return False
+    return admissible()
+
+
+def anneal_blocks(chains, blocks: int, step, stop=None, on_block=None):
+    """Run ``step(chains, block) -> (chains, trace)`` block after block; returns the last
+    chains and the list of traces. With ``stop`` or ``on_block``, the best energy over the
+    chains (``chains.best_energy``) is read after each block: ``on_block(block, blocks,
+    best_energy)`` reports it (block counted from 1), and ``stop(chains, bests)`` (bests:
+    the best energy after each block so far) ends the run before the last block when it
+    returns True."""
+    traces, bests = [], []
+    for block in range(blocks):
+        chains, trace = step(chains, block)
+        traces.append(trace)
+        if stop is None and on_block is None:
+            continue
+        bests.append(float(jnp.min(chains.best_energy)))
+        if on_block is not None:
+            on_block(block + 1, blocks, bests[-1])
+        if stop is not None and block + 1 < blocks and stop(chains, bests):
+            break
+    return chains, traces
+
+
+# ---------------------------------------------------------------------- results
+
+
+def status_of(reason: str) -> str:
+    """ "admissible" when ``reason`` is empty, else "inadmissible"."""
+    return "inadmissible" if reason else "admissible"
+
+
+@dataclass(frozen=True, kw_only=True)
+class AnnealingResult:
+    """What every local plan of one segment says, whatever its world."""
+
+    status: str
+    """"admissible" or "inadmissible"."""
+    reason: str
+    """"" when admissible; else the first violated constraint (step, agent, amount)."""
+    X: np.ndarray
+    """The best candidate's relative velocity matrix (n, K, ...) per step (the world's
+    units: m of contact advance, or rad of rolling turn)."""
+    modes: np.ndarray
+    """(n, K) FIXED, ROLL, SLIDE (``kernels.planar.contact``)."""
+    energy: float
+    """The best candidate's energy re-evaluated in the judgement (float64)."""
+    terms: dict
+    """Float64 energy parts (reach, joint limits, penetration, force, ...)."""
+    traces: np.ndarray
+    """(iterations, chains) every chain's energy after each iteration."""
+    temperatures: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(iterations,) the schedule (zeros for greedy descent and random selection)."""
+    timings: dict = field(default_factory=dict)
+    """Seconds per stage (compile_s, anneal_s, refine_s, total_s, ...)."""
+    nonfinite_proposals: int = 0
+    """Candidates whose kernel energy was NaN or infinite: never accepted, never chosen."""
+
+    @property
+    def admissible(self) -> bool:
+        return self.status == "admissible"

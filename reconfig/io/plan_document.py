@@ -1,0 +1,79 @@
+"""The FORMATS.md plan document (a JSON-ready ``dict``) from world-frame arrays, for
+either world: each world's ``document`` module converts its states (contact parameters,
+contact-frame forces) to these arrays, and this module lays them out as the plan file
+does (``reconfig.io.plan_file`` reads and writes it)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from kernels.modes import MODE_NAMES
+from reconfig.io.plan_file import FORMAT
+
+
+def floats(values) -> list[float]:
+    """``values`` flattened to a list of Python floats (JSON numbers)."""
+    return [float(x) for x in np.asarray(values, np.float64).ravel()]
+
+
+def plan_document(
+    scene,
+    *,
+    poses: np.ndarray,
+    q: np.ndarray,
+    modes: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    forces: np.ndarray,
+    external_wrenches: np.ndarray,
+    status: str,
+    message: str,
+    seed: int,
+    subgoals: np.ndarray,
+    stats: dict[str, Any],
+    scene_file: str | None = None,
+) -> dict:
+    """The document of S steps, world frame: ``poses`` (S, P) object poses (P = 3 planar,
+    7 spatial); ``q`` (S, n, L) joint angles; ``modes`` (S, n) of the motion from each
+    step to the next (the last step's is written "fixed"); ``points``, ``normals`` (outward,
+    unit) and ``forces`` (on the object, N) (S, n, d); ``external_wrenches`` (S, W) about
+    the COM, N and N m; ``subgoals`` (M, P)."""
+    names = [a.name for a in scene.agents]
+    steps = []
+    for k in range(len(poses)):
+        last = k == len(poses) - 1
+        steps.append(
+            {
+                "object_pose": floats(poses[k]),
+                "external_wrench": floats(external_wrenches[k]),
+                "contacts": [
+                    {
+                        "agent": names[i],
+                        "mode": "fixed" if last else MODE_NAMES[int(modes[k, i])],
+                        "q": floats(q[k, i]),
+                        "point": floats(points[k, i]),
+                        "normal": floats(normals[k, i]),
+                        "force": floats(forces[k, i]),
+                    }
+                    for i in range(len(names))
+                ],
+            }
+        )
+    pose_length = np.asarray(poses).shape[-1]
+    document = {
+        "format": FORMAT,
+        "scene": scene.name,
+        "scene_sha256": scene.sha256,
+        "dimension": scene.dimension,
+        "status": status,
+        "message": message,
+        "seed": int(seed),
+        "subgoals": [floats(p) for p in np.asarray(subgoals, np.float64).reshape(-1, pose_length)],
+        "steps": steps,
+        "stats": stats,
+    }
+    if scene_file is not None:
+        document["scene_file"] = scene_file
+    return document
