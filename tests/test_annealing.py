@@ -1,0 +1,62 @@
+"""The annealing driver both worlds' local planners share (``reconfig.annealing``): the
+block loop, the early-stop rule, the schedule, ``T_0`` calibration and the tempering
+ladder, against their closed forms."""
+
+from __future__ import annotations
+
+import dataclasses
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from reconfig import annealing
+from reconfig.config.settings import AnnealerSettings
+
+
+def _with(**changes) -> AnnealerSettings:
+    return dataclasses.replace(AnnealerSettings(), **changes)
+
+
+def test_driver_blocks_report_progress_and_stop_early():
+    """``annealing.anneal_blocks`` reports every block's best, stops when ``stop`` says
+    so (never asked after the last block) and keeps every run block's trace."""
+    bests = [5.0, 3.0, 1.0, 0.5]
+
+    def step(chains, block):
+        return SimpleNamespace(best_energy=np.array([bests[block], 9.0])), block
+
+    calls, asked = [], []
+
+    def stop(chains, seen):
+        asked.append(len(seen))
+        return seen[-1] <= 1.0
+
+    _, traces = annealing.anneal_blocks(None, 4, step, stop, lambda *a: calls.append(a))
+    assert traces == [0, 1, 2] and asked == [1, 2, 3]
+    assert calls == [(1, 4, 5.0), (2, 4, 3.0), (3, 4, 1.0)]
+    _, traces = annealing.anneal_blocks(None, 4, step, lambda c, s: False)
+    assert traces == [0, 1, 2, 3]
+
+
+def test_driver_early_stop_rule_and_schedule():
+    s = _with(stop_energy=0.01, patience_blocks=2)
+    never = lambda: pytest.fail("admissibility asked before the best stalled")  # noqa: E731
+    assert annealing.should_stop(s, [1.0, 0.005], never)
+    assert not annealing.should_stop(s, [1.0, 0.5], never)  # fewer blocks than patience
+    assert not annealing.should_stop(s, [1.0, 0.9, 0.5], never)  # still improving
+    assert annealing.should_stop(s, [1.0, 0.999, 0.995], lambda: True)
+    assert not annealing.should_stop(s, [1.0, 0.999, 0.995], lambda: False)
+    assert not annealing.should_stop(_with(patience_blocks=0), [1.0, 1.0, 1.0], never)
+    T = annealing.geometric_temperatures(2.0, 1e-3, 5)
+    np.testing.assert_allclose(T[[0, -1]], [2.0, 2e-3])
+    scales = annealing.proposal_scales(0.01, T / 2.0)
+    np.testing.assert_allclose(scales[[0, -1]], [0.01, 0.01 * annealing.MIN_SCALE_FRACTION])
+    assert annealing.calibrated_temperature(np.array([-1.0, np.inf, np.nan])) is None
+    np.testing.assert_allclose(
+        annealing.calibrated_temperature(np.array([1.0, 2.0, 3.0, -1.0])),
+        2.0 / -np.log(annealing.INITIAL_ACCEPTANCE),
+    )
+    rungs, rung_of = annealing.tempering_ladder(20, 1e-3)
+    assert rungs == annealing.TEMPERING_RUNGS and rung_of.shape == (20,)
+    np.testing.assert_allclose(rung_of[[0, rungs - 1, rungs]], [1.0, 1e3, 1.0])
