@@ -116,6 +116,7 @@ def test_annealing_beats_random_selection_at_equal_evaluations():
     assert annealed < 0.25 * random_best
 
 
+@pytest.mark.slow  # anneals a whole shipped scene
 def test_anneals_the_planar_energy_of_a_shipped_scene():
     """The kernel composes with the real energy under vmap over chains: every chain ends
     no worse than it started, and the traces are finite."""

@@ -77,7 +77,13 @@ def random_candidates(n, chains=12, seed=0, scale=0.004):
 
 @pytest.mark.parametrize(
     "name",
-    ["three-arms-ellipse", "three-arms-ellipse-obstacle", "disc-vertical", "rounded-polygon"],
+    [
+        "three-arms-ellipse",
+        # Its own float64 compilation of both energies (about a minute): the slow pass.
+        pytest.param("three-arms-ellipse-obstacle", marks=pytest.mark.slow),
+        "disc-vertical",
+        "rounded-polygon",
+    ],
 )
 def test_chain_energy_equals_the_readable_energy_in_float64(name):
     scene, segment, model, contacts, q0, problem = setup(name)

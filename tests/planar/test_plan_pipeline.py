@@ -23,6 +23,9 @@ from reconfig.planar.placement import place_agents
 from reconfig.verify import verify_file
 from tests.scenes import disc_scene, toml_text
 
+# Whole plans through the CLI, end to end: run by .ci/run's slow pass.
+pytestmark = pytest.mark.slow
+
 SMALL = ["--chains", "32", "--iterations", "150"]
 
 
@@ -194,7 +197,6 @@ def test_an_interrupt_while_writing_leaves_no_partial_file(planned, tmp_path, mo
             image.verify()
 
 
-@pytest.mark.slow
 def test_ctrl_c_during_planning_writes_nothing(tmp_path):
     """A real SIGINT to ``reconfig plan`` while it plans: exit 130, no output. The signal
     is sent once the process shows it has begun the local planner (its progress bar on a

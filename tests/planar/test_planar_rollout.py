@@ -109,6 +109,7 @@ def capsule_samples(a, b, radius, n=400):
     return (axis[:, None, :] + ring[None]).reshape(-1, 2)
 
 
+@pytest.mark.slow  # dense brute-force sampling
 def test_clearances_match_brute_force_sampling():
     data = ellipse_scene()
     data["environment"]["obstacles"] = [

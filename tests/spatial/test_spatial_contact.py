@@ -251,6 +251,7 @@ def _rolled(state):
     return jax.lax.scan(body, state, None, 80)
 
 
+@pytest.mark.slow  # compiles both charts' steps
 def test_step_recharts_near_a_pole_without_changing_the_motion():
     """Rolling over the ellipsoid's chart-0 pole: :func:`spatial_contact.step` moves the
     contact to chart 1 on the way. The same motion integrated in chart 1 from the start
