@@ -28,7 +28,7 @@ import numpy as np
 
 from reconfig.config import scene as sc
 from reconfig.search import GlobalPath
-from reconfig.world import World, world_for
+from reconfig.world import world_for
 
 # A failing segment is halved at most this many times before its motion is blocked.
 MAX_SPLITS = 2
@@ -99,12 +99,10 @@ class PlanResult:
         return self.status == "solved"
 
 
-def subgoals_along(
-    scene: sc.Scene, waypoints: np.ndarray, world: World | None = None
-) -> np.ndarray:
+def subgoals_along(scene: sc.Scene, waypoints: np.ndarray) -> np.ndarray:
     """(M, P) subgoals: ``waypoints`` with every straight piece cut into equal parts that
     one segment can cover (``steps_per_segment`` steps within the step limits)."""
-    world = world or world_for(scene)
+    world = world_for(scene)
     p, K = scene.planner, scene.annealer.steps_per_segment
     reach_t = K * p.max_step_translation * STEP_BUDGET
     reach_r = K * p.max_step_rotation * STEP_BUDGET
@@ -138,7 +136,7 @@ def plan(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
         return lattice.search(start, goal, blocked, progress.search)
 
     def subgoals_of(path, blocked) -> np.ndarray:
-        return subgoals_along(scene, lattice.shortcut(path.poses, blocked), world)
+        return subgoals_along(scene, lattice.shortcut(path.poses, blocked))
 
     def local_plan(settings, state, target):
         return world.local_planner(scene, settings).plan(state, target, on_block=progress.block)

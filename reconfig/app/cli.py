@@ -110,14 +110,13 @@ def _verify(args: argparse.Namespace) -> int:
 
 
 def _animate(args: argparse.Namespace) -> int:
-    from reconfig.io.plan_file import read_plan, require_same_world
+    from reconfig.io.plan_file import read_plan
     from reconfig.verify import scene_for_plan
     from reconfig.world import world_for
 
     output = _output_file(args.output, ".gif")
     plan = read_plan(args.plan)
     scene = scene_for_plan(args.plan, plan, args.scene)
-    require_same_world(plan, scene)
     world_for(scene).save_plan_animation(
         output, scene, plan, fps=args.fps, max_frames=args.max_frames
     )
