@@ -11,6 +11,14 @@ schedules work by hand. The sweep's process is the only writer of its folder:
 
 A sweep started again over the same folder skips every run recorded there, so a killed
 sweep resumes where it stopped and loses no finished run.
+
+SIGINT or SIGTERM sent to the sweep's process (alone, or to its whole process group)
+stops it cleanly (:class:`StopSignals`): no run is started after it, runs already
+finished are recorded, the worker processes are terminated (SIGTERM, then SIGKILL after
+:data:`WORKER_GRACE_S`) and waited for, or the Ray tasks cancelled, and
+:attr:`SweepSummary.stop_signal` says which signal it was (the command exits with
+128 + its number: 130 for SIGINT, 143 for SIGTERM). Local workers also end with the
+sweep's process when it is killed outright (``reconfig.sweeps.worker.end_with_parent``).
 """
 
 from __future__ import annotations
@@ -18,10 +26,12 @@ from __future__ import annotations
 import multiprocessing
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
 from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -34,7 +44,19 @@ from reconfig.io.atomic_files import atomic_path
 from reconfig.io.plan_file import write_plan
 from reconfig.sweeps.results import ResultsFile, read_results
 from reconfig.sweeps.sweep_file import RunSpec, Sweep
-from reconfig.sweeps.worker import configure_worker, execute_run, worker_environment
+from reconfig.sweeps.worker import (
+    configure_worker,
+    execute_run,
+    start_local_worker,
+    worker_environment,
+)
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+"""The signals that stop a sweep cleanly (see the module's docstring)."""
+POLL_S = 0.2
+"""How often the sweep looks for a stop signal while it waits for its runs (seconds)."""
+WORKER_GRACE_S = 3.0
+"""How long terminated worker processes get to exit before they are killed (seconds)."""
 
 
 @dataclass
@@ -45,6 +67,8 @@ class SweepSummary:
     statuses: dict[str, int] = field(default_factory=dict)
     interrupted: str = ""
     """Why the sweep stopped before its last run ("" when it did not)."""
+    stop_signal: int = 0
+    """The signal that stopped the sweep (``signal.SIGINT`` or ``SIGTERM``), else 0."""
     seconds: float = 0.0
 
     @property
@@ -95,11 +119,55 @@ def run_sweep(
             f"earlier, {len(todo)} to run on {where}"
         )
         if todo:
-            _run(sweep, folder, todo, workers, ray_address, show_progress, results, summary, say)
+            with StopSignals() as stop:
+                _run(
+                    sweep,
+                    folder,
+                    todo,
+                    workers,
+                    ray_address,
+                    show_progress,
+                    results,
+                    summary,
+                    say,
+                    stop,
+                )
     return summary
 
 
-def _run(sweep, folder, todo, workers, ray_address, show_progress, results, summary, say):
+class StopSignals:
+    """While entered, SIGINT and SIGTERM are noted (the first in :attr:`signum`), not
+    raised: the sweep looks at :attr:`signum` between records, so no signal cuts a
+    record or a plan short. Outside the main thread (where Python has no signal
+    handlers) it does nothing and a Ctrl-C raises ``KeyboardInterrupt`` as usual."""
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self._previous: dict[int, Any] = {}
+
+    def install(self) -> None:
+        """Take (or take back: Ray's ``init`` sets its own SIGTERM handler) the signals."""
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for number in STOP_SIGNALS:
+            previous = signal.signal(number, self._note)
+            if previous is not self._note:
+                self._previous.setdefault(number, previous)
+
+    def _note(self, signum: int, frame: Any) -> None:
+        self.signum = self.signum or signum
+
+    def __enter__(self) -> StopSignals:
+        self.install()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for number, previous in self._previous.items():
+            signal.signal(number, signal.SIG_DFL if previous is None else previous)
+        self._previous.clear()
+
+
+def _run(sweep, folder, todo, workers, ray_address, show_progress, results, summary, say, stop):
     """Run ``todo`` and record each output as it comes (see :func:`run_sweep`)."""
     scene_files = _copy_scenes(sweep, folder)
     t0 = time.perf_counter()
@@ -114,7 +182,9 @@ def _run(sweep, folder, todo, workers, ray_address, show_progress, results, summ
         dynamic_ncols=True,
     )
     outputs = (
-        _ray_outputs(specs, ray_address, workers) if ray_address else _local_outputs(specs, workers)
+        _ray_outputs(specs, ray_address, workers, stop)
+        if ray_address
+        else _local_outputs(specs, workers, stop)
     )
     try:
         for output in outputs:
@@ -136,14 +206,19 @@ def _run(sweep, folder, todo, workers, ray_address, show_progress, results, summ
                 f"{run.run_id}: {status} in {record['wall_s']:.1f} s{error}; "
                 f"about {_duration(left)} left"
             )
-    except KeyboardInterrupt:
-        summary.interrupted = "interrupted"
+    except KeyboardInterrupt:  # not in the main thread: no StopSignals
+        stop.signum = stop.signum or signal.SIGINT
     except BrokenProcessPool:
         summary.interrupted = "a worker process died (out of memory?)"
     finally:
-        outputs.close()
+        if stop.signum:
+            say(f"{signal.Signals(stop.signum).name}: stopping the sweep and its workers")
+        outputs.close()  # ends the workers (or Ray tasks) of runs not recorded
         bar.close()
         summary.seconds = time.perf_counter() - t0
+    if stop.signum:
+        summary.stop_signal = stop.signum
+        summary.interrupted = f"interrupted by {signal.Signals(stop.signum).name}"
     return summary
 
 
@@ -181,26 +256,54 @@ def _write_run_plan(folder: Path, run: RunSpec, plan: dict | None, scenes) -> st
     return (run_folder / "plan.json").relative_to(folder).as_posix()
 
 
-def _local_outputs(specs: list[dict], workers: int) -> Iterator[dict[str, Any]]:
-    """Run ``specs`` in ``workers`` spawned processes; their outputs as they finish.
-    Closing the generator cancels what has not started."""
+def _local_outputs(specs: list[dict], workers: int, stop: StopSignals) -> Iterator[dict]:
+    """Run ``specs`` in ``workers`` spawned processes; their outputs as they finish. It
+    ends when every run has finished or ``stop`` has a signal (outputs already finished
+    are given first). Ending any other way, or closed before the end, it terminates the
+    worker processes and waits for them: none outlives the sweep."""
     context = multiprocessing.get_context("spawn")  # JAX is not fork-safe
+    others = set(multiprocessing.active_children())
     executor = ProcessPoolExecutor(
         max_workers=min(workers, len(specs)),
         mp_context=context,
-        initializer=configure_worker,
-        initargs=(worker_environment(1),),
+        initializer=start_local_worker,
+        initargs=(worker_environment(1), os.getpid()),
     )
+    pending = set()
     try:
-        futures = [executor.submit(execute_run, spec) for spec in specs]
-        for future in as_completed(futures):
-            yield future.result()
+        pending = {executor.submit(execute_run, spec) for spec in specs}
+        while pending and not stop.signum:
+            done, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            for future in done:
+                yield future.result()
     finally:
-        executor.shutdown(wait=False, cancel_futures=True)
+        if pending:  # stopped: no run starts now, and the runs under way are ended
+            executor.shutdown(wait=False, cancel_futures=True)
+            end_processes(set(multiprocessing.active_children()) - others, WORKER_GRACE_S)
+        executor.shutdown(wait=True)
 
 
-def _ray_outputs(specs: list[dict], address: str, workers: int) -> Iterator[dict[str, Any]]:
-    """Run ``specs`` as Ray tasks (one CPU each); their outputs as they finish."""
+def end_processes(processes, grace_s: float) -> None:
+    """Terminate ``processes`` (``multiprocessing`` processes: SIGTERM), kill those still
+    alive after ``grace_s`` seconds (SIGKILL) and wait for every one to end."""
+    for process in processes:
+        process.terminate()
+    deadline = time.monotonic() + grace_s
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+    for process in processes:
+        if process.is_alive():
+            process.kill()
+        process.join()
+
+
+def _ray_outputs(
+    specs: list[dict], address: str, workers: int, stop: StopSignals
+) -> Iterator[dict[str, Any]]:
+    """Run ``specs`` as Ray tasks (one CPU each); their outputs as they finish, until
+    ``stop`` has a signal. Ending early, it cancels the tasks not finished (``force``:
+    Ray kills the worker processes running them); at its end it shuts Ray down, which
+    stops the processes of a Ray instance that ``"local"`` started here."""
     try:
         import ray
     except ImportError:
@@ -217,14 +320,21 @@ def _ray_outputs(specs: list[dict], address: str, workers: int) -> Iterator[dict
             ray.init(address=address, **common)
     except (ConnectionError, ValueError, RuntimeError) as error:
         raise ReconfigError(f"--ray {address}: cannot connect to a Ray cluster: {error}") from None
+    stop.install()  # ray.init replaced the SIGTERM handler
+    pending = []
     try:
         task = ray.remote(num_cpus=1, max_retries=1)(_ray_task)
         pending = [task.remote(spec, env) for spec in specs]
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
+        while pending and not stop.signum:
+            done, pending = ray.wait(pending, num_returns=1, timeout=POLL_S)
             for ref in done:
                 yield ray.get(ref)
     finally:
+        for ref in pending:
+            try:
+                ray.cancel(ref, force=True)
+            except Exception:  # finished meanwhile, or the cluster is gone: nothing to end
+                pass
         ray.shutdown()
 
 

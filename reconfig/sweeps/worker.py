@@ -5,13 +5,21 @@ sweep keeps: the record for ``results.jsonl`` and the plan document. It writes n
 itself, so a run on a Ray node without the sweep's folder loses nothing, and the sweep
 writes each result in one place. A run that raises is returned as a record with
 ``status = "error"`` and the error, never lost and never a dead sweep.
+
+A local worker process (:func:`start_local_worker`) ignores SIGINT, so the sweep alone
+decides how its workers end (it terminates them on SIGINT or SIGTERM), and it ends
+with its parent, even a parent killed by SIGKILL (:func:`end_with_parent`).
 """
 
 from __future__ import annotations
 
+import ctypes
 import datetime
 import os
 import platform
+import signal
+import sys
+import threading
 import time
 import traceback
 from typing import Any
@@ -37,6 +45,49 @@ def configure_worker(env: dict[str, str]) -> None:
     from reconfig.app.runtime import enable_compilation_cache
 
     enable_compilation_cache()
+
+
+def start_local_worker(env: dict[str, str], parent_pid: int) -> None:
+    """A local worker process's initializer (``parent_pid``: the sweep's process): SIGINT
+    ignored (a Ctrl-C reaches the whole process group; the sweep then ends its workers
+    itself), the process tied to its parent (:func:`end_with_parent`), ``env`` applied."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    end_with_parent(parent_pid)
+    configure_worker(env)
+
+
+PR_SET_PDEATHSIG = 1
+"""Linux ``prctl`` option: the signal this process gets when its parent thread ends."""
+PARENT_POLL_S = 1.0
+"""Where ``prctl`` is missing, how often a watchdog thread checks the parent (seconds)."""
+
+
+def end_with_parent(parent_pid: int) -> str:
+    """End this process when the process ``parent_pid`` (its parent) ends, however it
+    ends: on Linux the kernel sends SIGKILL then (``prctl(PR_SET_PDEATHSIG)``; it fires
+    when the parent *thread* that started this process ends, which for the sweep's
+    workers is the thread running the sweep); elsewhere a daemon thread checks
+    ``os.getppid()`` every :data:`PARENT_POLL_S` s. Returns which: ``"prctl"`` or
+    ``"watchdog"``. A parent already gone ends this process at once."""
+    how = "watchdog"
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0:
+                how = "prctl"
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent_pid:  # the parent died before the kernel was told
+        os._exit(1)
+    if how == "watchdog":
+        threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+    return how
+
+
+def _watch_parent(parent_pid: int) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(PARENT_POLL_S)
+    os._exit(1)
 
 
 def execute_run(spec: dict[str, Any]) -> dict[str, Any]:
