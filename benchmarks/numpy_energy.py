@@ -90,6 +90,7 @@ class Problem(NamedTuple):
     tip_radius: np.ndarray  # (n,)
     link_radius: np.ndarray  # (n,)
     mu: np.ndarray  # (n,) friction coefficients
+    holding_mu: np.ndarray  # (n,) holding contacts' cone in the force term
     com_object: np.ndarray  # (2,)
     inv_lever: np.ndarray  # ()
     weight_floor: np.ndarray  # ()
@@ -381,10 +382,10 @@ def generator_matrix(problem: Problem, T, px, py, nx, ny, mode, slip):
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu = problem.mu
-    sliding = mode == SLIDE
-    first = np.where(sliding, mu * slip, mu)
-    second = np.where(sliding, mu * slip, -mu)
+    mu, holding = problem.mu, problem.holding_mu
+    sliding = (mode == SLIDE) & (slip != 0)
+    first = np.where(sliding, mu * slip, holding)
+    second = np.where(sliding, mu * slip, -holding)
     C, n = mode.shape
     W = np.empty((C, 3, 2 * n), dtype=px.dtype)
     for j, e_t in enumerate((first, second)):

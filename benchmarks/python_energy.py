@@ -62,6 +62,7 @@ class Problem(NamedTuple):
     tip_radius: list
     link_radius: list
     mu: list  # friction coefficients
+    holding_mu: list  # holding contacts' cone in the force term
     com_object: list  # [x, y]
     inv_lever: float
     weight_floor: float
@@ -333,17 +334,17 @@ def generator_matrix(problem, T, points, normals, modes, slips):
     comx = c * problem.com_object[0] - s * problem.com_object[1]
     comy = s * problem.com_object[0] + c * problem.com_object[1]
     rows = [[], [], []]
-    for (px, py), (nx, ny), mu, mode, slip in zip(
-        points, normals, problem.mu, modes, slips, strict=True
+    for (px, py), (nx, ny), mu, holding, mode, slip in zip(
+        points, normals, problem.mu, problem.holding_mu, modes, slips, strict=True
     ):
         rx, ry = px - (T[0] + comx), py - (T[1] + comy)
         tx, ty = -ny, nx
         torque_t = (rx * ty - ry * tx) * problem.inv_lever
         torque_n = (rx * ny - ry * nx) * problem.inv_lever
-        if mode == SLIDE:
+        if mode == SLIDE and slip != 0:
             generators = (mu * slip, mu * slip)
         else:
-            generators = (mu, -mu)
+            generators = (holding, -holding)
         for e_t in generators:
             rows[0].append(e_t * tx - nx)
             rows[1].append(e_t * ty - ny)

@@ -154,15 +154,17 @@ def plan(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
     if not failure and not np.allclose(steps.poses[-1], goal, atol=1e-12):
         failure = "the last segment did not end at the goal"  # a pipeline bug, never silent
     status = "failed" if failure else "solved"
+    margin = margin_stats(forces, scene.forces.target_margin)
+    message = failure or margin_shortfall(margin)
     timings["total_s"] = time.perf_counter() - t_total
     document = steps.document(
         status=status,
-        message=failure,
+        message=message,
         seed=scene.annealer.seed,
         subgoals=np.asarray(all_subgoals) if all_subgoals else steps.poses[:1],
-        stats=plan_stats(searches, attempts, accepted, forces),
+        stats=plan_stats(searches, attempts, accepted, forces) | {"friction_margin": margin},
     )
-    return PlanResult(status, failure, document, attempts, searches, timings)
+    return PlanResult(status, message, document, attempts, searches, timings)
 
 
 def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, progress, timings):
@@ -256,6 +258,31 @@ def _finite(x) -> float | None:
     """JSON has no inf or NaN: None stands for them."""
     x = float(x)
     return x if math.isfinite(x) else None
+
+
+def margin_stats(forces, target: float) -> dict[str, Any]:
+    """The friction margin the refined forces reached (MODEL.md §4): the target, the
+    smallest common margin over the solved steps and the steps below the target (0-based)."""
+    solved = np.array([s.solved for s in forces.steps], bool)
+    margins = np.asarray(forces.margins, np.float64)
+    below = np.flatnonzero(solved & (margins < target - 1e-12))
+    return {
+        "target": float(target),
+        "smallest": float(np.min(margins[solved])) if solved.any() else None,
+        "steps_below_target": [int(k) for k in below],
+    }
+
+
+def margin_shortfall(margin: dict) -> str:
+    """ "" when every step reached the target margin, else a sentence saying where not."""
+    below = margin["steps_below_target"]
+    if not below:
+        return ""
+    return (
+        f"friction margin below forces.target_margin = {margin['target']:g} at "
+        f"{len(below)} step(s) (smallest {margin['smallest']:.3f}, first at step {below[0]}): "
+        "the grasp allows no more there"
+    )
 
 
 def plan_stats(searches, attempts, accepted, forces) -> dict[str, Any]:

@@ -112,17 +112,21 @@ def grasp_matrix(points_from_com: Array, normals: Array) -> Array:
     return jnp.transpose(blocks, (1, 0, 2)).reshape(3, -1)
 
 
-def friction_generators(mu: Array, mode: Array, slip_sign: Array) -> Array:
+def friction_generators(mu: Array, mode: Array, slip_sign: Array, holding_mu=None) -> Array:
     """(2, 2) columns spanning the admissible forces of one contact, contact frame.
 
-    Rolling or fixed: the two edges ``(+-mu, -1)`` of the planar cone (exact, it is
-    linear). Sliding: the single boundary ray ``(mu * slip_sign, -1)`` (the second column
-    repeats it), where ``slip_sign`` is the sign of the agent's slip relative to the object
-    along ``t``: the force on the object points along that slip (MODEL.md §2.4).
+    Rolling or fixed: the two edges ``(+-holding_mu, -1)`` of the planar cone (exact, it
+    is linear; ``holding_mu`` defaults to ``mu``, and ``(1 - target_margin) mu`` makes the
+    force term ask for that friction margin, MODEL.md §4). Sliding: the single boundary
+    ray ``(mu * slip_sign, -1)`` (the second column repeats it), where ``slip_sign`` is
+    the sign of the agent's slip relative to the object along ``t``: the force on the
+    object points along that slip (MODEL.md §2.4). A sliding contact with ``slip_sign``
+    0 does not slip: it holds like a fixed one.
     """
-    sliding = mode == SLIDE
-    first_t = jnp.where(sliding, mu * slip_sign, mu)
-    second_t = jnp.where(sliding, mu * slip_sign, -mu)
+    sliding = (mode == SLIDE) & (slip_sign != 0)
+    holding_mu = mu if holding_mu is None else holding_mu
+    first_t = jnp.where(sliding, mu * slip_sign, holding_mu)
+    second_t = jnp.where(sliding, mu * slip_sign, -holding_mu)
     minus_one = -jnp.ones_like(mu)
     return jnp.stack([jnp.stack([first_t, second_t]), jnp.stack([minus_one, minus_one])])
 
@@ -132,13 +136,14 @@ def friction_violation(force: Array, mu: Array, mode: Array, slip_sign: Array) -
 
     Rolling or fixed: ``max(0, |f_t| + mu f_n)`` plus any positive (pulling) ``f_n``.
     Sliding: ``|f_t + mu f_n slip_sign|`` (on the cone boundary, along the slip) plus any
-    positive ``f_n``.
+    positive ``f_n``; a sliding contact with ``slip_sign`` 0 is judged as fixed.
     """
     f_t, f_n = force[0], force[1]
     pulling = jnp.maximum(f_n, 0.0)
     inside_cone = jnp.maximum(jnp.abs(f_t) + mu * f_n, 0.0)
     on_boundary = jnp.abs(f_t + mu * f_n * slip_sign)
-    return jnp.where(mode == SLIDE, on_boundary, inside_cone) + pulling
+    sliding = (mode == SLIDE) & (slip_sign != 0)
+    return jnp.where(sliding, on_boundary, inside_cone) + pulling
 
 
 def friction_margin(force: Array, mu: Array) -> Array:

@@ -49,6 +49,9 @@ class ForceModel(NamedTuple):
     support_friction: Array  # () table friction coefficient mu_O (0: none)
     mean_distance: Array  # () limit-surface mean distance, m
     mu: Array  # (n,) agents' friction coefficients
+    holding_mu: (
+        Array  # (n,) (1 - forces.target_margin) mu: holding contacts' cone in the force term
+    )
     weight_floor: Array  # () floor on each generator weight, N (half the minimum normal force)
     lever: Array  # () torque-row scale, m (a typical contact distance from the COM)
 
@@ -130,7 +133,7 @@ def candidate_energy(
         points, normals, _ = frame(T, u)
         com = T[:2] + se2.rotation(T[2]) @ model.com_object
         G = planar_contact.grasp_matrix(points - com, normals) * scale[:, None]
-        W = force_feasibility.generator_matrix(G, model.mu, mode, slip)
+        W = force_feasibility.generator_matrix(G, model.mu, mode, slip, model.holding_mu)
         floor = jnp.full((2 * n,), model.weight_floor)
         lam, residual = nnls_residual(W, -w * scale, lam, floor, force_iterations)
         return lam, (lam, residual)
@@ -146,7 +149,9 @@ def candidate_energy(
     points, normals, _ = frame(T_end, out.contacts.u[-1])
     com_end = T_end[:2] + se2.rotation(T_end[2]) @ model.com_object
     G_end = planar_contact.grasp_matrix(points - com_end, normals) * scale[:, None]
-    W_end = force_feasibility.generator_matrix(G_end, model.mu, step_modes[-1], slips[-1])
+    W_end = force_feasibility.generator_matrix(
+        G_end, model.mu, step_modes[-1], slips[-1], model.holding_mu
+    )
     floor = jnp.full((2 * n,), model.weight_floor)
     targets = disturbance_targets(-w_ext[-1] * scale, weights.disturbance)
     _, disturbed = jax.vmap(

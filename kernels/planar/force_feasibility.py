@@ -22,15 +22,23 @@ from jax import Array
 from kernels.planar import contact as planar_contact
 
 
-def generator_matrix(G: Array, mu: Array, modes: Array, slip_signs: Array) -> Array:
+def generator_matrix(
+    G: Array, mu: Array, modes: Array, slip_signs: Array, holding_mu=None
+) -> Array:
     """(3, 2n) ``W = G E``: column ``2i + j`` is the wrench of contact i's generator j
-    (per unit weight). ``G`` is the (3, 2n) planar grasp matrix."""
-    E = jax.vmap(planar_contact.friction_generators)(mu, modes, slip_signs)  # (n, 2, 2)
+    (per unit weight). ``G`` is the (3, 2n) planar grasp matrix; ``holding_mu`` (n,)
+    the holding contacts' cone (default ``mu``; :func:`planar_contact.friction_generators`)."""
+    holding_mu = mu if holding_mu is None else holding_mu
+    E = jax.vmap(planar_contact.friction_generators)(mu, modes, slip_signs, holding_mu)
     blocks = G.reshape(3, -1, 2)  # (3, n, 2): columns t, n per contact
     return jnp.einsum("rik,ikj->rij", blocks, E).reshape(3, -1)
 
 
-def forces_from_weights(mu: Array, modes: Array, slip_signs: Array, lam: Array) -> Array:
-    """(n, 2) contact forces ``(f_t, f_n)`` from generator weights ``lam`` (2n,)."""
-    E = jax.vmap(planar_contact.friction_generators)(mu, modes, slip_signs)
+def forces_from_weights(
+    mu: Array, modes: Array, slip_signs: Array, lam: Array, holding_mu=None
+) -> Array:
+    """(n, 2) contact forces ``(f_t, f_n)`` from generator weights ``lam`` (2n,)
+    (``holding_mu`` as in :func:`generator_matrix`)."""
+    holding_mu = mu if holding_mu is None else holding_mu
+    E = jax.vmap(planar_contact.friction_generators)(mu, modes, slip_signs, holding_mu)
     return jnp.einsum("ikj,ij->ik", E, lam.reshape(-1, 2))

@@ -225,7 +225,8 @@ def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
         G, _ = step_grasp(segment, contacts, T)
         slips = step_slips(contacts, X_step, modes_step)
         W = sff.moments_in_newtons(
-            sff.generator_matrix(G, segment.mu, modes_step, slips), weights.lever
+            sff.generator_matrix(G, segment.mu, modes_step, slips, segment.holding_mu),
+            weights.lever,
         )
         b = sff.moments_in_newtons(-w, weights.lever)
         return nnls_residual(W, b, lam_step, weights.weight_floor, iterations)

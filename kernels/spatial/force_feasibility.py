@@ -47,43 +47,50 @@ def grasp_matrix(points: Array, frames: Array) -> Array:
     return jnp.transpose(blocks, (1, 0, 2)).reshape(6, -1)
 
 
-def pyramid_generators(mu: Array, mode: Array, slip: Array) -> Array:
+def pyramid_generators(mu: Array, mode: Array, slip: Array, holding_mu=None) -> Array:
     """(3, 4) columns spanning one contact's admissible forces (contact frame, per N of
     normal force).
 
     Rolling or fixed: the edges ``(+-mu/sqrt2, +-mu/sqrt2, -1)`` of the inscribed pyramid
     ``|f_x|, |f_y| <= -mu f_z / sqrt2`` (they lie on the exact cone). Sliding: four
     copies of ``(mu s_x, mu s_y, -1)``, ``slip = (s_x, s_y)`` the agent's unit slip
-    direction relative to the object (MODEL.md §2.4).
+    direction relative to the object (MODEL.md §2.4). A sliding contact with a zero
+    ``slip`` does not slip: it holds like a fixed one. ``holding_mu`` (default ``mu``)
+    is the holding contacts' cone: ``(1 - target_margin) mu`` makes the force term ask
+    for that friction margin (MODEL.md §4).
     """
-    edge = mu / jnp.sqrt(jnp.asarray(2.0, mu.dtype))
+    holding_mu = mu if holding_mu is None else holding_mu
+    edge = holding_mu / jnp.sqrt(jnp.asarray(2.0, mu.dtype))
     signs_x = jnp.array([1.0, -1.0, -1.0, 1.0], mu.dtype)
     signs_y = jnp.array([1.0, 1.0, -1.0, -1.0], mu.dtype)
-    sliding = mode == SLIDE
+    sliding = (mode == SLIDE) & ((slip[0] != 0) | (slip[1] != 0))
     f_x = jnp.where(sliding, mu * slip[0], edge * signs_x)
     f_y = jnp.where(sliding, mu * slip[1], edge * signs_y)
     f_z = -jnp.ones_like(f_x)
     return jnp.stack([f_x, f_y, f_z])
 
 
-def _all_generators(mu: Array, modes: Array, slips: Array) -> Array:
+def _all_generators(mu: Array, modes: Array, slips: Array, holding_mu=None) -> Array:
     """(n, 3, 4) generators of every contact."""
-    return jax.vmap(pyramid_generators)(mu, modes, slips)
+    holding_mu = mu if holding_mu is None else holding_mu
+    return jax.vmap(pyramid_generators)(mu, modes, slips, holding_mu)
 
 
-def generator_matrix(G: Array, mu: Array, modes: Array, slips: Array) -> Array:
+def generator_matrix(G: Array, mu: Array, modes: Array, slips: Array, holding_mu=None) -> Array:
     """(6, 4n) ``W = G E``: column ``4i + j`` is the wrench (N, N m) of contact i's
     generator j per unit weight. ``G`` (6, 3n), ``mu`` (n,), ``modes`` (n,), ``slips``
-    (n, 2)."""
-    E = _all_generators(mu, modes, slips)  # (n, 3, 4)
+    (n, 2), ``holding_mu`` (n,) the holding contacts' cone (default ``mu``)."""
+    E = _all_generators(mu, modes, slips, holding_mu)  # (n, 3, 4)
     blocks = G.reshape(6, -1, 3)  # (6, n, 3)
     return jnp.einsum("rik,ikj->rij", blocks, E).reshape(6, -1)
 
 
-def forces_from_weights(mu: Array, modes: Array, slips: Array, lam: Array) -> Array:
+def forces_from_weights(
+    mu: Array, modes: Array, slips: Array, lam: Array, holding_mu=None
+) -> Array:
     """(n, 3) contact forces ``(f_x, f_y, f_z)`` (N, contact frames) from the generator
-    weights ``lam`` (4n,), N."""
-    E = _all_generators(mu, modes, slips)
+    weights ``lam`` (4n,), N (``holding_mu`` as in :func:`generator_matrix`)."""
+    E = _all_generators(mu, modes, slips, holding_mu)
     return jnp.einsum("ikj,ij->ik", E, lam.reshape(-1, GENERATORS_PER_CONTACT))
 
 

@@ -419,6 +419,13 @@ class ForceSettings:
     """N. Smallest normal force at an active contact; > 0. Default 0.1."""
     max_normal_force: float = _setting(50.0, Number(gt=0, unit="N"))
     """N. Largest normal force at a contact; > min_normal_force. Default 50.0."""
+    target_margin: float = _setting(0.3, Number(ge=0, lt=1))
+    """Friction margin the refinement aims for at every holding (fixed or rolling)
+    contact: their forces use at most ``1 - target_margin`` of the friction,
+    ``|f_t| <= (1 - target_margin) mu |f_n|`` (MODEL.md §4). Where the grasp or the
+    torque limits allow less, each step takes the largest common margin that holds and
+    the plan reports it. 0 gives the minimum-norm forces on the cones' edges; in [0, 1).
+    Default 0.3."""
     cone: str = _setting("exact", Text(choices=("exact", "pyramid")))
     """``"exact"`` (restore the true friction cone by cutting planes) or ``"pyramid"``
     (keep the linearised one). Default "exact"."""

@@ -13,6 +13,12 @@ margin below minus a millionth of the largest force, so that solver round-off is
 marked) get a red cross. Lines carry ``gid`` ``"normal:<agent>"``,
 ``"tangential:<agent>"``, ``"margin:<agent>"`` and ``"outside:<agent>"``, the bands
 ``"mode:<mode>"``.
+
+A last panel shows the holding margin along the plan (MODEL.md §4): each holding
+(fixed or rolling) contact's friction usage ``|f_t| / (mu |f_n|)`` (gid
+``"usage:<agent>"``; gaps where the contact slides), the step's largest one (gid
+``"largest usage"``; 1 minus it is the step's ``min_margin``) and the usage that
+``forces.target_margin`` aims at, ``1 - target`` (gid ``"target usage"``).
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from matplotlib.patches import Patch
 from reconfig.config import scene as sc
 from reconfig.figures.drawing import check_output_path, free_figure, write_png
 from reconfig.figures.plan_path import plan_arrays, plan_title
+from reconfig.forces.holding_margin import world_friction_usages
 
 __all__ = ["contact_frame_forces", "draw_plan_forces", "save_plan_forces_figure"]
 
@@ -78,7 +85,11 @@ def draw_plan_forces(figure: Figure, scene: sc.Scene, plan: Mapping) -> list[Axe
     f_n, f_t = contact_frame_forces(data.forces, data.normals)
     steps = np.arange(data.steps)
     agents = scene.agents
-    axes = figure.subplots(len(agents), 1, sharex=True, squeeze=False)[:, 0].tolist()
+    ratios = [1.0] * len(agents) + [USAGE_PANEL_RATIO]
+    panels = figure.subplots(len(agents) + 1, 1, sharex=True, squeeze=False, height_ratios=ratios)[
+        :, 0
+    ].tolist()
+    axes, usage_axes = panels[:-1], panels[-1]
     low = min(0.0, float(np.min([-f_n, f_t])))
     largest = float(np.max(np.linalg.norm(data.forces, axis=-1)))
     tolerance = max(MARGIN_TOLERANCE * largest, 1e-12)  # the force solver's round-off
@@ -131,16 +142,17 @@ def draw_plan_forces(figure: Figure, scene: sc.Scene, plan: Mapping) -> list[Axe
         ax.grid(True, color="0.8", linewidth=0.5, zorder=0.5)
         ax.set_axisbelow(True)
         ax.margins(x=0.0)
-    high = max(float(np.max(-f_n)), float(np.max(f_t)), 0.0)
+    high = max(float(np.max(-f_n)), float(np.max(np.abs(f_t))), 0.0)
     span = max(high - low, 1e-6)
     for ax in axes:
         ax.set_ylim(low - 0.08 * span, high + 0.08 * span)
+    _draw_usage(usage_axes, scene, data, steps)
     if data.steps == 1:
-        axes[-1].set_xlim(-0.5, 0.5)
+        usage_axes.set_xlim(-0.5, 0.5)
     else:
-        axes[-1].set_xlim(0, data.steps - 1)
-    axes[-1].set_xlabel("step")
-    axes[-1].xaxis.get_major_locator().set_params(integer=True)
+        usage_axes.set_xlim(0, data.steps - 1)
+    usage_axes.set_xlabel("step")
+    usage_axes.xaxis.get_major_locator().set_params(integer=True)
 
     handles = [
         Line2D([], [], color=NORMAL_COLOUR, linewidth=1.6, label="normal force −f_n"),
@@ -179,7 +191,41 @@ def draw_plan_forces(figure: Figure, scene: sc.Scene, plan: Mapping) -> list[Axe
         frameon=False,
     )
     figure.suptitle(plan_title(scene, plan, data.steps, width=100), fontsize="medium")
-    return axes
+    return panels
+
+
+USAGE_PANEL_RATIO = 1.2
+USAGE_COLOURS = ("#1f4e9a", "#e07b00", "#2e7d32", "#6a1b9a", "#00838f", "#ad1457")
+
+
+def _draw_usage(ax: Axes, scene: sc.Scene, data, steps: np.ndarray) -> None:
+    """The holding contacts' friction usage per step, the largest, and the target's."""
+    mu = [agent.friction for agent in scene.agents]
+    usage = world_friction_usages(data.forces, data.normals, mu)
+    holding = data.modes != "slide"
+    shown = np.where(holding & np.isfinite(usage), usage, np.nan)
+    for i, agent in enumerate(scene.agents):
+        colour = USAGE_COLOURS[i % len(USAGE_COLOURS)]
+        ax.plot(steps, shown[:, i], color=colour, linewidth=1.0, label=agent.name,
+                gid=f"usage:{agent.name}")  # fmt: skip
+    largest = np.nanmax(np.where(holding, usage, np.nan), axis=1, initial=0.0)
+    ax.plot(steps, largest, color="black", linewidth=1.8, label="largest (1 − min margin)",
+            gid="largest usage")  # fmt: skip
+    target = 1.0 - scene.forces.target_margin
+    ax.axhline(target, color=OUTSIDE_COLOUR, linewidth=1.0, linestyle=":", gid="target usage",
+               label=f"target 1 − {scene.forces.target_margin:g}")  # fmt: skip
+    ax.axhline(1.0, color="0.35", linewidth=0.7)
+    smallest = 1.0 - float(np.max(largest))
+    ax.set_title(
+        f"friction usage |f_t| / (μ|f_n|) of holding contacts (smallest margin {smallest:.2f})",
+        loc="left",
+        fontsize="medium",
+    )
+    ax.set_ylabel("usage")
+    ax.set_ylim(0.0, 1.08)
+    ax.grid(True, color="0.8", linewidth=0.5, zorder=0.5)
+    ax.legend(loc="lower right", fontsize="x-small", ncol=3, framealpha=0.8)
+    ax.margins(x=0.0)
 
 
 PANEL_HEIGHT = 1.9  # in, per agent
@@ -192,7 +238,7 @@ def save_plan_forces_figure(
     """Draw :func:`draw_plan_forces` and write it as a PNG at ``path``, atomically.
     :class:`ReconfigError` before drawing if ``path`` cannot be written. Returns ``path``."""
     target = check_output_path(path)
-    height = 1.6 + PANEL_HEIGHT * len(scene.agents)
+    height = 1.6 + PANEL_HEIGHT * (len(scene.agents) + USAGE_PANEL_RATIO)
     with free_figure(figsize=(FIGURE_WIDTH, height), layout="constrained") as figure:
         draw_plan_forces(figure, scene, plan)
         return write_png(figure, target, dpi)

@@ -87,6 +87,9 @@ class ConeSolution:
     solver: str = ""
     torque_violation: float = 0.0
     """Worst excess of a joint torque over its limit, N m (0 without torque limits)."""
+    margin: float = 0.0
+    """The common friction margin ``s`` of the holding contacts' shrunken cones these
+    forces were solved in (:mod:`reconfig.forces.holding_margin`); 0 without one."""
 
     @property
     def solved(self) -> bool:

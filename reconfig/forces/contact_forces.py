@@ -24,12 +24,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import jax
 import numpy as np
 import scipy.optimize
 
 from kernels.modes import SLIDE
-from kernels.planar import contact as planar_contact
 from reconfig.errors import ReconfigError
 from reconfig.forces.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
 
@@ -58,6 +56,9 @@ class ForceSolution:
     """Which solver produced ``forces``."""
     torque_violation: float = 0.0
     """Worst excess of a joint torque over its limit, N m (0 without torque limits)."""
+    margin: float = 0.0
+    """The common friction margin ``s`` of the holding contacts' shrunken cones these
+    forces were solved in (:mod:`reconfig.forces.holding_margin`); 0 without one."""
 
     @property
     def solved(self) -> bool:
@@ -93,14 +94,21 @@ def check_forces(G, w_ext, forces, mu, modes, slip_signs, f_min, f_max):
     """``(equilibrium_residual, worst friction/bound violation)`` of given forces."""
     forces = np.asarray(forces, np.float64).reshape(-1, 2)
     equilibrium = float(np.linalg.norm(G @ forces.reshape(-1) + w_ext))
-    law = _FRICTION_VIOLATIONS(
-        forces, np.asarray(mu, np.float64), np.asarray(modes), np.asarray(slip_signs, np.float64)
-    )
+    law = friction_violations(forces, mu, modes, slip_signs)
     bounds = np.maximum(np.maximum(f_min + forces[:, 1], -forces[:, 1] - f_max), 0.0)
-    return equilibrium, float(max(np.max(np.asarray(law)), np.max(bounds), 0.0))
+    return equilibrium, float(max(np.max(law), np.max(bounds), 0.0))
 
 
-_FRICTION_VIOLATIONS = jax.jit(jax.vmap(planar_contact.friction_violation))
+def friction_violations(forces, mu, modes, slip_signs) -> np.ndarray:
+    """(n,) :func:`kernels.planar.contact.friction_violation` of each contact force
+    ``(f_t, f_n)`` (n, 2), N, in NumPy: the host checks one step at a time, where a
+    jitted call's dispatch would cost more than the QP."""
+    f_t, f_n = forces[:, 0], forces[:, 1]
+    mu, slip_signs = np.asarray(mu, np.float64), np.asarray(slip_signs, np.float64)
+    sliding = (np.asarray(modes) == SLIDE) & (slip_signs != 0)
+    inside_cone = np.maximum(np.abs(f_t) + mu * f_n, 0.0)
+    on_boundary = np.abs(f_t + mu * f_n * slip_signs)
+    return np.where(sliding, on_boundary, inside_cone) + np.maximum(f_n, 0.0)
 
 
 def force_qp(G, w_ext, mu, modes, slip_signs, f_min, f_max, torque_map=None, torque_limit=None):

@@ -77,6 +77,12 @@ class SegmentForces:
         return self._each("torque_violation")
 
     @property
+    def margins(self) -> np.ndarray:
+        """(K+1,) the common friction margin each step's forces were solved at (the
+        holding contacts use at most ``1 - margin`` of their friction)."""
+        return self._each("margin")
+
+    @property
     def solve_times_s(self) -> np.ndarray:
         """(K+1,) wall time of each step's solve, s."""
         return self._each("solve_time_s")

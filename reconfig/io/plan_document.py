@@ -9,13 +9,19 @@ from typing import Any
 
 import numpy as np
 
-from kernels.modes import MODE_NAMES
+from kernels.modes import FIXED, MODE_NAMES
+from reconfig.forces.holding_margin import min_margins, world_friction_usages
 from reconfig.io.plan_file import FORMAT
 
 
 def floats(values) -> list[float]:
     """``values`` flattened to a list of Python floats (JSON numbers)."""
     return [float(x) for x in np.asarray(values, np.float64).ravel()]
+
+
+def _json_number(value: float) -> float | None:
+    """A finite float, or None (JSON null) for a usage with no friction to use."""
+    return float(value) if np.isfinite(value) else None
 
 
 def plan_document(
@@ -39,11 +45,16 @@ def plan_document(
     7 spatial); ``q`` (S, n, L) joint angles; ``modes`` (S, n) of the motion from each
     step to the next (the last step's is written "fixed"); ``points``, ``normals`` (outward,
     unit) and ``forces`` (on the object, N) (S, n, d); ``external_wrenches`` (S, W) about
-    the COM, N and N m; ``subgoals`` (M, P)."""
+    the COM, N and N m; ``subgoals`` (M, P). Each contact also gets its
+    ``friction_usage`` ``|f_t| / (mu |f_n|)`` and each step its ``min_margin`` (1 minus
+    the largest usage of its fixed and rolling contacts; FORMATS.md, "Holding margin")."""
     names = [a.name for a in scene.agents]
+    modes = np.array(modes, copy=True)
+    modes[-1] = FIXED  # the last step is at rest
+    usages = world_friction_usages(forces, normals, [a.friction for a in scene.agents])
+    margins = min_margins(usages, modes)
     steps = []
     for k in range(len(poses)):
-        last = k == len(poses) - 1
         steps.append(
             {
                 "object_pose": floats(poses[k]),
@@ -51,14 +62,16 @@ def plan_document(
                 "contacts": [
                     {
                         "agent": names[i],
-                        "mode": "fixed" if last else MODE_NAMES[int(modes[k, i])],
+                        "mode": MODE_NAMES[int(modes[k, i])],
                         "q": floats(q[k, i]),
                         "point": floats(points[k, i]),
                         "normal": floats(normals[k, i]),
                         "force": floats(forces[k, i]),
+                        "friction_usage": _json_number(usages[k, i]),
                     }
                     for i in range(len(names))
                 ],
+                "min_margin": _json_number(margins[k]),
             }
         )
     pose_length = np.asarray(poses).shape[-1]

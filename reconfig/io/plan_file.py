@@ -184,12 +184,26 @@ def _numbers(value, path, length, problems) -> bool:
     return ok
 
 
+def _optional_number(table, key, path, problems) -> None:
+    """An optional key holding a finite number or null (FORMATS.md, "Holding margin")."""
+    value = table.get(key)
+    if (
+        key in table
+        and value is not None
+        and not (
+            isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        )
+    ):
+        problems.append(f"{path}.{key}: must be a finite number or null, got {value!r}")
+
+
 def _step(step, path, lengths, problems) -> None:
     pose_n, wrench_n, vector_n = lengths
     if not isinstance(step, Mapping):
         problems.append(f"{path}: must be an object with keys {', '.join(STEP_KEYS)}")
         return
-    _keys(step, path, STEP_KEYS, (), problems)
+    _keys(step, path, STEP_KEYS, ("min_margin",), problems)
+    _optional_number(step, "min_margin", path, problems)
     if "object_pose" in step:
         _numbers(step["object_pose"], f"{path}.object_pose", pose_n, problems)
     if "external_wrench" in step:
@@ -203,7 +217,8 @@ def _step(step, path, lengths, problems) -> None:
         if not isinstance(contact, Mapping):
             problems.append(f"{where}: must be an object with keys {', '.join(CONTACT_KEYS)}")
             continue
-        _keys(contact, where, CONTACT_KEYS, (), problems)
+        _keys(contact, where, CONTACT_KEYS, ("friction_usage",), problems)
+        _optional_number(contact, "friction_usage", where, problems)
         if "agent" in contact and not isinstance(contact["agent"], str):
             problems.append(f"{where}.agent: must be a string (an agent's name)")
         if "mode" in contact and contact["mode"] not in MODES:

@@ -34,6 +34,7 @@ from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import arm as planar_arm
 from reconfig.errors import ReconfigError
 from reconfig.forces.contact_forces import ContactForceQP
+from reconfig.forces.holding_margin import check_target_margin, solve_steps_with_margin
 from reconfig.forces.inputs import check_friction, check_normal_bounds, checked_array
 from reconfig.forces.qp_backends import NATIVE_PROXSUITE, QPBackend
 from reconfig.forces.segment_forces import SegmentForces
@@ -118,8 +119,10 @@ def refine_segment_forces(
     backend: str | QPBackend = NATIVE_PROXSUITE,
     torque_limits=None,
     torque_maps=None,
+    target_margin: float = 0.0,
 ) -> SegmentForces:
-    """The minimum-norm contact forces at every step of a planar segment.
+    """The minimum-norm contact forces at every step of a planar segment, at the largest
+    common friction margin up to ``target_margin`` that each step allows.
 
     ``G_steps`` (K+1, 3, 2n) grasp matrices; ``w_ext_steps`` (K+1, 3) external
     wrenches, N and N m about the COM (world axes); ``mu`` (n,); ``modes_steps``
@@ -131,8 +134,13 @@ def refine_segment_forces(
     neither. ``backend``: a name (:func:`reconfig.forces.qp_backends.backend_names`) or a
     :class:`~reconfig.forces.qp_backends.QPBackend`.
 
+    ``target_margin`` in [0, 1): the holding (fixed and rolling) contacts' cones are
+    shrunk to ``(1 - s) mu`` with ``s`` as large as holds up to it (one QP when the
+    target holds, a bisection otherwise: :func:`reconfig.forces.holding_margin.solve_with_margin`);
+    each step's solution carries its ``margin``. 0 (default) is the plain problem.
+
     One QP object is reused along the segment and warm-started from the previous
-    step. Every step is solved and re-checked; ``status`` and ``reason`` name the first
+    solve. Every step is solved and re-checked; ``status`` and ``reason`` name the first
     step that is not solved. All inputs are checked before any solve.
     """
     mu = check_friction(mu)
@@ -153,6 +161,7 @@ def refine_segment_forces(
     if not np.all(np.isin(slip_steps[sliding], (-1.0, 1.0))):
         raise ReconfigError("slip_steps must be +1 or -1 at every sliding contact")
     f_min, f_max = check_normal_bounds(f_min, f_max)
+    target_margin = check_target_margin(target_margin)
     if (torque_limits is None) != (torque_maps is None):
         raise ReconfigError("give both torque_limits and torque_maps, or neither")
     if torque_limits is not None:
@@ -165,20 +174,11 @@ def refine_segment_forces(
         L = torque_limits.shape[1]
         torque_maps = checked_array(torque_maps, "torque_maps", (steps, n, L, 2))
 
-    solutions = []
-    for k in range(steps):
+    def solve(k, step_mu):
         maps = None if torque_maps is None else torque_maps[k]
-        solutions.append(
-            qp.solve(
-                G_steps[k],
-                w_ext_steps[k],
-                mu,
-                modes_steps[k],
-                slip_steps[k],
-                f_min,
-                f_max,
-                maps,
-                None if maps is None else torque_limits,
-            )
-        )
+        limits = None if maps is None else torque_limits
+        args = (G_steps[k], w_ext_steps[k], step_mu, modes_steps[k], slip_steps[k])
+        return qp.solve(*args, f_min, f_max, maps, limits)
+
+    solutions = solve_steps_with_margin(solve, mu, modes_steps, target_margin)
     return SegmentForces.from_steps(solutions, lambda s: s.message)

@@ -189,6 +189,9 @@ def force_model(scene: sc.Scene, lever: float | None = None) -> planar_energy.Fo
         support_friction=jnp.asarray(scene.environment.support_friction, jnp.float64),
         mean_distance=jnp.asarray(mass.mean_distance),
         mu=jnp.asarray([a.friction for a in scene.agents], jnp.float64),
+        holding_mu=jnp.asarray(
+            [(1.0 - scene.forces.target_margin) * a.friction for a in scene.agents], jnp.float64
+        ),
         weight_floor=jnp.asarray(scene.forces.min_normal_force / 2, jnp.float64),
         lever=jnp.asarray(mass.mean_distance if lever is None else lever, jnp.float64),
     )

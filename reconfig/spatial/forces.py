@@ -27,6 +27,7 @@ import scipy.optimize
 from reconfig.errors import ReconfigError
 from reconfig.forces.cone_qp import ConeSolution, solve_cone_qp
 from reconfig.forces.contact_forces import ForceClosure
+from reconfig.forces.holding_margin import check_target_margin, solve_steps_with_margin
 from reconfig.forces.qp_backends import NATIVE_PROXSUITE, QPBackend, make_backend
 from reconfig.forces.segment_forces import SegmentForces
 
@@ -127,8 +128,12 @@ def refine_spatial_segment(
     torque_maps=None,
     max_torque=None,
     tol: float = 1e-9,
+    target_margin: float = 0.0,
 ) -> SpatialSegmentForces:
-    """:func:`refine_spatial_forces` at every step of a segment.
+    """:func:`refine_spatial_forces` at every step of a segment, at the largest common
+    friction margin up to ``target_margin`` that each step allows (the holding contacts'
+    cones shrunk to ``(1 - s) mu``; :func:`reconfig.forces.holding_margin.solve_with_margin`;
+    0, the default, is the plain problem).
 
     ``G_steps`` (K+1, 6, 3n); ``w_ext_steps`` (K+1, 6); ``mu`` (n,); ``modes_steps``
     (K+1, n); ``slip_steps`` (K+1, n, 2); ``torque_maps`` (K+1, n, L, 3) with
@@ -157,24 +162,15 @@ def refine_spatial_segment(
             raise ReconfigError(f"max_torque has shape {max_torque.shape}; expected ({n}, L)")
         shape = (steps, n, max_torque.shape[1], 3)
         torque_maps = _stepped(torque_maps, "torque_maps", shape)
+    target_margin = check_target_margin(target_margin)
     qp = make_backend(backend)
-    solutions = []
-    for k in range(steps):
-        solutions.append(
-            refine_spatial_forces(
-                G_steps[k],
-                w_ext_steps[k],
-                mu,
-                modes_steps[k],
-                slip_steps[k],
-                f_min,
-                f_max,
-                qp,
-                None if torque_maps is None else torque_maps[k],
-                max_torque,
-                tol,
-            )
-        )
+
+    def solve(k, step_mu):
+        maps = None if torque_maps is None else torque_maps[k]
+        args = (G_steps[k], w_ext_steps[k], step_mu, modes_steps[k], slip_steps[k])
+        return refine_spatial_forces(*args, f_min, f_max, qp, maps, max_torque, tol)
+
+    solutions = solve_steps_with_margin(solve, mu, modes_steps, target_margin)
     return SpatialSegmentForces.from_steps(solutions, lambda s: s.reason)
 
 

@@ -129,6 +129,9 @@ def segment(scene: sc.Scene, poses, dtype=jnp.float64) -> spatial_rollout.Spatia
         surface=object_surface(shape, dtype),
         half_length=jnp.asarray(min(half_length(shape), FAR), dtype),
         mu=jnp.asarray([a.friction for a in agents], dtype),
+        holding_mu=jnp.asarray(
+            [(1.0 - scene.forces.target_margin) * a.friction for a in agents], dtype
+        ),
         w_ext=jnp.asarray(external_wrenches(scene, poses), dtype),
         obstacles=obstacles(scene, dtype),
         object_points=jnp.asarray(object_points(shape), dtype),

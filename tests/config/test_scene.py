@@ -302,6 +302,8 @@ CASES = [
             ("forces", "min_normal_force", 0, "> 0 (N)"),
             ("forces", "max_normal_force", 0.05, "> min_normal_force (0.1 N)"),
             ("forces", "eps_abs", 0, "> 0"),
+            ("forces", "target_margin", 1.0, ">= 0 and < 1"),
+            ("forces", "target_margin", -0.1, ">= 0 and < 1"),
         ]
     ],
 ]

@@ -167,8 +167,9 @@ def test_forces_figure_plots_the_plan_forces(tmp_path, moving):
     scene, plan = moving
     figure = Figure()
     FigureCanvasAgg(figure)
-    axes = draw_plan_forces(figure, scene, plan)
-    assert len(axes) == len(scene.agents)
+    panels = draw_plan_forces(figure, scene, plan)
+    assert len(panels) == len(scene.agents) + 1  # one per agent, then the usage panel
+    axes = panels[:-1]
     for i, (ax, agent) in enumerate(zip(axes, scene.agents, strict=True)):
         force = np.array([s["contacts"][i]["force"] for s in plan["steps"]])
         n = np.array([s["contacts"][i]["normal"] for s in plan["steps"]])
@@ -187,6 +188,26 @@ def test_forces_figure_plots_the_plan_forces(tmp_path, moving):
     margin = {line.get_gid(): line for line in axes[1].lines}[f"margin:{scene.agents[1].name}"]
     np.testing.assert_allclose(margin.get_ydata()[sliding], 0.0, atol=1e-12)
     assert [p for p in axes[0].patches if p.get_gid() == "mode:roll"]
+    # The usage panel: |f_t| / (mu |f_n|) of each holding contact, gaps where it slides.
+    usage_lines = {line.get_gid(): line for line in panels[-1].lines}
+    largest = np.zeros(len(plan["steps"]))
+    for i, agent in enumerate(scene.agents):
+        force = np.array([s["contacts"][i]["force"] for s in plan["steps"]])
+        n = np.array([s["contacts"][i]["normal"] for s in plan["steps"]])
+        f_n = np.einsum("kj,kj->k", force, n)
+        f_t = force[:, 1] * n[:, 0] - force[:, 0] * n[:, 1]
+        usage = np.abs(f_t) / (agent.friction * np.abs(f_n))
+        holding = np.array([s["contacts"][i]["mode"] != "slide" for s in plan["steps"]])
+        holding[-1] = True  # the last step is at rest
+        drawn = usage_lines[f"usage:{agent.name}"].get_ydata()
+        np.testing.assert_allclose(drawn[holding], usage[holding], rtol=1e-9, atol=1e-12)
+        assert np.all(np.isnan(drawn[~holding]))
+        largest = np.maximum(largest, np.where(holding, usage, 0.0))
+    np.testing.assert_allclose(
+        usage_lines["largest usage"].get_ydata(), largest, rtol=1e-9, atol=1e-12
+    )
+    target_line = usage_lines["target usage"].get_ydata()
+    np.testing.assert_allclose(target_line, 1.0 - scene.forces.target_margin)
     target = save_plan_forces_figure(tmp_path / "forces.png", scene, plan, dpi=50)
     width, height = png_size(target)
     assert width > 200 and height > 200

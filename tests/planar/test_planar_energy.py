@@ -94,7 +94,7 @@ def test_force_term_sees_a_grasp_that_cannot_hold():
     scene, segment, model, contacts, q0 = setup("disc-vertical", motion=(0.0, 0.0, 0.1))
     n, K = 3, 2
     table = model._replace(support_friction=jnp.asarray(0.5), gravity=jnp.zeros(2))
-    frictionless = table._replace(mu=jnp.zeros(3))
+    frictionless = table._replace(mu=jnp.zeros(3), holding_mu=jnp.zeros(3))
     weights = default_weights(jnp.float64)
     args = (contacts, q0, jnp.zeros((n, K)), jnp.zeros((n, K), int), jnp.zeros(2 * n))
     held = energy(segment, table, weights, *args, force_iterations=400)

@@ -54,6 +54,7 @@ class ChainProblem(NamedTuple):
     tip_radius: Array  # (n,) m
     link_radius: Array  # (n,) m
     mu: Array  # (n,) agents' friction coefficients
+    holding_mu: Array  # (n,) holding contacts' cone in the force term, (1 - target_margin) mu
     com_object: Array  # (2,) m, object frame
     inv_lever: Array  # () 1/m, torque-row scale
     weight_floor: Array  # () N
@@ -118,6 +119,7 @@ def chain_problem(
         tip_radius=arms.tip_radius,
         link_radius=arms.link_radius,
         mu=model.mu,
+        holding_mu=model.holding_mu,
         com_object=model.com_object,
         inv_lever=inv_lever,
         weight_floor=model.weight_floor,
@@ -175,10 +177,10 @@ def _generator_matrix(problem, T, px, py, nx, ny, mode, slip) -> Array:
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu = problem.mu[:, None]
-    sliding = mode == SLIDE
-    first = jnp.where(sliding, mu * slip, mu)
-    second = jnp.where(sliding, mu * slip, -mu)
+    mu, holding = problem.mu[:, None], problem.holding_mu[:, None]
+    sliding = (mode == SLIDE) & (slip != 0)  # a slide that does not slip holds
+    first = jnp.where(sliding, mu * slip, holding)
+    second = jnp.where(sliding, mu * slip, -holding)
     columns = []
     for e_t in (first, second):  # generator (e_t, -1) in the contact frame (t, n)
         columns.append(
