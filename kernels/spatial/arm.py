@@ -144,21 +144,41 @@ def joint_limit_margin(arm: SpatialArm, q: Array) -> Array:
 # --------------------------------------------------------------------------- statics
 
 
-def joint_torques(arm: SpatialArm, q: Array, force_world: Array) -> Array:
-    """(L,) joint torques ``tau = J_linear^T f``, N m, for a force ``force_world`` (3,), N,
-    acting at the fingertip centre.
+def contact_jacobian(arm: SpatialArm, q: Array, offset: Array) -> Array:
+    """(3, L) world velocity Jacobian, m/rad, of the material point of the last link at
+    ``offset`` (3,), m, world frame, from the fingertip centre: ``J_c = J_linear -
+    hat(offset) J_angular`` (``v_c = v_tip + omega x offset``)."""
+    J = jacobian(arm, q)
+    return J[:3] + jnp.cross(J[3:].T, offset).T
+
+
+def contact_offset(arm: SpatialArm, normal_world: Array) -> Array:
+    """(3,) m, world: from the fingertip centre to the contact point, ``-tip_radius n``
+    for the object's outward unit normal ``n`` at the contact (the centre lies at
+    ``point + tip_radius n``)."""
+    return -arm.tip_radius * normal_world
+
+
+def joint_torques(arm: SpatialArm, q: Array, force_world: Array, normal_world: Array) -> Array:
+    """(L,) joint torques ``tau = J_c^T f``, N m, for a force ``force_world`` (3,), N,
+    acting at the contact point where the object's outward unit normal is
+    ``normal_world`` (3,), world.
+
+    ``J_c`` (:func:`contact_jacobian`) is the velocity Jacobian of the contact point as a
+    material point of the last link, at ``r = -tip_radius n`` from the fingertip centre
+    (:func:`contact_offset`). So ``tau = J_linear^T f + J_angular^T (r x f)``: the wrench
+    about the fingertip centre includes the moment ``r x f`` of a tangential force
+    (MODEL.md §4), ``tip_radius |f_t|`` in size.
 
     Sign: ``f`` is the force the fingertip applies *on the object* (MODEL.md §1: every force
-    in a plan is a force on the object); ``tau_i`` is then the torque joint ``i``'s actuator
-    must exert about its axis (positive towards increasing ``q_i``) to apply it
-    quasi-statically (MODEL.md §2.6). Equivalently, if ``f`` is the force the object
-    applies on the fingertip, the actuators must exert ``-tau``. A force through the sphere's
-    centre is what a frictional point contact on the sphere transmits up to the contact
-    offset; torques about the centre (tip radius times the tangential force) are not
-    included.
+    in a plan is a force on the object); the object pushes back with ``-f`` at the contact,
+    which loads the joints with ``J_c^T (-f)`` (virtual work), and quasi-static balance of
+    the massless arm (MODEL.md §2.6) needs actuator torques ``tau`` with ``tau + J_c^T (-f)
+    = 0``. ``tau_i`` is the torque joint ``i``'s actuator exerts about its axis (positive
+    towards increasing ``q_i``), the convention of ``reconfig.planar.forces``'
+    ``torque_maps_from``.
     """
-    J_linear = jacobian(arm, q)[:3]
-    return J_linear.T @ force_world
+    return contact_jacobian(arm, q, contact_offset(arm, normal_world)).T @ force_world
 
 
 # --------------------------------------------------------------------------- inverse kinematics

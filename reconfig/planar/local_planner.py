@@ -46,6 +46,7 @@ from reconfig.planar import model as geometry
 from reconfig.planar.forces import refine_segment_forces, torque_maps_from
 from reconfig.planar.placement import initial_state
 from reconfig.planar.start_candidates import world_still_rolling
+from reconfig.planar.swept_collisions import swept_violation
 
 # Admissibility tolerances of the float64 re-rollout (per step and agent).
 REACH_TOLERANCE = 1e-4  # m of fingertip miss
@@ -531,6 +532,10 @@ class LocalPlanner:
             np.asarray(modes),
             np.asarray(segment.arms.tip_radius, np.float64),
         )
+        if not reason:  # between the steps: links, fingertips and object along the motion
+            reason = swept_violation(
+                segment, rollout.poses, rollout.q, names, PENETRATION_TOLERANCE
+            )
         term_values = {k: float(v) for k, v in terms._asdict().items() if k != "weights_lambda"}
         if not reason and not math.isfinite(term_values["energy"]):
             reason = f"the candidate's float64 energy is {term_values['energy']} (not finite)"
@@ -541,9 +546,13 @@ class LocalPlanner:
         if not reason:
             t0 = time.perf_counter()
             forces = self._refine(segment, rollout, X, modes)
-            timings["refine_s"] = time.perf_counter() - t0
             if not forces.solved:
                 reason = f"forces: {forces.reason}"
+            else:
+                rest = self._refine_at_rest(rollout)
+                if not rest.solved:
+                    reason = f"forces at rest at the segment's end: {rest.reason}"
+            timings["refine_s"] = time.perf_counter() - t0
         return dict(
             status=annealing.status_of(reason),
             reason=reason,
@@ -564,12 +573,24 @@ class LocalPlanner:
             rollout.poses, rollout.contacts.u, rollout.q, leaving_modes, slips, w_ext
         )
 
+    def _refine_at_rest(self, rollout) -> SegmentForces:
+        """The forces of the segment's last state as the plan's final refinement judges
+        it, should the plan end there: at rest (every contact fixed, gravity alone)."""
+        poses = np.asarray(rollout.poses)[-1:]
+        w_ext = np.asarray(
+            planar_energy.external_wrenches(jnp.asarray(poses), self.model, last_at_rest=True)
+        )
+        n = self.n
+        u, q = np.asarray(rollout.contacts.u)[-1:], np.asarray(rollout.q)[-1:]
+        return self.refine_forces(poses, u, q, np.full((1, n), FIXED), np.zeros((1, n)), w_ext)
+
     def refine_forces(self, poses, u, q, modes, advances, w_ext) -> SegmentForces:
         """Minimum-norm contact forces at N states: object ``poses`` (N, 3), contact
         parameters ``u`` (N, n), joint angles ``q`` (N, n, L), the ``modes`` (N, n) of the
         motion each state starts, the contacts' ``advances`` (N, n) along the boundary in
         that motion (m; their sign is a sliding contact's slip direction) and external
-        wrenches ``w_ext`` (N, 3), world, about the COM."""
+        wrenches ``w_ext`` (N, 3), world, about the COM; at the largest friction margin up
+        to ``forces.target_margin`` that each state allows."""
         f = self.scene.forces
         shape = geometry.object_shape(self.scene.object.shape)
         G, points, normals = geometry.evaluate(
@@ -600,6 +621,7 @@ class LocalPlanner:
             backend=f.solver,
             torque_limits=torque_limits,
             torque_maps=torque_maps,
+            target_margin=f.target_margin,
         )
 
     # ------------------------------------------------------------------ baselines

@@ -46,6 +46,10 @@ Checks, each with its residual (worst over steps and agents) and tolerance const
   agents), agent-obstacle (every link and the fingertip), agent-object (the links, the
   last one shortened by the tip radius, ``planar_arm.clearance_segments``; the fingertip
   touches by design), object-obstacle.
+- swept collisions: the same four checks at samples between consecutive steps (joints
+  linear in q, the object along its screw; no body point moves more than half its
+  radius between samples: ``reconfig.planar.swept_collisions``), per step interval the
+  worst, m (PENETRATION_TOLERANCE).
 
 Conventions checked (``reconfig.io.plan_file``): a step's contact ``mode`` and its
 ``external_wrench`` belong to the motion from that step to the next, so the contact
@@ -73,9 +77,11 @@ from kernels.planar import collision as planar_collision
 from kernels.planar import shapes as planar_shapes
 from kernels.planar.contact import STANDARD_GRAVITY
 from reconfig import plan_check_tools as tools
+from reconfig import swept_motion
 from reconfig.config import scene as sc
 from reconfig.plan_check_tools import PlanSteps, Residual
 from reconfig.planar import model as geometry
+from reconfig.planar import swept_collisions as swept
 from reconfig.verify import (
     ConstraintCheck,
     named_checks,
@@ -108,6 +114,7 @@ CHECKS = (
     tools.CheckSpec("sliding kinematics", KINEMATICS_TOLERANCE, "rad"),
     *tools.FORCE_CHECKS,
     *tools.COLLISION_CHECKS,
+    swept_motion.SWEPT_CHECK,
 )
 """The planar checks after "scene identity", in report order."""
 
@@ -133,6 +140,7 @@ def plan_checks(plan: dict, scene: sc.Scene, *, reason: str = "") -> list[Constr
         **_friction(steps, scene, terms),
         **tools.limit_residuals(steps, scene, terms.torques),
         **_collisions(steps, scene, terms),
+        "swept collisions": _swept_collisions(steps, scene),
     }
     return named_checks(CHECKS, scene, residuals)
 
@@ -473,6 +481,16 @@ def _collisions(steps: PlanSteps, scene: sc.Scene, terms: _Terms) -> dict[str, R
         )
     return tools.collision_residuals(
         steps, -pair_clearance, -terms.obstacle_clearance, -terms.to_object, -object_clearance
+    )
+
+
+def _swept_collisions(steps: PlanSteps, scene: sc.Scene) -> Residual:
+    """The collision checks between the steps: :func:`_collisions` at the samples of
+    ``reconfig.planar.swept_collisions`` (joints linear, the object along its screw)."""
+    return swept_motion.swept_residual(
+        steps,
+        swept.motion_samples(steps, scene),
+        lambda at: _collisions(at, scene, _Terms.evaluate(at, scene)),
     )
 
 

@@ -41,6 +41,7 @@ from reconfig.errors import ReconfigError
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_segment
 from reconfig.spatial.placement import initial_state
+from reconfig.spatial.swept_collisions import swept_violation
 
 REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
 PENETRATION_TOLERANCE = 1e-6  # m
@@ -193,7 +194,8 @@ class SpatialLocalPlanner:
         traces = np.concatenate(trace_list, axis=0)
         best = int(jnp.argmin(chains.best_energy))
         X = np.asarray(chains.best_X[best])
-        modes = np.asarray(chains.best_modes[best])
+        # Rolling or sliding without moving is no relative motion: call it fixed.
+        modes = np.where(np.all(X == 0.0, axis=-1), FIXED, np.asarray(chains.best_modes[best]))
         judged = self._judged(run, X, modes, traces, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
@@ -329,6 +331,9 @@ class SpatialLocalPlanner:
         terms = jax.tree_util.tree_map(lambda x: x[0], terms)
         rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
         reason = self._geometric_violation(segment, rollout, X, modes)
+        if not reason:  # between the steps: links, fingertips and object along the motion
+            names = [a.name for a in self.scene.agents]
+            reason = swept_violation(segment, rollout.q, names, PENETRATION_TOLERANCE)
         timings["judge_s"] = time.perf_counter() - t0
         forces = None
         if not reason:
@@ -340,11 +345,23 @@ class SpatialLocalPlanner:
                 np.concatenate([X, X[:, -1:]], axis=1),
                 np.concatenate([modes, modes[:, -1:]], axis=1),
             )
-            timings["refine_s"] = time.perf_counter() - t0
-            if refined.solved:
-                forces = np.asarray(refined.forces)
-            else:
+            if not refined.solved:
                 reason = f"forces: {refined.reason}"
+            else:
+                forces = np.asarray(refined.forces)
+                # Judged as the plan's final refinement judges it, should the plan end
+                # here: the last step at rest, every contact fixed.
+                n = X.shape[0]
+                rest = self.refine(
+                    segment,
+                    rollout,
+                    np.concatenate([X, np.zeros((n, 1, 2))], axis=1),
+                    np.concatenate([modes, np.full((n, 1), FIXED)], axis=1),
+                    steps=slice(-1, None),
+                )
+                if not rest.solved:
+                    reason = f"forces at rest at the segment's end: {rest.reason}"
+            timings["refine_s"] = time.perf_counter() - t0
         end = SpatialState(
             np.asarray(segment.poses[-1]),
             jax.tree_util.tree_map(lambda x: np.asarray(x[-1]), rollout.contacts),
@@ -408,8 +425,9 @@ class SpatialLocalPlanner:
                 )
         return ""
 
-    def refine(self, segment, rollout, X_at, modes_at):
-        """Exact-cone forces at every step of a rolled-out segment (host QPs); ``X_at``
+    def refine(self, segment, rollout, X_at, modes_at, steps: slice = slice(None)):
+        """Exact-cone forces at the rolled-out segment's ``steps`` (default every one;
+        host QPs) at the largest friction margin up to ``forces.target_margin``; ``X_at``
         (n, S, 2) and ``modes_at`` (n, S) are the motions from each of the S steps. With
         ``forces.torque_limits``, agents' ``max_torque`` bound ``|J^T f|``."""
         modes_at = np.asarray(modes_at).T
@@ -422,6 +440,7 @@ class SpatialLocalPlanner:
                 jnp.asarray(modes_at),
             )
         )  # fmt: skip
+        G, slips, torque_maps = G[steps], slips[steps], torque_maps[steps]
         f = self.scene.forces
         limits = [a.max_torque for a in self.scene.agents]
         max_torque = None
@@ -430,36 +449,45 @@ class SpatialLocalPlanner:
             max_torque = np.array([m if m is not None else [np.inf] * L for m in limits])
         return refine_spatial_segment(
             G,
-            np.asarray(segment.w_ext),
+            np.asarray(segment.w_ext)[steps],
             np.asarray(segment.mu),
-            modes_at,
+            modes_at[steps],
             slips,
             f.min_normal_force,
             f.max_normal_force,
             backend=f.solver,
             torque_maps=torque_maps if max_torque is not None else None,
             max_torque=max_torque,
+            target_margin=f.target_margin,
         )
 
 
 def _grasp_terms(segment, contacts, q, X_at, modes_at):
     """Per step (S): the grasp matrix (6, 3n), the sliding contacts' unit slips (n, 2) and
-    the joint-torque maps (n, L, 3) of contact-frame forces, ``tau = J_lin^T C_o f``."""
+    the joint-torque maps (n, L, 3) of contact-frame forces, ``tau = J_c^T C_o f``
+    (:func:`joint_torque_maps` at the outward normal ``C_o``'s z axis)."""
 
     def one(contacts_k, T, q_k, X_k, modes_k):
         G, frames = spatial_energy.step_grasp(segment, contacts_k, T)
         slips = spatial_energy.step_slips(contacts_k, X_k, modes_k)
-        maps = joint_torque_maps(segment.arms, q_k) @ frames
+        maps = joint_torque_maps(segment.arms, q_k, frames[..., 2]) @ frames
         return G, slips, maps
 
     return jax.vmap(one)(contacts, segment.poses, q, X_at, modes_at)
 
 
-def joint_torque_maps(arms, q):
-    """Per agent (n, L, 3): joint torques (N m) per unit world force (N) applied at the
-    fingertip centre, ``J_lin^T`` (the contact point's offset by the tip radius, along
-    the force's line for a normal force, is neglected)."""
-    return jax.vmap(lambda arm, qi: spatial_arm.jacobian(arm, qi)[:3].T)(arms, q)
+def joint_torque_maps(arms, q, normals):
+    """Per agent (n, L, 3): joint torques (N m) per unit world force (N) on the object at
+    the contact point, ``J_c^T`` (``kernels.spatial.arm.contact_jacobian``: the contact
+    point as a material point of the last link, ``-tip_radius n`` from the fingertip
+    centre, so a tangential force's moment about the centre is included). ``arms``
+    stacked (n agents), ``q`` (n, L) rad, ``normals`` (n, 3) the object's outward unit
+    normals at the contacts, world; the sign of ``kernels.spatial.arm.joint_torques``."""
+
+    def one(arm, qi, ni):
+        return spatial_arm.contact_jacobian(arm, qi, spatial_arm.contact_offset(arm, ni)).T
+
+    return jax.vmap(one)(arms, q, normals)
 
 
 __all__ = ["SLIDE", "SpatialLocalPlanner", "SpatialPlanResult", "SpatialState"]

@@ -16,12 +16,17 @@ Equality checks report ``|error|``; inequalities the signed excess over their li
 Notation per step ``k`` and contact: the object pose ``(R_O, p_O)``; the fingertip frame
 ``(R_F, p_F)`` = the last DH frame by forward kinematics of ``q`` (``p_F`` the fingertip
 sphere's centre); ``R_rel = R_O^T R_F``; the contact point in the object frame
-``p_o = R_O^T (point - p_O)`` and in the fingertip frame ``p_f = R_F^T (point - p_F)``;
+``p_o = R_O^T (point - p_O)`` and in the fingertip frame ``p_f = -r R_F^T normal``;
 ``n_o`` the true outward normal at ``p_o`` (object frame); ``r`` the tip radius. The
 rotation of a motion is ``w``, the rotation vector of ``R_rel,k+1 R_rel,k^T`` (object
 frame); ``n_mid`` the normalised mean of ``n_o`` at ``k`` and ``k + 1``; ``c_o = R_O^T
-(p_F - p_O)`` the fingertip centre in the object frame. Rotations enter kinematic
-residuals as the arc ``r * angle`` they move the fingertip's surface, m.
+(point + r normal - p_O)`` the fingertip centre the plan's contact implies, object frame.
+Rotations enter kinematic residuals as the arc ``r * angle`` they move the fingertip's
+surface, m. What limits each tolerance: positions and normals are the plan's own
+(float64 rounding, ~1e-16 m, the 1e-6 tolerances); the fingertip's rotation ``R_F`` only
+comes from forward kinematics of ``q``, which the planner's IK places only to its reach
+tolerance, so every residual with ``w`` or ``p_f`` is held to KINEMATICS_TOLERANCE = 2
+REACH_TOLERANCE (two steps' misses), and ``p_F`` itself to REACH_TOLERANCE.
 
 Checks, with residual and tolerance constant:
 
@@ -39,8 +44,9 @@ Checks, with residual and tolerance constant:
   (ON_OBJECT_TOLERANCE); contact normal: ``|normal - R_O n_o|`` (NORMAL_TOLERANCE);
   contact on band (cylinder): ``|z_o| - length / 2``, m (ON_OBJECT_TOLERANCE).
 - fingertip on contact: ``|p_F - (point + r normal)|``, m (REACH_TOLERANCE).
-- fixed kinematics: ``max(|dp_o|, |dp_f|, r angle(dR_rel))``; sliding kinematics:
-  ``r angle(dR_rel)`` (no relative rotation); rolling kinematics (no slip):
+- fixed kinematics: ``|dp_o|``, plan data only (CONTACT_KINEMATICS_TOLERANCE); fixed
+  rotation: ``r angle(dR_rel)``; sliding kinematics: ``r angle(dR_rel)`` (no relative
+  rotation); rolling kinematics (no slip):
   ``max(|dc_o - r w x n_mid|, | |ds_o| - |ds_f| |)`` where ``ds`` are the arc lengths
   the contact moves on the object (``p_o``) and on the fingertip (``p_f``), each its
   chord times ``(theta / 2) / sin(theta / 2)`` with ``theta`` the angle between the
@@ -52,14 +58,19 @@ Checks, with residual and tolerance constant:
   (EQUILIBRIUM_TOLERANCE).
 - normal force: excess of ``-f_n`` outside ``[min_normal_force, max_normal_force]``;
   friction (roll/fixed): ``|f_t| + mu f_n``; friction (slide): ``| |f_t| + mu f_n |``;
-  slip direction: sliding contacts that slip by more than KINEMATICS_TOLERANCE,
-  ``-f_t . s_hat`` with ``s_hat`` the unit slip of the fingertip's material point
-  relative to the object, ``R_O,k (R_O,k+1^T (R_F,k+1 p_f,k + p_F,k+1 - p_O,k+1) - p_o,k)``
-  projected on the tangent plane (< 0: ``f_t`` along the slip); ``f_n = f . normal``,
+  slip direction (every sliding contact): ``|f_t - mu |f_n| s_hat| - mu |f_n| a`` with
+  ``s_hat`` the unit slip of the (translating) fingertip relative to the object, ``c_o,k+1
+  - c_o,k`` projected on the tangent plane at k (plan data), and the allowance ``a =
+  SLIP_ANGLE_FLOOR + SLIP_TURN_FACTOR theta`` rad, ``theta`` the normal's turn over the
+  step (the planner's force follows the slip at step k, the chord is measured): a force
+  within about ``a`` of the Coulomb ray along the slip passes; a slip no longer than
+  MIN_SLIP reports ``|f_t|`` (:func:`slip_direction_excess`); ``f_n = f . normal``,
   ``f_t = f - f_n normal`` with the plan's normal; all N (FORCE_TOLERANCE).
 - joint limits: excess of ``q`` over ``joint_limits``, rad (JOINT_LIMIT_TOLERANCE);
-  torque limits: with ``forces.torque_limits``, ``|J_lin^T f| - max_torque`` (J at the
-  fingertip centre), N m (TORQUE_TOLERANCE).
+  torque limits: with ``forces.torque_limits``, ``|J_c^T f| - max_torque``, N m
+  (TORQUE_TOLERANCE), with ``J_c = J_lin - hat(-r normal) J_ang`` the velocity Jacobian of
+  the contact point as a material point of the last link (the plan's normal; the moment
+  of the contact force about the fingertip centre included, MODEL.md §4).
 - collisions, ``planner.clearance - distance``, m (PENETRATION_TOLERANCE). Bodies: link
   capsules (``link_radius`` about consecutive frame origins) and the fingertip sphere.
   agent-agent: every body of one agent against every body of another (exact segment
@@ -71,6 +82,10 @@ Checks, with residual and tolerance constant:
   fingertip touches by design); object-obstacle: a sphere object exactly against sphere
   and box obstacles, otherwise OBJECT_SAMPLES surface points
   (``reconfig.spatial.mesh.surface_samples``) against each obstacle.
+- swept collisions: the same four checks at samples between consecutive steps (joints
+  linear in q, the object along its screw; no body point moves more than half its
+  radius between samples: ``reconfig.spatial.swept_collisions``), per step interval the
+  worst, m (PENETRATION_TOLERANCE).
 """
 
 from __future__ import annotations
@@ -86,9 +101,11 @@ import numpy as np
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import distance as sd
 from reconfig import plan_check_tools as tools
+from reconfig import swept_motion
 from reconfig.config import scene as sc
 from reconfig.plan_check_tools import PlanSteps, Residual
 from reconfig.spatial import scene as sp
+from reconfig.spatial import swept_collisions as swept
 from reconfig.spatial.mesh import load_mesh, point_triangle_distances, surface_samples
 from reconfig.verify import (
     ConstraintCheck,
@@ -97,18 +114,63 @@ from reconfig.verify import (
     start_goal_residuals,
 )
 
-__all__ = ["CHECKS", "KINEMATICS_TOLERANCE", "external_wrenches", "plan_checks"]
+__all__ = [
+    "CHECKS",
+    "CONTACT_KINEMATICS_TOLERANCE",
+    "KINEMATICS_TOLERANCE",
+    "MIN_SLIP",
+    "SLIP_ANGLE_FLOOR",
+    "SLIP_TURN_FACTOR",
+    "external_wrenches",
+    "plan_checks",
+    "slip_direction_excess",
+]
 
 # ------------------------------------------------------------------------ tolerances
 
+CONTACT_KINEMATICS_TOLERANCE = 1e-6
+"""m: "fixed kinematics", ``|dp_o|`` of a fixed contact, from the plan's points and
+object poses alone (no forward kinematics). The planner writes a fixed contact's point
+from unchanged chart coordinates, so only float64 rounding of ``R_O^T (point - p_O)``
+remains (~1e-16 m); 1e-6 m is the planar verifier's kinematics tolerance."""
+
 KINEMATICS_TOLERANCE = 2.0 * tools.REACH_TOLERANCE
-"""m: contact kinematics per mode. The residuals use the fingertip frames of forward
-kinematics, and each step's fingertip pose may miss by REACH_TOLERANCE (m, or
-REACH_TOLERANCE / r rad, which moves ``p_f`` by REACH_TOLERANCE): two steps' misses add.
-An exactly integrated plan leaves far less: every rolling residual is evaluated at the
+"""m: every residual that compares the fingertip's rotation at two steps ("fixed
+rotation", "sliding kinematics", "rolling kinematics", "rolling spin"). The fingertip
+rotation ``R_F`` exists only through forward kinematics of ``q``, and the planner's IK
+reaches each step's fingertip pose only to ``position + r angle <= REACH_TOLERANCE``
+(``reconfig.spatial.local_planner.REACH_TOLERANCE``): an orientation miss of up to
+REACH_TOLERANCE / r rad per step, ``r angle`` up to REACH_TOLERANCE, and two steps' misses
+add. This tolerance cannot go below 2 REACH_TOLERANCE unless the planner's IK tolerance
+does. Positions in these residuals are the plan's own (``point + r normal``, not
+forward kinematics; the position miss is "fingertip on contact", REACH_TOLERANCE). An
+exactly integrated plan leaves far less: every rolling residual is evaluated at the
 motion's midpoint (``n_mid``) so its truncation error is third order, e.g.
 ``(R + r) alpha^3 / 24 ~ 3e-6 m`` for a 12 mm fingertip rolling 5 mm on a 50 mm sphere
 (``alpha = 0.1`` rad), and fixed and sliding residuals are exactly zero."""
+
+SLIP_ANGLE_FLOOR = 1e-3
+"""rad: the least angle a sliding contact's friction force may lie off the measured slip
+(:func:`slip_direction_excess`; it grows with the step, SLIP_TURN_FACTOR)."""
+
+SLIP_TURN_FACTOR = 1.0
+"""rad per rad of the contact normal's turn over the step: how much more angle a sliding
+force may lie off the measured slip. The planner's force follows the slip direction at
+step k; the verifier measures the chord of the fingertip's path over the step (plan
+data). The planner holds the slip constant in the fingertip's contact frame ``C_f``,
+which turns about the normal, relative to the translating fingertip, by the fingertip
+chart's connection: ``tan(u_f)`` times the normal's turn ``theta`` on a sphere in
+latitude-longitude charts, ``|tan u_f| <= sqrt(3)`` as the charts switch at ``|cos u_f|
+< 0.5`` (``kernels.spatial.surfaces.recharted``). The chord bisects that turn (``sqrt(3)
+/ 2 theta``); the object's own curvature enters only at second order (the chord's
+normal part is projected out). Measured on the shipped cylinder plan: 4e-5 rad off for
+an 11.5 mm slip that turns the normal by 0.038 rad."""
+
+MIN_SLIP = 1e-9
+"""m: a sliding contact whose measured slip per step is no longer has no slip direction
+and is reported. The slip is a difference of the plan's fingertip centres (~0.3 m,
+float64: ~1e-16 m of rounding), so a slip of 1e-9 m still has its direction to ~1e-7
+rad; the planner's zero-advance slides (``X = 0``) measure ~1e-17 m."""
 
 OBJECT_SAMPLES = 2000
 """Object surface points checked against obstacles (non-sphere objects, meshes): about
@@ -127,12 +189,14 @@ CHECKS = (
     *tools.CONTACT_CHECKS,
     tools.CheckSpec("contact on band", tools.ON_OBJECT_TOLERANCE, "m"),
     tools.FINGERTIP_CHECK,
-    tools.CheckSpec("fixed kinematics", KINEMATICS_TOLERANCE, "m"),
+    tools.CheckSpec("fixed kinematics", CONTACT_KINEMATICS_TOLERANCE, "m"),
+    tools.CheckSpec("fixed rotation", KINEMATICS_TOLERANCE, "m"),
     tools.CheckSpec("rolling kinematics", KINEMATICS_TOLERANCE, "m"),
     tools.CheckSpec("rolling spin", KINEMATICS_TOLERANCE, "m"),
     tools.CheckSpec("sliding kinematics", KINEMATICS_TOLERANCE, "m"),
     *tools.FORCE_CHECKS,
     *tools.COLLISION_CHECKS,
+    swept_motion.SWEPT_CHECK,
 )
 """The spatial checks after "scene identity", in report order."""
 
@@ -157,9 +221,10 @@ def plan_checks(plan: dict, scene: sc.Scene, *, reason: str = "") -> list[Constr
         **_kinematics(steps, scene, kin, frames),
         **tools.rest_residual(steps),
         **_wrenches(steps, scene, kin),
-        **_friction(steps, scene, _slips(steps, kin, frames)),
+        **_friction(steps, scene, _slips(steps, scene, kin)),
         **tools.limit_residuals(steps, scene, kin.torques),
         **_collisions(steps, scene, kin),
+        "swept collisions": _swept_collisions(steps, scene),
     }
     return named_checks(CHECKS, scene, residuals)
 
@@ -410,14 +475,15 @@ def segment_field_minimum(field, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @jax.jit
-def _arm_kinematics(arm, q, forces):
-    """Per step: the arm's frames (N, L+1, 4, 4) and joint torques ``J_lin^T f`` (N, L)."""
+def _arm_kinematics(arm, q, forces, normals):
+    """Per step: the arm's frames (N, L+1, 4, 4) and joint torques ``J_c^T f`` (N, L) of
+    the force ``f`` on the object at the contact (``kernels.spatial.arm.joint_torques``:
+    the contact ``-tip_radius normal`` from the fingertip centre)."""
 
-    def one(qk, fk):
-        T = spatial_arm.frames(arm, qk)
-        return T, spatial_arm.jacobian(arm, qk)[:3].T @ fk
+    def one(qk, fk, nk):
+        return spatial_arm.frames(arm, qk), spatial_arm.joint_torques(arm, qk, fk, nk)
 
-    return jax.vmap(one)(q, forces)
+    return jax.vmap(one)(q, forces, normals)
 
 
 @jax.jit
@@ -451,7 +517,7 @@ class _Kinematics:
     frames: list[np.ndarray]
     """Per agent, (N, L+1, 4, 4) its DH frames; the last one the fingertip's."""
     torques: list[np.ndarray]
-    """Per agent, (N, L) joint torques ``J_lin^T f`` of its contact force, N m."""
+    """Per agent, (N, L) joint torques ``J_c^T f`` of its contact force, N m."""
     R_F: np.ndarray
     """(N, n, 3, 3) fingertip rotations."""
     p_F: np.ndarray
@@ -468,6 +534,7 @@ class _Kinematics:
                 arm,
                 jnp.asarray(tools.pad_steps(q_i)),
                 jnp.asarray(tools.pad_steps(steps.forces[:, i])),
+                jnp.asarray(tools.pad_steps(steps.normals[:, i])),
             )
             frames.append(np.asarray(T)[: steps.N])
             torques.append(np.asarray(tau)[: steps.N])
@@ -483,7 +550,7 @@ class _Kinematics:
 
 @dataclass(frozen=True)
 class _ContactFrames:
-    """Each contact point in the object's and the fingertip's frames, per step."""
+    """Each contact point in the object's frame, per step."""
 
     p_o: np.ndarray
     """(N, n, 3) contact points in the object frame, m."""
@@ -491,15 +558,12 @@ class _ContactFrames:
     """(N, n) their signed distance from the contact surface, m."""
     n_o: np.ndarray
     """(N, n, 3) the true outward normal at each (object frame)."""
-    p_f: np.ndarray
-    """(N, n, 3) contact points in the fingertip frame, m."""
 
     @classmethod
     def of(cls, steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> _ContactFrames:
         p_o = np.einsum("kji,knj->kni", kin.R_O, steps.points - kin.p_O[:, None])
         distance, n_o = surface_geometry(scene.object.shape, p_o)
-        p_f = np.einsum("knji,knj->kni", kin.R_F, steps.points - kin.p_F)
-        return cls(p_o=p_o, distance=distance, n_o=n_o, p_f=p_f)
+        return cls(p_o=p_o, distance=distance, n_o=n_o)
 
 
 # ------------------------------------------------------------------------ the checks
@@ -544,23 +608,29 @@ def _contact(
 def _kinematics(
     steps: PlanSteps, scene: sc.Scene, kin: _Kinematics, frames: _ContactFrames
 ) -> dict[str, Residual]:
-    """Contact kinematics of the motion from step k to k + 1, by the mode of step k."""
+    """Contact kinematics of the motion from step k to k + 1, by the mode of step k: the
+    contact's motion on the object from the plan's points, normals and poses alone
+    (``p_o``, ``c_o``), the fingertip's rotation from forward kinematics (``R_F``)."""
     in_motion = tools.agent_where(steps.names, motion=True)
     nan = np.full((max(steps.N - 1, 0), len(scene.agents)), np.nan)
     if steps.N < 2:
-        fixed = rolling = spin = sliding = nan
+        fixed = rotation = rolling = spin = sliding = nan
     else:
-        R_O, p_o, n_o, p_f = kin.R_O, frames.p_o, frames.n_o, frames.p_f
+        R_O, p_o, n_o = kin.R_O, frames.p_o, frames.n_o
         r = np.array([a.tip_radius for a in scene.agents])
         R_rel = np.einsum("kji,knjl->knil", R_O, kin.R_F)  # (N, n, 3, 3)
-        c_o = np.einsum("kji,knj->kni", R_O, kin.p_F - kin.p_O[:, None])
+        c_o = _plan_centres(steps, scene, kin)
         dR = np.einsum("knij,knlj->knil", R_rel[1:], R_rel[:-1])  # R_rel,k+1 R_rel,k^T
         w = rotation_vectors(dR)  # object frame, rad
         turn = r[None] * np.linalg.norm(w, axis=-1)
         dp_o = np.linalg.norm(np.diff(p_o, axis=0), axis=-1)
+        # The contact on the fingertip sphere, fingertip frame: -r R_rel^T (plan normal).
+        n_plan = np.einsum("kji,knj->kni", R_O, steps.normals)
+        p_f = -r[None, :, None] * np.einsum("knji,knj->kni", R_rel, n_plan)
         dp_f = np.linalg.norm(np.diff(p_f, axis=0), axis=-1)
         leaving = steps.modes[:-1]
-        fixed = np.where(leaving == "fixed", np.maximum.reduce([dp_o, dp_f, turn]), np.nan)
+        fixed = np.where(leaving == "fixed", dp_o, np.nan)
+        rotation = np.where(leaving == "fixed", turn, np.nan)
         sliding = np.where(leaving == "slide", turn, np.nan)
         n_mid = _unit(n_o[:-1] + n_o[1:])
         slip = np.diff(c_o, axis=0) - r[None, :, None] * np.cross(w, n_mid)
@@ -574,28 +644,34 @@ def _kinematics(
         spin = np.where(leaving == "roll", r[None] * np.abs(np.sum(w * n_mid, -1)), np.nan)
     return {
         "fixed kinematics": Residual(fixed, in_motion),
+        "fixed rotation": Residual(rotation, in_motion),
         "rolling kinematics": Residual(rolling, in_motion),
         "rolling spin": Residual(spin, in_motion),
         "sliding kinematics": Residual(sliding, in_motion),
     }
 
 
-def _slips(steps: PlanSteps, kin: _Kinematics, frames: _ContactFrames) -> np.ndarray:
-    """(N - 1, n, 3) world slip of each contact per motion, m: the fingertip's material
-    point at the contact of step k, one step later, relative to the object (object frame
-    of k + 1), minus where it started, projected on the tangent plane."""
+def _plan_centres(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> np.ndarray:
+    """(N, n, 3) the fingertip centres the plan's contacts imply, ``point + r normal``,
+    in the object frame of each step, m (no forward kinematics)."""
+    r = np.array([a.tip_radius for a in scene.agents])
+    centres = steps.points + r[None, :, None] * steps.normals
+    return np.einsum("kji,knj->kni", kin.R_O, centres - kin.p_O[:, None])
+
+
+def _slips(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> np.ndarray:
+    """(N - 1, n, 3) world slip of each contact per motion, m: a sliding fingertip
+    translates relative to the object (its rotation is "sliding kinematics"), so every
+    material point of it, the one at the contact included, moves by the plan's centre's
+    displacement ``c_o,k+1 - c_o,k`` (object frame, :func:`_plan_centres`); projected on
+    the tangent plane at step k (the plan's normal), in the world axes of step k."""
     if steps.N < 2:
         return np.zeros((0, len(steps.names), 3))
-    R_O, p_O, R_F, p_F = kin.R_O, kin.p_O, kin.R_F, kin.p_F
-    p_o, n_o = frames.p_o, frames.n_o
-    moved = np.einsum(
-        "kji,knj->kni",
-        R_O[1:],
-        np.einsum("knij,knj->kni", R_F[1:], frames.p_f[:-1]) + p_F[1:] - p_O[1:, None],
-    )
-    material = moved - p_o[:-1]
-    tangent = material - np.sum(material * n_o[:-1], -1, keepdims=True) * n_o[:-1]
-    return np.einsum("kij,knj->kni", R_O[:-1], tangent)  # world, m
+    c_o = _plan_centres(steps, scene, kin)
+    n_o = np.einsum("kji,knj->kni", kin.R_O[:-1], steps.normals[:-1])
+    moved = np.diff(c_o, axis=0)
+    tangent = moved - np.sum(moved * n_o, -1, keepdims=True) * n_o
+    return np.einsum("kij,knj->kni", kin.R_O[:-1], tangent)  # world, m
 
 
 def _wrenches(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
@@ -607,20 +683,41 @@ def _wrenches(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, 
 
 
 def _friction(steps: PlanSteps, scene: sc.Scene, slips: np.ndarray) -> dict[str, Residual]:
-    """Normal force, friction per mode and slip direction (``f_t = f - f_n normal``
-    against the unit slip)."""
+    """Normal force, friction per mode and slip direction (``f_t = f - f_n normal``, the
+    plan's normal; :func:`slip_direction_excess` against the unit slip, with the
+    allowance SLIP_ANGLE_FLOOR + SLIP_TURN_FACTOR times the normal's turn over the step)."""
     f_n = np.sum(steps.forces * steps.normals, axis=-1)
     f_t = steps.forces - f_n[..., None] * steps.normals
-    along = -np.sum(f_t[:-1] * _unit(slips), axis=-1)
+    mu = np.array([a.friction for a in scene.agents])[None]
+    n_a, n_b = steps.normals[:-1], steps.normals[1:]
+    turn = np.arctan2(np.linalg.norm(np.cross(n_a, n_b), axis=-1), np.sum(n_a * n_b, axis=-1))
+    allowance = SLIP_ANGLE_FLOOR + SLIP_TURN_FACTOR * turn
+    excess = slip_direction_excess(f_t[:-1], mu * np.abs(f_n[:-1]), slips, allowance)
+    # Every sliding contact gets its residual (no slip threshold: a slip too short to
+    # have a direction is reported by slip_direction_excess itself).
     return tools.friction_residuals(
-        steps,
-        scene,
-        f_n,
-        np.linalg.norm(f_t, axis=-1),
-        np.linalg.norm(slips, axis=-1),
-        along,
-        KINEMATICS_TOLERANCE,
+        steps, scene, f_n, np.linalg.norm(f_t, axis=-1), np.ones(excess.shape), excess, 0.0
     )
+
+
+def slip_direction_excess(
+    f_t: np.ndarray, ray: np.ndarray, slips: np.ndarray, allowance: np.ndarray
+) -> np.ndarray:
+    """(...) N: how far a sliding contact's tangential force ``f_t`` (..., 3, world) lies
+    from the Coulomb ray along its slip, beyond the allowance: ``|f_t - ray s_hat| - ray
+    allowance`` with ``ray = mu |f_n|`` (...), N, ``s_hat`` the unit slip of ``slips``
+    (..., 3, world, m) and ``allowance`` (...) rad. The force on the object points along
+    the agent's slip relative to the object (MODEL.md §2.4; ``reconfig.forces.cone_qp``:
+    ``f_t = -mu f_z s_hat``, ``f_z < 0``). A force on the ray ``phi`` off the slip has
+    ``|f_t - ray s_hat| = 2 ray sin(phi / 2)``, so it passes (``<= FORCE_TOLERANCE``) up
+    to ``phi ~ allowance``; a force off the ray by ``d`` N adds up to ``d``. A slip no
+    longer than MIN_SLIP has no direction: the residual is then ``|f_t|``, the whole
+    tangential force unexplained (a sliding contact that does not slip is reported)."""
+    size = np.linalg.norm(slips, axis=-1)
+    moving = size > MIN_SLIP
+    s_hat = slips / np.where(moving, size, 1.0)[..., None]
+    off = np.linalg.norm(f_t - ray[..., None] * s_hat, axis=-1) - ray * allowance
+    return np.where(moving, off, np.linalg.norm(f_t, axis=-1))
 
 
 # ------------------------------------------------------------------------ collisions
@@ -646,6 +743,16 @@ def _collisions(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str
         clearance - _agent_obstacle_distances(bodies, scene, steps.N),
         clearance - _agent_object_distances(bodies, scene, kin),
         clearance - _object_obstacle_distances(scene, kin),
+    )
+
+
+def _swept_collisions(steps: PlanSteps, scene: sc.Scene) -> Residual:
+    """The collision checks between the steps: :func:`_collisions` at the samples of
+    ``reconfig.spatial.swept_collisions`` (joints linear, the object along its screw)."""
+    return swept_motion.swept_residual(
+        steps,
+        swept.motion_samples(steps, scene),
+        lambda at: _collisions(at, scene, _Kinematics.evaluate(at, scene)),
     )
 
 

@@ -185,7 +185,7 @@ def test_static_plan_passes_every_check(static):
     assert report.scene_path == str(plan_path.parent / "scene.toml")
     assert all(isinstance(c, ConstraintCheck) and c.ok for c in report.checks)
     names = [c.name for c in report.checks]
-    assert len(names) == len(set(names)) == 26
+    assert len(names) == len(set(names)) == 27
     # Nothing rolls or slides: those checks have nothing to check.
     for name in ("rolling kinematics", "sliding kinematics", "friction (slide)"):
         assert report.check(name).worst == 0.0 and report.check(name).where == ""
@@ -246,7 +246,7 @@ def test_failed_plan_can_be_consistent(moving):
     assert report.check("goal pose").worst == 0.0 and report.check("goal pose").where == ""
     text = format_report(report)
     assert text.splitlines()[-1] == (
-        "OK: all 26 checks within tolerance; the plan's status is 'failed': "
+        "OK: all 27 checks within tolerance; the plan's status is 'failed': "
         "segment 2: no admissible motion"
     )
 
@@ -431,7 +431,7 @@ def test_ik_branch_flip_is_a_joint_jump(moving):
         scene,
         change,
         {"joint step"},
-        {"joint limits", "collision: agent-object", "collision: agent-agent"},
+        {"joint limits", "collision: agent-object", "collision: agent-agent", "swept collisions"},
     )
 
 
@@ -469,7 +469,11 @@ def test_obstacles_in_the_way(static):
         obstacles=tuple(PolygonObstacle(v) for v in (far, around_base, under_object)),
     )
     report = verify_plan(document, dataclasses.replace(scene, environment=environment))
-    assert failing(report) == {"collision: agent-obstacle", "collision: object-obstacle"}
+    assert failing(report) == {
+        "collision: agent-obstacle",
+        "collision: object-obstacle",
+        "swept collisions",
+    }
     assert report.check("collision: agent-obstacle").where.endswith("agent 'top', obstacle 1")
     assert report.check("collision: object-obstacle").where.endswith("obstacle 2")
     assert report.check("collision: object-obstacle").worst == pytest.approx(0.01, abs=1e-4)
@@ -517,15 +521,15 @@ def test_format_report(static):
     lines = text.splitlines()
     assert lines[0].startswith("plan plan.json (scene ") and "status solved, 4 steps" in lines[0]
     assert "constraint" in lines[1] and "tolerance" in lines[1] and "where" in lines[1]
-    assert len(lines) == 2 + 26 + 1
+    assert len(lines) == 2 + 27 + 1
     assert all(line.rstrip().endswith("ok") for line in lines[2:-1])
-    assert lines[-1] == "OK: all 26 checks within tolerance"
+    assert lines[-1] == "OK: all 27 checks within tolerance"
     broken = copy.deepcopy(document)
     broken["steps"][2]["contacts"][1]["force"][0] += 0.05
     lines = format_report(verify_plan(broken, scene)).splitlines()
     row = next(line for line in lines if line.lstrip().startswith("equilibrium"))
     assert row.endswith("FAIL") and "step 2" in row
-    assert lines[-1].startswith("FAIL: 1 of 26 checks exceed their tolerance (equilibrium)")
+    assert lines[-1].startswith("FAIL: 1 of 27 checks exceed their tolerance (equilibrium)")
 
 
 def test_kinematics_tolerance_is_far_above_rounding(moving):

@@ -238,7 +238,7 @@ def test_kernels_keep_float32():
     q = jnp.asarray(EXAMPLE_HOME, jnp.float32)
     R, p = tip(arm, q)
     assert frames(arm, q).dtype == jnp.float32 and jac(arm, q).dtype == jnp.float32
-    assert torques(arm, q, jnp.ones(3, jnp.float32)).dtype == jnp.float32
+    assert torques(arm, q, jnp.ones(3, jnp.float32), jnp.ones(3, jnp.float32)).dtype == jnp.float32
     q_ik, position_error, orientation_error = ik(arm, R, p, q + 0.05, iterations=5)
     assert q_ik.dtype == position_error.dtype == orientation_error.dtype == jnp.float32
     assert float(position_error) < 1e-4
@@ -256,18 +256,75 @@ def test_joint_limit_excess_and_margin():
     np.testing.assert_allclose(np.asarray(margin(arm, q)), [-0.5, 1.0, -0.25], atol=1e-15)
 
 
-def test_joint_torques_obey_virtual_work():
-    """``tau . dq = f . dp`` for the fingertip centre's displacement ``dp`` under ``dq``."""
-    rng = np.random.default_rng(8)
+def _material_point(arm, q, offset_at_q0, q0):
+    """World position of the last link's material point that lies ``offset_at_q0`` (3,)
+    from the fingertip centre at ``q0``, at joint angles ``q`` (NumPy FK only)."""
+    R0, p0 = numpy_tip(arm, q0)
+    local = R0.T @ offset_at_q0  # fixed in the tip frame
+    R, p = numpy_tip(arm, q)
+    return p + R @ local
+
+
+@pytest.mark.parametrize("seed", [8, 9, 10])
+def test_joint_torques_obey_virtual_work_at_the_contact_point(seed):
+    """``tau . dq = f . dp / eps``: ``dp`` the finite-difference displacement of the
+    contact point (``-tip_radius n`` from the fingertip centre, a material point of the
+    last link) under a small joint motion ``eps dq``, by NumPy forward kinematics."""
+    rng = np.random.default_rng(seed)
     arm = random_arm(rng)
     q = rng.uniform(-np.pi, np.pi, 6)
-    force = rng.normal(size=3)
-    tau = np.asarray(torques(arm, jnp.asarray(q), jnp.asarray(force)))
+    normal = rng.normal(size=3)
+    normal /= np.linalg.norm(normal)
+    force = rng.normal(size=3)  # a general force: normal and tangential parts
+    tau = np.asarray(torques(arm, jnp.asarray(q), jnp.asarray(force), jnp.asarray(normal)))
+    offset = -float(arm.tip_radius) * normal
+    eps = 1e-8
+    old = np.asarray(jac(arm, jnp.asarray(q)))[:3].T @ force  # the force at the centre
     for _ in range(3):
-        direction = rng.normal(size=6)
-        h = 1e-6
-        dp = (numpy_tip(arm, q + h * direction)[1] - numpy_tip(arm, q - h * direction)[1]) / (2 * h)
-        np.testing.assert_allclose(tau @ direction, force @ dp, atol=1e-7)
+        dq = rng.normal(size=6)
+        dp = _material_point(arm, q + eps * dq, offset, q) - _material_point(arm, q, offset, q)
+        work = force @ dp / eps
+        # Forward differences: O(eps) truncation, ~1e-7 relative here, rounding ~1e-8;
+        # relative to |f| |dp| / eps so that a cancelling product is not held to less.
+        scale = np.linalg.norm(force) * np.linalg.norm(dp) / eps
+        assert tau @ dq == pytest.approx(work, rel=1e-6, abs=1e-6 * scale)
+    # The contact Jacobian is that point's velocity Jacobian (central differences).
+    J_c = np.asarray(sa.contact_jacobian(arm, jnp.asarray(q), jnp.asarray(offset)))
+    for j in range(6):
+        step = np.zeros(6)
+        step[j] = 1e-6
+        column = (
+            _material_point(arm, q + step, offset, q) - _material_point(arm, q - step, offset, q)
+        ) / 2e-6
+        np.testing.assert_allclose(J_c[:, j], column, atol=1e-8)
+        assert tau[j] == pytest.approx(column @ force, abs=1e-8)
+    # The old torques (the force at the fingertip centre) fail the same check.
+    assert np.max(np.abs(old - tau)) > 1e-3 * np.max(np.abs(tau))
+
+
+def test_joint_torques_include_the_moment_of_a_tangential_force():
+    """The old ``J_lin^T f`` (the force at the fingertip centre) differs from the
+    torques of a force with a tangential part by ``J_ang^T (r x f)``, about
+    ``tip_radius |f_t|`` times the wrist's lever; a purely normal force passes through
+    the centre, so for it the two agree."""
+    arm = example_arm()
+    q = jnp.asarray(EXAMPLE_HOME)
+    R, _ = numpy_tip(arm, np.asarray(EXAMPLE_HOME))
+    normal = -R[:, 2]  # the fingertip's z axis points into the object
+    tangent = R[:, 0]
+    J = np.asarray(jac(arm, q))
+    force = 5.0 * tangent - 3.0 * normal
+    tau = np.asarray(torques(arm, q, jnp.asarray(force), jnp.asarray(normal)))
+    at_centre = J[:3].T @ force
+    moment = np.cross(-EXAMPLE_TIP_RADIUS * normal, force)  # r x f about the centre
+    np.testing.assert_allclose(tau, at_centre + J[3:].T @ moment, atol=1e-12)
+    assert np.max(np.abs(tau - at_centre)) > 0.5 * EXAMPLE_TIP_RADIUS * 5.0
+    pushing = -3.0 * normal
+    np.testing.assert_allclose(
+        np.asarray(torques(arm, q, jnp.asarray(pushing), jnp.asarray(normal))),
+        J[:3].T @ pushing,
+        atol=1e-12,
+    )
 
 
 # --------------------------------------------------------------------------- inverse kinematics

@@ -271,6 +271,59 @@ def test_sliding_motion_labelled_slide_passes_with_forces_along_the_slip(world):
     assert verify(bad, scene).check("slip direction").where == "step 1 (to 2), agent 'a'"
 
 
+def _turned_tangential_force(contact, angle):
+    """The contact's force with its tangential part turned by ``angle`` about the normal."""
+    f, n = np.array(contact["force"]), np.array(contact["normal"])
+    f_n = f @ n
+    return list(f_n * n + rotation(n, angle) @ (f - f_n * n))
+
+
+def test_sliding_force_off_the_slip_fails_slip_direction(world):
+    """A sliding force on the Coulomb ray but 45 degrees off the slip fails (the old
+    half-plane test accepted up to 90); one 1 degree off passes (the measured slip's
+    allowance: the floor plus the normal's 0.05 rad turn per step); the residual is the
+    chord ``2 mu |f_n| sin(phi / 2)`` beyond the allowance."""
+    scene = world[0]
+    plan = rolling_plan(world, rolling=False, label="slide")
+    contact = plan["steps"][2]["contacts"][0]
+    f, n = np.array(contact["force"]), np.array(contact["normal"])
+    ray = scene.agents[0].friction * abs(f @ n)
+    allowance = sv.SLIP_ANGLE_FLOOR + sv.SLIP_TURN_FACTOR * 0.05
+    report = verify(plan, scene)
+    rays = [
+        scene.agents[0].friction * abs(np.dot(c["force"], c["normal"]))
+        for c in (step["contacts"][0] for step in plan["steps"][:-1])
+    ]
+    assert report.check("slip direction").where.endswith("agent 'a'")
+    # Every sliding force lies on its slip: its whole allowance is left.
+    assert report.check("slip direction").worst == pytest.approx(-min(rays) * allowance, rel=1e-6)
+    for angle, fails in ((math.pi / 4, True), (-math.pi / 4, True), (math.radians(1.0), False)):
+        bad = copy.deepcopy(plan)
+        bad["steps"][2]["contacts"][0]["force"] = _turned_tangential_force(contact, angle)
+        check = verify(bad, scene).check("slip direction")
+        assert check.ok != fails, check
+        if fails:
+            assert check.where == "step 2 (to 3), agent 'a'"
+            chord = 2 * ray * math.sin(abs(angle) / 2)
+            assert check.worst == pytest.approx(chord - ray * allowance, abs=1e-6)
+
+
+def test_sliding_contact_that_does_not_slip_is_reported(world, rigid_plan):
+    """A contact labelled "slide" whose fingertip does not move on the object has no slip
+    direction: "slip direction" reports its whole tangential force (no division by 0)."""
+    scene = world[0]
+    plan = copy.deepcopy(rigid_plan)
+    contact = plan["steps"][2]["contacts"][1]
+    contact["mode"] = "slide"
+    f, n = np.array(contact["force"]), np.array(contact["normal"])
+    report = verify(plan, scene)
+    check = report.check("slip direction")
+    assert not check.ok and check.where == "step 2 (to 3), agent 'b'"
+    assert check.worst == pytest.approx(np.linalg.norm(f - (f @ n) * n), rel=1e-9)
+    no_slip = sv.slip_direction_excess(np.ones((1, 3)), np.ones(1), np.zeros((1, 3)), np.ones(1))
+    assert no_slip[0] == pytest.approx(math.sqrt(3))
+
+
 # ------------------------------------------------------------------------ corruptions
 
 
@@ -360,9 +413,33 @@ def test_fingertip_spin_about_the_normal_fails_rolling_spin(world):
 def test_rolling_labelled_fixed_fails_fixed_kinematics(world):
     scene = world[0]
     report = verify(rolling_plan(world, label="fixed"), scene)
-    assert failed(report) == {"fixed kinematics"}, format_report(report)
+    # The contact moves on the object (plan data) and the fingertip turns (its FK).
+    assert failed(report) == {"fixed kinematics", "fixed rotation"}, format_report(report)
     assert report.check("fixed kinematics").where.endswith("agent 'a'")
     assert report.check("fixed kinematics").worst > 2e-3  # 2.5 mm on the object
+    assert report.check("fixed rotation").where.endswith("agent 'a'")
+
+
+def test_fixed_contact_creeping_below_the_old_tolerance_fails_fixed_kinematics(world, rigid_plan):
+    """A fixed contact whose point creeps 50 um over the object in one step (within the
+    old 2e-4 m kinematics tolerance, with its fingertip centre still within the IK's
+    reach tolerance) fails the plan-data check of 1e-6 m."""
+    scene = world[0]
+    plan = copy.deepcopy(rigid_plan)
+    contact = plan["steps"][3]["contacts"][0]
+    n = np.array(contact["normal"])
+    tangent = np.cross(n, [0.0, 0.0, 1.0])
+    tangent /= np.linalg.norm(tangent)
+    R = scene.object.shape.radius
+    moved = np.array(contact["point"]) - np.asarray(plan["steps"][3]["object_pose"][:3])
+    turned = rotation(np.cross(n, tangent), 5e-5 / R) @ moved  # 50 um along the sphere
+    contact["point"] = list(np.asarray(plan["steps"][3]["object_pose"][:3]) + turned)
+    contact["normal"] = list(turned / np.linalg.norm(turned))
+    report = verify(plan, scene)
+    assert "fixed kinematics" in failed(report), format_report(report)
+    assert report.check("fixed kinematics").worst == pytest.approx(5e-5, rel=1e-3)
+    assert report.check("fingertip on contact").ok
+    assert report.check("contact on object").ok and report.check("contact normal").ok
 
 
 def test_wrong_external_wrench_fails_external_wrench_only(world, rigid_plan):
@@ -389,7 +466,9 @@ def test_obstacle_through_an_arm_fails_agent_obstacle(world, rigid_plan):
             scene, environment=dataclasses.replace(env, obstacles=env.obstacles + (obstacle,))
         )
         report = verify(rigid_plan, edited)
-        assert failed(report) == {"collision: agent-obstacle"}, format_report(report)
+        assert failed(report) == {"collision: agent-obstacle", "swept collisions"}, format_report(
+            report
+        )
         check = report.check("collision: agent-obstacle")
         assert "agent 'b', obstacle 2" in check.where
         # link radius 1 cm + obstacle 4 mm around the axis point, plus the clearance
@@ -444,3 +523,39 @@ def test_mesh_and_box_fields_and_segment_minimum(world):
     # The brute force overstates the minimum by at most half a gap (1-Lipschitz field).
     slack = 0.5 / 20000 * np.linalg.norm(b - a, axis=1)
     assert np.all(found <= brute + 1e-12) and np.all(found >= brute - slack - 1e-12)
+
+
+def test_torque_limits_use_the_moment_of_the_force_at_the_contact(world, rigid_plan):
+    """Limits set between the old torques (``J_lin^T f``, the force at the fingertip
+    centre) and the true ones (``J_c^T f``, the contact ``tip_radius`` away): the
+    verifier fails the plan, and by the true excess; the same limits at the true
+    torques' size pass."""
+    scene, _, arms = world
+    i = 1
+    agent = scene.agents[i]
+    true_tau, old_tau = [], []
+    for step in rigid_plan["steps"]:
+        contact = step["contacts"][i]
+        q, f = np.array(contact["q"]), np.array(contact["force"])
+        n = np.array(contact["normal"])
+        J = np.asarray(spatial_arm.jacobian(arms[i], jnp.asarray(q)))
+        r = -agent.tip_radius * n  # fingertip centre to contact
+        true_tau.append(J[:3].T @ f + J[3:].T @ np.cross(r, f))  # wrench about the centre
+        old_tau.append(J[:3].T @ f)
+    true_tau, old_tau = np.abs(np.array(true_tau)), np.abs(np.array(old_tau))
+    k, j = np.unravel_index(np.argmax(true_tau - old_tau), true_tau.shape)
+    assert true_tau[k, j] - old_tau[k, j] > 1e-3  # the moment matters here
+    limits = np.maximum(true_tau.max(axis=0), old_tau.max(axis=0)) * 1.01 + 1e-3
+    limits[j] = 0.5 * (true_tau[k, j] + old_tau[k, j])
+    assert np.all(old_tau <= limits)  # within the limits under the old formula
+    agents = list(scene.agents)
+    agents[i] = dataclasses.replace(agent, max_torque=tuple(map(float, limits)))
+    forces = dataclasses.replace(scene.forces, torque_limits=True)
+    limited = dataclasses.replace(scene, agents=tuple(agents), forces=forces)
+    report = verify(rigid_plan, limited)
+    assert failed(report) == {"torque limits"}, format_report(report)
+    check = report.check("torque limits")
+    assert "agent 'b'" in check.where
+    assert check.worst == pytest.approx(np.max(true_tau - limits), abs=1e-9)
+    agents[i] = dataclasses.replace(agent, max_torque=tuple(map(float, true_tau.max(0) + 1e-3)))
+    assert verify(rigid_plan, dataclasses.replace(limited, agents=tuple(agents))).ok

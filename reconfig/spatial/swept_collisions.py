@@ -1,0 +1,196 @@
+"""Continuous collision checking of spatial motions (MODEL.md §2.5): the bodies sampled
+between consecutive steps and their clearances, for the local planner's judgement and
+for ``reconfig verify``.
+
+Between steps ``k`` and ``k + 1`` the joints move linearly in ``q`` and the object along
+``kernels.lie.se3.interpolate``: its origin (the COM) on the straight line while it turns
+at a constant angular velocity about a fixed axis (the constant twist of
+``se3.twist_between``). That is the object motion of the planners' segments (their poses
+are its samples), so the checked motion is the planned one; the SE(3) exponential screw
+between the same two poses differs from it by at most about ``|dp| |dtheta| / 8``
+(0.006 mm for a 5 mm, 0.05 rad step), far inside the sampling allowance. The samples and
+their count are ``reconfig.swept_motion``'s, with travel bounds per interval: an arm's
+``sum_i |dq_i| R_i`` (``swept_motion.arm_sweep_bounds`` with ``l_j = hypot(a_j, d_j)``,
+the distance between consecutive DH frame origins), the object's ``|dp| + |dtheta| rho``
+(``rho`` its bounding radius, m).
+
+The clearances at a sample are the step checks' own: the planner's
+``kernels.spatial.energy.body_distances`` for the judgement, the verifier's collision
+checks (``reconfig.spatial.plan_checks``) for ``reconfig verify``, evaluated at the
+interpolated configurations, with the same exemption (the fingertip touches the object).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from kernels.lie import se3
+from kernels.spatial import energy as spatial_energy
+from kernels.spatial import rollout as spatial_rollout
+from reconfig import swept_motion as sm
+from reconfig.config import scene as sc
+from reconfig.plan_check_tools import PlanSteps
+from reconfig.spatial import model as sg
+
+__all__ = [
+    "SampleDistances",
+    "body_labels",
+    "motion_samples",
+    "object_travel",
+    "sample_distances",
+    "swept_violation",
+]
+
+
+def object_travel(poses: np.ndarray, radius: float) -> np.ndarray:
+    """(N - 1,) the most any object point travels (m) from each of ``poses`` (N, 7) to
+    the next along ``se3.interpolate``: ``|dp| + angle radius``."""
+    poses = np.asarray(poses, np.float64)
+    quats = poses[:, 3:] / np.linalg.norm(poses[:, 3:], axis=1, keepdims=True)
+    dots = np.clip(np.abs(np.sum(quats[:-1] * quats[1:], axis=1)), 0.0, 1.0)
+    return np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1) + 2 * np.arccos(dots) * radius
+
+
+def _link_lengths(dh) -> np.ndarray:
+    """(..., L) m: the distances between consecutive DH frame origins."""
+    dh = np.asarray(dh, np.float64)
+    return np.hypot(dh[..., 0], dh[..., 2])
+
+
+_SCREW_SAMPLES = jax.jit(jax.vmap(se3.interpolate))
+
+
+def _screw_poses(poses: np.ndarray, interval: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """(S, 7) the object's poses along its motion at the samples."""
+    poses = np.asarray(poses, np.float64)
+    out = np.empty((len(interval), 7))
+    for index in sm.chunks(len(interval)):
+        k = interval[index]
+        out[index] = np.asarray(
+            _SCREW_SAMPLES(
+                jnp.asarray(poses[k]), jnp.asarray(poses[k + 1]), jnp.asarray(fraction[index])
+            )
+        )
+    return out
+
+
+# ------------------------------------------------------------------------ the verifier
+
+
+def motion_samples(steps: PlanSteps, scene: sc.Scene) -> sm.MotionSamples:
+    """The between-step samples of a spatial plan's steps (module docstring)."""
+    counts = sm.interval_counts(
+        object_travel(steps.poses, sg.bounding_radius(scene.object.shape)),
+        steps.q,
+        [_link_lengths(a.dh) for a in scene.agents],
+        [a.link_radius for a in scene.agents],
+        [a.tip_radius for a in scene.agents],
+    )
+    interval, fraction = sm.schedule(counts)
+    return sm.MotionSamples(
+        interval=interval,
+        fraction=fraction,
+        poses=_screw_poses(steps.poses, interval, fraction),
+        q=[sm.linear_joints(q_i, interval, fraction) for q_i in steps.q],
+    )
+
+
+# ------------------------------------------------------------------------ the judgement
+
+
+@dataclass(frozen=True)
+class SampleDistances:
+    """The planner's body distances (``spatial_energy.body_distances``, m) at the
+    between-step samples of a rolled-out segment (sample ``s`` lies ``fraction[s]`` of
+    the way from step ``interval[s]`` to the next)."""
+
+    interval: np.ndarray
+    """(S,)"""
+    fraction: np.ndarray
+    """(S,)"""
+    distances: np.ndarray
+    """(S, D) every body pair's signed distance, in ``body_distances``' order
+    (:func:`body_labels`)."""
+
+
+def _chunk_distances(segment, q, interval, fraction):
+    T = jax.vmap(se3.interpolate)(segment.poses[interval], segment.poses[interval + 1], fraction)
+    qs = q[interval] + fraction[:, None, None] * (q[interval + 1] - q[interval])
+    return jax.vmap(lambda Tk, qk: spatial_energy.body_distances(segment, Tk, qk))(T, qs)
+
+
+_CHUNK_DISTANCES = jax.jit(_chunk_distances)
+
+
+def sample_distances(segment: spatial_rollout.SpatialSegment, q) -> SampleDistances:
+    """The body distances at the between-step samples of the motion through
+    ``segment.poses`` (K+1, 7) and joint angles ``q`` (K+1, n, L) rad (a rollout's),
+    evaluated in chunks of ``swept_motion.SAMPLE_CHUNK`` samples (one compilation per
+    scene shape)."""
+    poses = np.asarray(segment.poses, np.float64)
+    q = np.asarray(q, np.float64)
+    arms = segment.arms
+    counts = sm.interval_counts(
+        object_travel(poses, float(np.max(np.linalg.norm(segment.object_points, axis=1)))),
+        list(np.swapaxes(q, 0, 1)),
+        list(_link_lengths(arms.dh)),
+        np.asarray(arms.link_radius),
+        np.asarray(arms.tip_radius),
+    )
+    interval, fraction = sm.schedule(counts)
+    q_steps = jnp.asarray(q)
+    parts = [
+        np.asarray(
+            _CHUNK_DISTANCES(
+                segment, q_steps, jnp.asarray(interval[index]), jnp.asarray(fraction[index])
+            )
+        )
+        for index in sm.chunks(len(interval))
+    ]
+    distances = np.concatenate(parts)[: len(interval)] if parts else np.zeros((0, 0))
+    return SampleDistances(interval, fraction, distances)
+
+
+def body_labels(names, links: int, object_points: int) -> list[str]:
+    """The body pair of each entry of ``spatial_energy.body_distances`` (its layout:
+    links to obstacles, fingertips to obstacles, links to the object, object points to
+    obstacles, then per pair of agents their links and their fingertips); links are
+    numbered from 1 at the base."""
+    labels = [f"link {j + 1} of agent {a!r} and an obstacle" for a in names for j in range(links)]
+    labels += [f"the fingertip of agent {a!r} and an obstacle" for a in names]
+    labels += [f"link {j + 1} of agent {a!r} and the object" for a in names for j in range(links)]
+    labels += ["the object and an obstacle"] * object_points
+    for i, a in enumerate(names):
+        for b in names[i + 1 :]:
+            labels += [
+                f"link {j + 1} of agent {a!r} and link {m + 1} of agent {b!r}"
+                for j in range(links)
+                for m in range(links)
+            ]
+            labels.append(f"the fingertips of agents {a!r} and {b!r}")
+    return labels
+
+
+def swept_violation(segment: spatial_rollout.SpatialSegment, q, names, tolerance: float) -> str:
+    """The closest approach below ``segment.clearance`` (by more than ``tolerance``, m)
+    between the steps of a rolled-out segment (``q`` (K+1, n, L)), as the judgement's
+    reason, or "" when there is none (:func:`sample_distances`)."""
+    q = np.asarray(q, np.float64)
+    d = sample_distances(segment, q)
+    if d.distances.size == 0:
+        return ""
+    flat = np.where(np.isnan(d.distances), -np.inf, d.distances)  # NaN: a violation
+    s, body = divmod(int(np.argmin(flat)), flat.shape[1])
+    worst, clearance = float(flat[s, body]), float(segment.clearance)
+    if not worst < clearance - tolerance:
+        return ""
+    labels = body_labels(list(names), q.shape[-1], int(segment.object_points.shape[0]))
+    k, t = int(d.interval[s]), float(d.fraction[s])
+    return (
+        f"between steps {k} and {k + 1} (at {t:.2f} of the motion): {labels[body]} are "
+        f"{worst:.3g} m apart, below planner.clearance = {clearance:g} m"
+    )
