@@ -92,6 +92,8 @@ def _plan_summary(scene, result, plan_path: Path) -> str:
     line = f"{head} ({figures})"
     if not result.solved:
         line += f"\n  why: {result.message}"
+    elif result.message:
+        line += f"\n  note: {result.message}"
     nonfinite = stats.get("nonfinite_proposals", 0)
     if nonfinite:
         line += (
@@ -124,6 +126,22 @@ def _animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from reconfig.replay.replay_settings import ReplaySettings
+    from reconfig.replay.simulate_command import simulate
+
+    settings = ReplaySettings(
+        mu=args.mu,
+        squeeze_scale=args.squeeze_scale,
+        max_position_error=args.max_position_error,
+        max_rotation_error=args.max_rotation_error,
+        step_time=args.step_time,
+    )
+    outcome = simulate(args.plan, args.scene, args.output, settings)
+    print(outcome.summary)
+    return EXIT_OK if outcome.passed else EXIT_INVALID
+
+
 def _sweep(args: argparse.Namespace) -> int:
     from reconfig.sweeps.runner import format_summary, run_sweep
     from reconfig.sweeps.sweep_file import load_sweep
@@ -139,8 +157,8 @@ def _sweep(args: argparse.Namespace) -> int:
         retry_errors=args.retry_errors,
     )
     print(format_summary(sweep, summary, folder))
-    if summary.interrupted == "interrupted":
-        return 130
+    if summary.stop_signal:  # 130 for SIGINT, 143 for SIGTERM (the shells' 128 + signal)
+        return 128 + summary.stop_signal
     if not summary.complete or summary.statuses.get("error"):
         return EXIT_INVALID
     return EXIT_OK
@@ -246,6 +264,28 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--max-frames", type=int, default=120, help="most frames (120)")
     animate.set_defaults(run=_animate)
 
+    simulate = commands.add_parser(
+        "simulate",
+        help="replay a plan in MuJoCo and measure the object's errors against it",
+        description="Replay PLAN in MuJoCo: the object free, fingertip spheres driven "
+        "along the plan with the planned forces (elliptic cones at each agent's mu), "
+        "slowly, after a settle at the start grasp. Writes DIR/replay.json (per-step "
+        "errors, slips, forces, verdict) and DIR/replay.png. Exit status 0 when the "
+        "object is not dropped and its worst position and rotation errors are within the "
+        "thresholds, 1 otherwise, 2 for bad input (nothing written).",
+    )
+    simulate.add_argument("plan", help="plan file (JSON, FORMATS.md)")
+    simulate.add_argument("--scene", help="scene file (default: the plan's scene_file)")
+    simulate.add_argument("-o", "--output", help="output folder (default: the plan's folder)")
+    simulate.add_argument("--max-position-error", type=float, default=0.005, help="m (0.005)")
+    simulate.add_argument("--max-rotation-error", type=float, default=0.05, help="rad (0.05)")
+    simulate.add_argument("--mu", type=float, help="override every fingertip's friction")
+    simulate.add_argument(
+        "--squeeze-scale", type=float, default=1.0, help="factor on planned normal forces (1)"
+    )
+    simulate.add_argument("--step-time", type=float, default=0.1, help="s per plan step (0.1)")
+    simulate.set_defaults(run=_simulate)
+
     sweep = commands.add_parser(
         "sweep",
         help="run a benchmark sweep: scenes x seeds x methods x settings, resumably",
@@ -255,7 +295,8 @@ def build_parser() -> argparse.ArgumentParser:
         "OUTDIR/results.jsonl and writes OUTDIR/runs/<run>/plan.json; a sweep started "
         "again skips every run already recorded. Exit status 0 when every run is "
         "recorded, 1 when a run raised an error or the sweep stopped early, 2 for bad "
-        "input, 130 when interrupted.",
+        "input, 130 when stopped by SIGINT (Ctrl-C), 143 by SIGTERM: either ends the "
+        "worker processes (or cancels the Ray tasks) and keeps every run recorded.",
     )
     sweep.add_argument("sweep", help="sweep file (TOML)")
     sweep.add_argument("-o", "--output", required=True, help="output folder (created)")
