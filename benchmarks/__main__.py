@@ -18,7 +18,16 @@ if "xla_force_host_platform_device_count" not in os.environ.get("XLA_FLAGS", "")
 
 import jax  # noqa: E402
 
-from benchmarks import astar, kernel, plan, qp, scaling, spatial, sweep_throughput  # noqa: E402
+from benchmarks import (  # noqa: E402
+    astar,
+    kernel,
+    plan,
+    qp,
+    refinement,
+    scaling,
+    spatial,
+    sweep_throughput,
+)
 
 RESULTS = Path(__file__).parent / "results"
 
@@ -61,6 +70,7 @@ def main(argv=None) -> int:
 GROUPS = {
     "kernel": lambda: kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384)),
     "qp": lambda: qp.measure(repeats=5),
+    "refinement": lambda: refinement.measure(repeats=5),
     "astar": lambda: astar.measure(repeats=3),
     "plan": lambda: plan.measure(),
     "scaling": lambda: scaling.measure(),

@@ -103,6 +103,7 @@ def failing(report) -> set[str]:
 # ------------------------------------------------------------------ the tunnelling test
 
 
+@pytest.mark.slow  # compiles the judgement and the verifier (minutes on 2 cores)
 def test_a_link_tunnelling_through_a_thin_wall_is_rejected(flip):
     scene, document, base, _, _ = flip
     walled = _with(scene, _wall(base, -WALL / 2))  # 2 mm thick, on the line
@@ -134,6 +135,7 @@ def test_a_link_tunnelling_through_a_thin_wall_is_rejected(flip):
     assert depth - gap - 1e-9 <= check.worst <= depth + 1e-9
 
 
+@pytest.mark.slow  # compiles the judgement and the verifier (minutes on 2 cores)
 def test_a_motion_beside_the_wall_is_accepted(flip):
     scene, document, base, off_line, side = flip
     # The wall 2 mm outside link 1 at step 0 (level with the wall's far end, where the
@@ -169,6 +171,7 @@ def _numpy_tip_clearance(base, links, q, point, link_radius, tip_radius) -> np.n
     return np.minimum(links_d.min(axis=1), tip_d)
 
 
+@pytest.mark.slow  # compiles the judgement and the verifier (minutes on 2 cores)
 def test_sampled_clearance_matches_numpy_and_the_sampling_bound(flip):
     scene, document, _, _, _ = flip
     poses, q = _steps(document)

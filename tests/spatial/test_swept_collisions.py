@@ -35,6 +35,9 @@ branch is within 0.5 rad in every joint."""
 PLATE = 0.002
 """m: the plate's thickness."""
 
+# Every test builds and judges a spatial plan (minutes of compilation on 2 cores).
+pytestmark = pytest.mark.slow
+
 
 @jax.jit
 def _ik(arm, R, p, q0):
