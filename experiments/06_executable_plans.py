@@ -1,6 +1,6 @@
 """Executable plans: the friction margin and the MuJoCo replay on the shipped examples.
 
-``python -m experiments.06_executable_plans [--scenes NAME ...] [-o DIR]`` writes
+``python -m experiments.06_executable_plans [--scenes NAME ...] [-o DIR] [--keep]`` writes
 ``results.json`` and ``report.md`` to ``DIR`` (default
 ``experiments/results/06_executable_plans/``).
 
@@ -158,12 +158,24 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m experiments.06_executable_plans")
     parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
     parser.add_argument("-o", "--output", type=Path, default=OUT)
+    parser.add_argument(
+        "--keep",
+        action="store_true",
+        help="keep the rows of other scenes already in DIR/results.json (measure a few "
+        "scenes at a time)",
+    )
     args = parser.parse_args(argv)
     args.output.mkdir(parents=True, exist_ok=True)
-    rows = []
+    kept = []
+    if args.keep and (args.output / "results.json").exists():
+        earlier = json.loads((args.output / "results.json").read_text())
+        kept = [r for r in earlier if r["scene"] not in args.scenes]
+    measured = []
+    order = {name: i for i, name in enumerate(SCENES)}
     for name in args.scenes:  # each scene's row is written as soon as it is measured
-        rows.append(run(name))
-        print(json.dumps(rows[-1], indent=1), flush=True)
+        measured.append(run(name))
+        print(json.dumps(measured[-1], indent=1), flush=True)
+        rows = sorted(kept + measured, key=lambda r: order[r["scene"]])
         atomic_write_text(args.output / "results.json", json.dumps(rows, indent=2) + "\n")
         atomic_write_text(args.output / "report.md", report(rows))
     print(report(rows))
