@@ -31,7 +31,7 @@ import numpy as np
 
 from reconfig.config.loading import load_scene
 from reconfig.io.atomic_files import atomic_write_text
-from reconfig.pipeline import margin_stats, plan, plan_stats
+from reconfig.pipeline import plan, plan_stats
 from reconfig.replay.replay import replay_plan
 from reconfig.replay.replay_report import verdict
 from reconfig.replay.replay_settings import ReplaySettings
@@ -101,8 +101,7 @@ def at_the_edge(scene, result) -> dict:
         message="",
         seed=scene.annealer.seed,
         subgoals=result.document["subgoals"],
-        stats=plan_stats(result.searches, result.attempts, accepted, steps.forces)
-        | {"friction_margin": margin_stats(steps.forces, 0.0)},
+        stats=plan_stats(result.searches, result.attempts, accepted, steps.forces, 0.0),
     )
 
 

@@ -154,15 +154,15 @@ def plan(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
     if not failure and not np.allclose(steps.poses[-1], goal, atol=1e-12):
         failure = "the last segment did not end at the goal"  # a pipeline bug, never silent
     status = "failed" if failure else "solved"
-    margin = margin_stats(forces, scene.forces.target_margin)
-    message = failure or margin_shortfall(margin)
+    stats = plan_stats(searches, attempts, accepted, forces, scene.forces.target_margin)
+    message = failure or margin_shortfall(stats["friction_margin"])
     timings["total_s"] = time.perf_counter() - t_total
     document = steps.document(
         status=status,
         message=message,
         seed=scene.annealer.seed,
         subgoals=np.asarray(all_subgoals) if all_subgoals else steps.poses[:1],
-        stats=plan_stats(searches, attempts, accepted, forces) | {"friction_margin": margin},
+        stats=stats,
     )
     return PlanResult(status, message, document, attempts, searches, timings)
 
@@ -285,9 +285,10 @@ def margin_shortfall(margin: dict) -> str:
     )
 
 
-def plan_stats(searches, attempts, accepted, forces) -> dict[str, Any]:
+def plan_stats(searches, attempts, accepted, forces, target_margin: float) -> dict[str, Any]:
     """Deterministic figures of how the plan was made (timings go elsewhere, so the same
-    seed gives the same plan file)."""
+    seed gives the same plan file), with the friction margin the forces reached against
+    ``target_margin`` (:func:`margin_stats`)."""
     return {
         "astar_expansions": int(sum(p.expansions for p in searches)),
         "astar_searches": len(searches),
@@ -309,5 +310,6 @@ def plan_stats(searches, attempts, accepted, forces) -> dict[str, Any]:
         ],
         "nonfinite_proposals": int(sum(a.result.nonfinite_proposals for a in attempts)),
         "force_status": forces.status,
+        "friction_margin": margin_stats(forces, target_margin),
         "energy_traces": "traces.npz",
     }
