@@ -18,10 +18,12 @@ independently as a reference and as a CPU baseline for the benchmarks:
   count, parameterisation ``n = ((1 - t^2) n0 + 2 t J n0) / (1 + t^2)`` and best-value
   rule), a disc's link clearance in closed form, every agent pair's exact capsule
   distance; the NNLS residual of force equilibrium by FISTA (step ``1 / |W|_F^2``, the
-  weight floor, the momentum sequence ``t' = (1 + sqrt(1 + 4 t^2)) / 2``), warm-started
-  from the state before (the first from ``lam_start``);
+  weight floor, the momentum sequence ``t' = (1 + sqrt(1 + 4 t^2)) / 2``) in the full
+  friction cones, warm-started from the state before (the first from ``lam_start``),
+  then the same NNLS in the holding contacts' shrunken cones (``holding_mu``) from those
+  weights: the friction-margin term;
 - at the segment's end, the grasp-quality term: the residuals of six disturbed targets
-  from the last state's generator matrix and weights.
+  from the last state's shrunken-cone generator matrix and weights.
 
 Layout: ``X`` and ``modes`` are ``(C, n, K)`` (chain, agent, step); every state array is
 ``(C, n)`` or ``(C, n, ...)``; vectorised over chains, with Python loops over steps,
@@ -53,6 +55,7 @@ TERM_NAMES = (
     "clearance_shortfall",
     "joint_margin_shortfall",
     "quality",
+    "friction_margin",
 )
 
 
@@ -90,7 +93,7 @@ class Problem(NamedTuple):
     tip_radius: np.ndarray  # (n,)
     link_radius: np.ndarray  # (n,)
     mu: np.ndarray  # (n,) friction coefficients
-    holding_mu: np.ndarray  # (n,) holding contacts' cone in the force term
+    holding_mu: np.ndarray  # (n,) the margin term's cones, (1 - target_margin) mu
     com_object: np.ndarray  # (2,)
     inv_lever: np.ndarray  # ()
     weight_floor: np.ndarray  # ()
@@ -113,6 +116,7 @@ class Weights(NamedTuple):
     quality: np.ndarray
     disturbance: np.ndarray
     joint_step: np.ndarray
+    friction_margin: np.ndarray
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -371,10 +375,11 @@ def rolling_turn(ds, tip_radius, turned):
     return ds / tip_radius + turned
 
 
-def generator_matrix(problem: Problem, T, px, py, nx, ny, mode, slip):
+def generator_matrix(problem: Problem, T, px, py, nx, ny, mode, slip, holding):
     """(C, 3, 2n) wrench per unit generator weight, column ``2i + j`` = contact i's
-    generator j ``(e_t, -1)`` in its contact frame; world contact points and normals
-    (C, n), torque row scaled by ``inv_lever``."""
+    generator j ``(e_t, -1)`` in its contact frame, holding contacts' cones of slope
+    ``holding`` (n,); world contact points and normals (C, n), torque row scaled by
+    ``inv_lever``."""
     c, s = np.cos(T[2]), np.sin(T[2])
     comx = c * problem.com_object[0] - s * problem.com_object[1]
     comy = s * problem.com_object[0] + c * problem.com_object[1]
@@ -382,7 +387,7 @@ def generator_matrix(problem: Problem, T, px, py, nx, ny, mode, slip):
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu, holding = problem.mu, problem.holding_mu
+    mu = problem.mu
     sliding = (mode == SLIDE) & (slip != 0)
     first = np.where(sliding, mu * slip, holding)
     second = np.where(sliding, mu * slip, -holding)
@@ -523,19 +528,22 @@ def state_terms(
     px, py, nx, ny = boundary(shape, u)
     wpx, wpy = c * px - s * py + T[0], s * px + c * py + T[1]
     wnx, wny = c * nx - s * ny, s * nx + c * ny
-    W = generator_matrix(problem, T, wpx, wpy, wnx, wny, mode, slip)
+    W = generator_matrix(problem, T, wpx, wpy, wnx, wny, mode, slip, problem.mu)
     lam, force = nnls(W, b, lam, problem.weight_floor, force_iterations)
+    W_hold = generator_matrix(problem, T, wpx, wpy, wnx, wny, mode, slip, problem.holding_mu)
+    _, margin = nnls(W_hold, b, lam, problem.weight_floor, force_iterations)
     return (
         dict(
             reach=reach,
             joint_limits=joint_limits,
             penetration=penetration,
             force=force,
+            friction_margin=margin,
             clearance_shortfall=shortfall,
             joint_margin_shortfall=joint_margin,
         ),
         lam,
-        W,
+        W_hold,
     )
 
 
@@ -659,6 +667,7 @@ def energy_terms(
         + weights.clearance * totals["clearance_shortfall"]
         + weights.joint_margin * totals["joint_margin_shortfall"]
         + weights.quality * quality
+        + weights.friction_margin * totals["friction_margin"]
     )
     return dict(
         energy=energy,

@@ -62,7 +62,7 @@ class Problem(NamedTuple):
     tip_radius: list
     link_radius: list
     mu: list  # friction coefficients
-    holding_mu: list  # holding contacts' cone in the force term
+    holding_mu: list  # the margin term's cones, (1 - target_margin) mu
     com_object: list  # [x, y]
     inv_lever: float
     weight_floor: float
@@ -83,6 +83,7 @@ class Weights(NamedTuple):
     quality: float
     disturbance: float
     joint_step: float
+    friction_margin: float
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -327,15 +328,16 @@ def inverse_kinematics_3r(base, links, tx, ty, phi, q_reference):
 # -------------------------------------------------------------- force feasibility
 
 
-def generator_matrix(problem, T, points, normals, modes, slips):
-    """3 rows x 2n: column ``2i + j`` is contact i's generator j; world contact points
-    and normals per agent."""
+def generator_matrix(problem, T, points, normals, modes, slips, holding_mu):
+    """3 rows x 2n: column ``2i + j`` is contact i's generator j, the holding contacts'
+    cones of slope ``holding_mu`` (per agent); world contact points and normals per
+    agent."""
     c, s = math.cos(T[2]), math.sin(T[2])
     comx = c * problem.com_object[0] - s * problem.com_object[1]
     comy = s * problem.com_object[0] + c * problem.com_object[1]
     rows = [[], [], []]
     for (px, py), (nx, ny), mu, holding, mode, slip in zip(
-        points, normals, problem.mu, problem.holding_mu, modes, slips, strict=True
+        points, normals, problem.mu, holding_mu, modes, slips, strict=True
     ):
         rx, ry = px - (T[0] + comx), py - (T[1] + comy)
         tx, ty = -ny, nx
@@ -508,17 +510,20 @@ def state_terms(
         px, py, nx, ny = boundary(shape, u[i])
         points.append((c * px - s * py + T[0], s * px + c * py + T[1]))
         normals.append((c * nx - s * ny, s * nx + c * ny))
-    W = generator_matrix(problem, T, points, normals, modes, slips)
+    W = generator_matrix(problem, T, points, normals, modes, slips, problem.mu)
     lam, force = nnls(W, b, lam, problem.weight_floor, force_iterations)
+    W_hold = generator_matrix(problem, T, points, normals, modes, slips, problem.holding_mu)
+    margin = nnls(W_hold, b, lam, problem.weight_floor, force_iterations)[1]
     terms = dict(
         reach=reach,
         joint_limits=joint_limits,
         penetration=penetration,
         force=force,
+        friction_margin=margin,
         clearance_shortfall=shortfall,
         joint_margin_shortfall=joint_margin,
     )
-    return terms, lam, W
+    return terms, lam, W_hold
 
 
 # ---------------------------------------------------------------------- energy
@@ -627,6 +632,7 @@ def energy_terms(
         + weights.clearance * totals["clearance_shortfall"]
         + weights.joint_margin * totals["joint_margin_shortfall"]
         + weights.quality * quality
+        + weights.friction_margin * totals["friction_margin"]
     )
     return dict(
         energy=energy, **totals, sliding=sliding, smoothness=smoothness, quality=quality, lam=lams

@@ -26,11 +26,12 @@ class EnergyWeights(NamedTuple):
     quality: Array  # per N of end-of-segment disturbance residual
     disturbance: Array  # N, size of the end-of-segment test disturbances
     joint_step: Array  # rad: a joint turning more than this in one step is a hard violation
+    friction_margin: Array  # per N of NNLS residual in the holding contacts' shrunken cones
 
 
 def default_weights(dtype=jnp.float32) -> EnergyWeights:
     """Weights that rank any hard violation far above any soft cost."""
-    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5)
+    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5, 0.1)
     return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -40,12 +41,13 @@ class EnergyParts(NamedTuple):
     reach: Array  # m
     joint_limits: Array  # rad: limits, joint steps, lost fingertip turns, rolls > pi r_f
     penetration: Array  # m, all collision pairs
-    force: Array  # N, NNLS residual
+    force: Array  # N, NNLS residual in the full friction cones (hard)
     sliding: Array  # m
     smoothness: Array  # m^2
     clearance_shortfall: Array  # m below the clearance margin
     joint_margin_shortfall: Array  # rad below the joint-limit margin threshold
     quality: Array  # N, end-of-segment disturbance residuals
+    friction_margin: Array  # N, NNLS residual in the holding contacts' shrunken cones (soft)
 
 
 def weighted_energy(weights: EnergyWeights, parts: EnergyParts) -> Array:
@@ -58,4 +60,5 @@ def weighted_energy(weights: EnergyWeights, parts: EnergyParts) -> Array:
         + weights.clearance * parts.clearance_shortfall
         + weights.joint_margin * parts.joint_margin_shortfall
         + weights.quality * parts.quality
+        + weights.friction_margin * parts.friction_margin
     )

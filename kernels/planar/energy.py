@@ -49,9 +49,7 @@ class ForceModel(NamedTuple):
     support_friction: Array  # () table friction coefficient mu_O (0: none)
     mean_distance: Array  # () limit-surface mean distance, m
     mu: Array  # (n,) agents' friction coefficients
-    holding_mu: (
-        Array  # (n,) (1 - forces.target_margin) mu: holding contacts' cone in the force term
-    )
+    holding_mu: Array  # (n,) (1 - forces.target_margin) mu: the margin term's cones
     weight_floor: Array  # () floor on each generator weight, N (half the minimum normal force)
     lever: Array  # () torque-row scale, m (a typical contact distance from the COM)
 
@@ -70,12 +68,13 @@ class EnergyTerms(NamedTuple):
     reach: Array  # () m
     joint_limits: Array  # () rad: limits, joint steps, lost fingertip turns, rolls > pi r_f
     penetration: Array  # () m, all collision pairs
-    force: Array  # () N, NNLS residual
+    force: Array  # () N, NNLS residual in the full friction cones
     sliding: Array  # () m
     smoothness: Array  # () m^2
     clearance_shortfall: Array  # () m below the clearance margin
     joint_margin_shortfall: Array  # () rad below the joint-limit margin threshold
     quality: Array  # () N, end-of-segment disturbance residuals
+    friction_margin: Array  # () N, NNLS residual in the holding contacts' shrunken cones
     weights_lambda: Array  # (K+1, 2n) NNLS weights at every step (to warm-start)
 
 
@@ -133,13 +132,17 @@ def candidate_energy(
         points, normals, _ = frame(T, u)
         com = T[:2] + se2.rotation(T[2]) @ model.com_object
         G = planar_contact.grasp_matrix(points - com, normals) * scale[:, None]
-        W = force_feasibility.generator_matrix(G, model.mu, mode, slip, model.holding_mu)
         floor = jnp.full((2 * n,), model.weight_floor)
+        # Hard: equilibrium within the full cones. Soft: within the holding contacts'
+        # shrunken cones (the margin the refinement aims at), from the hard weights.
+        W = force_feasibility.generator_matrix(G, model.mu, mode, slip)
         lam, residual = nnls_residual(W, -w * scale, lam, floor, force_iterations)
-        return lam, (lam, residual)
+        W_hold = force_feasibility.generator_matrix(G, model.mu, mode, slip, model.holding_mu)
+        _, shortfall = nnls_residual(W_hold, -w * scale, lam, floor, force_iterations)
+        return lam, (lam, residual, shortfall)
 
     starts = lambda_start if per_step_start else jnp.zeros((X.shape[1] + 1, 2 * n), X.dtype)
-    _, (lambdas, force_residual) = jax.lax.scan(
+    _, (lambdas, force_residual, margin_residual) = jax.lax.scan(
         step_force,
         lambda_start[0] if per_step_start else lambda_start,
         (out.poses, out.contacts.u, step_modes, slips, w_ext, starts),
@@ -198,6 +201,7 @@ def candidate_energy(
         clearance_shortfall=margin_shortfall,
         joint_margin_shortfall=joint_margin,
         quality=quality,
+        friction_margin=jnp.sum(margin_residual),
     )
     return EnergyTerms(weighted_energy(weights, parts), *parts, lambdas)
 

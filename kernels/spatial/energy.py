@@ -71,10 +71,11 @@ class SpatialWeights(NamedTuple):
     joint_step: Array  # rad: the largest joint change per step
     weight_floor: Array  # N: floor on each pyramid weight (min normal force / 4)
     lever: Array  # m: torque rows of the force check are divided by it
+    friction_margin: Array  # per N of NNLS residual in the holding contacts' shrunken cones
 
 
 def default_weights(joint_step=0.5, min_normal_force=0.1, lever=0.05, dtype=jnp.float64):
-    values = (1e3, 1.0, 10.0, 1.0, 0.1, joint_step, min_normal_force / 4, lever)
+    values = (1e3, 1.0, 10.0, 1.0, 0.1, joint_step, min_normal_force / 4, lever, 0.1)
     return SpatialWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -86,10 +87,11 @@ class SpatialTerms(NamedTuple):
     joint_step: Array  # rad beyond the limit
     penetration: Array  # m
     contact_band: Array  # m outside the valid surface band
-    force: Array  # N
+    force: Array  # N, NNLS residual in the full friction pyramids (hard)
     sliding: Array  # m
     smoothness: Array
     joint_margin: Array  # rad
+    friction_margin: Array  # N, NNLS residual in the holding contacts' shrunken pyramids
     lam: Array  # (K+1, 4n) pyramid weights at every step (to warm-start)
 
 
@@ -215,9 +217,11 @@ def step_slips(contacts, X_step: Array, modes_step: Array) -> Array:
 
 
 def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
-    """``(residual (K+1,), lam (K+1, 4n))`` of the pyramid NNLS at every step. Step ``k``
-    uses the mode of the motion from ``k`` to ``k + 1``; the last step keeps the previous
-    one's modes (inside a segment the motion goes on)."""
+    """``(residual (K+1,), margin residual (K+1,), lam (K+1, 4n))`` of the pyramid NNLS
+    at every step: in the full pyramids (hard), then, from those weights, in the holding
+    contacts' shrunken ones (``segment.holding_mu``: the margin the refinement aims at;
+    soft). Step ``k`` uses the mode of the motion from ``k`` to ``k + 1``; the last step
+    keeps the previous one's modes (inside a segment the motion goes on)."""
     modes_at = jnp.concatenate([modes, modes[:, -1:]], axis=1).T  # (K+1, n)
     X_at = jnp.swapaxes(jnp.concatenate([X, X[:, -1:]], axis=1), 0, 1)  # (K+1, n, 2)
 
@@ -225,16 +229,21 @@ def force_residuals(segment, rollout, X, modes, lam, weights, iterations: int):
         G, _ = step_grasp(segment, contacts, T)
         slips = step_slips(contacts, X_step, modes_step)
         W = sff.moments_in_newtons(
+            sff.generator_matrix(G, segment.mu, modes_step, slips), weights.lever
+        )
+        W_hold = sff.moments_in_newtons(
             sff.generator_matrix(G, segment.mu, modes_step, slips, segment.holding_mu),
             weights.lever,
         )
         b = sff.moments_in_newtons(-w, weights.lever)
-        return nnls_residual(W, b, lam_step, weights.weight_floor, iterations)
+        lam_step, residual = nnls_residual(W, b, lam_step, weights.weight_floor, iterations)
+        _, margin = nnls_residual(W_hold, b, lam_step, weights.weight_floor, iterations)
+        return lam_step, residual, margin
 
-    lam_new, residual = jax.vmap(one)(
+    lam_new, residual, margin = jax.vmap(one)(
         rollout.contacts, segment.poses, X_at, modes_at, segment.w_ext, lam
     )
-    return residual, lam_new
+    return residual, margin, lam_new
 
 
 # ------------------------------------------------------------------------ energy
@@ -261,8 +270,11 @@ def candidate_energy(
     distances = jax.vmap(lambda T, q: body_distances(segment, T, q))(segment.poses, r.q)
     penetration = jnp.sum(jax.nn.relu(segment.clearance - distances))
     band = jnp.sum(jax.vmap(lambda c: contact_band_excess(segment, c))(r.contacts))
-    residual, lam_new = force_residuals(segment, r, X, modes, lam, weights, force_iterations)
+    residual, margin_residual, lam_new = force_residuals(
+        segment, r, X, modes, lam, weights, force_iterations
+    )
     force = jnp.sum(residual)
+    friction_margin = jnp.sum(margin_residual)
     sliding = jnp.sum(jnp.where(modes == SLIDE, jnp.linalg.norm(X, axis=2), 0.0))
     smoothness = jnp.sum((X[:, 1:] - X[:, :-1]) ** 2)
     margin = jax.vmap(jax.vmap(spatial_arm.joint_limit_margin), in_axes=(None, 0))(
@@ -274,6 +286,7 @@ def candidate_energy(
         + weights.sliding * sliding
         + weights.smoothness * smoothness
         + weights.joint_margin * joint_margin
+        + weights.friction_margin * friction_margin
     )
     terms = SpatialTerms(
         energy,
@@ -285,6 +298,7 @@ def candidate_energy(
         sliding,
         smoothness,
         joint_margin,
+        friction_margin,
         lam_new,
     )
     return terms, r

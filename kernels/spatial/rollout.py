@@ -54,9 +54,7 @@ class SpatialSegment(NamedTuple):
     surface: object  # the object's surface (ss.Sphere, ss.Ellipsoid or ss.Cylinder)
     half_length: Array  # () m: a cylinder's half length (contacts must stay within)
     mu: Array  # (n,)
-    holding_mu: (
-        Array  # (n,) (1 - forces.target_margin) mu: holding contacts' pyramid in the force term
-    )
+    holding_mu: Array  # (n,) (1 - forces.target_margin) mu: the margin term's pyramids
     w_ext: Array  # (K+1, 6) external wrench about the COM, world: N, N m
     obstacles: Obstacles
     object_points: Array  # (P, 3) points on the object's surface, object frame, m

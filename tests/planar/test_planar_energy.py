@@ -104,6 +104,14 @@ def test_force_term_sees_a_grasp_that_cannot_hold():
     m_max = 0.5 * 0.2 * 9.81 * (2 * 0.05 / 3)
     assert float(slipping.force) == pytest.approx((K + 1) * m_max / 0.05, rel=1e-3)
     assert float(held.force) < 1e-3
+    # The margin term alone sees the holding contacts' shrunken cones: shrunk to nothing
+    # (margin 1) it misses the same table torque, while the hard force term still holds.
+    no_margin = energy(
+        segment, table._replace(holding_mu=jnp.zeros(3)), weights, *args, force_iterations=400
+    )
+    assert float(no_margin.force) < 1e-3
+    assert float(no_margin.friction_margin) == pytest.approx((K + 1) * m_max / 0.05, rel=1e-3)
+    assert float(held.friction_margin) < 1e-3
 
 
 def test_weights_are_traced_not_static():

@@ -54,7 +54,7 @@ class ChainProblem(NamedTuple):
     tip_radius: Array  # (n,) m
     link_radius: Array  # (n,) m
     mu: Array  # (n,) agents' friction coefficients
-    holding_mu: Array  # (n,) holding contacts' cone in the force term, (1 - target_margin) mu
+    holding_mu: Array  # (n,) the margin term's cones, (1 - target_margin) mu
     com_object: Array  # (2,) m, object frame
     inv_lever: Array  # () 1/m, torque-row scale
     weight_floor: Array  # () N
@@ -78,6 +78,7 @@ class ChainTerms(NamedTuple):
     clearance_shortfall: Array
     joint_margin_shortfall: Array
     quality: Array
+    friction_margin: Array
     lam: Array  # (K+1, 2n, C) NNLS weights at every step (to warm-start the next proposal)
 
 
@@ -169,15 +170,16 @@ def nnls(W: Array, b: Array, lam: Array, floor: Array, iterations: int) -> tuple
     return jnp.stack(lam), jnp.sqrt(sum(ri * ri for ri in r))
 
 
-def _generator_matrix(problem, T, px, py, nx, ny, mode, slip) -> Array:
-    """(3, 2n, C) wrench per unit generator weight (``force_feasibility.generator_matrix``)."""
+def _generator_matrix(problem, T, px, py, nx, ny, mode, slip, holding) -> Array:
+    """(3, 2n, C) wrench per unit generator weight (``force_feasibility.generator_matrix``),
+    the holding contacts' cones of slope ``holding`` (n,)."""
     c, s = jnp.cos(T[2]), jnp.sin(T[2])
     comx, comy = cg.rotate(c, s, problem.com_object[0], problem.com_object[1])
     rx, ry = px - (T[0] + comx), py - (T[1] + comy)  # contact points from the COM, world
     tx, ty = -ny, nx
     torque_t = (rx * ty - ry * tx) * problem.inv_lever
     torque_n = (rx * ny - ry * nx) * problem.inv_lever
-    mu, holding = problem.mu[:, None], problem.holding_mu[:, None]
+    mu, holding = problem.mu[:, None], holding[:, None]
     sliding = (mode == SLIDE) & (slip != 0)  # a slide that does not slip holds
     first = jnp.where(sliding, mu * slip, holding)
     second = jnp.where(sliding, mu * slip, -holding)
@@ -198,10 +200,11 @@ class _StateTerms(NamedTuple):
     joint_limits: Array
     penetration: Array
     force: Array
+    friction_margin: Array
     clearance_shortfall: Array
     joint_margin_shortfall: Array
     lam: Array
-    W: Array
+    W: Array  # (3, 2n, C) in the shrunken cones (the end-of-segment quality term's)
 
 
 def _arm_triples(problem):
@@ -324,9 +327,16 @@ def _state_terms(
     px, py, nx, ny = local
     wpx, wpy = cg.rotate(c, s, px, py)
     wnx, wny = cg.rotate(c, s, nx, ny)
-    W = _generator_matrix(problem, T, wpx + T[0], wpy + T[1], wnx, wny, mode, slip)
+    # Hard: equilibrium within the full cones. Soft: within the holding contacts'
+    # shrunken cones (the margin the refinement aims at), from the hard weights.
+    wx, wy = wpx + T[0], wpy + T[1]
+    W = _generator_matrix(problem, T, wx, wy, wnx, wny, mode, slip, problem.mu)
     lam, force = nnls(W, b[:, None], lam, problem.weight_floor, force_iterations)
-    return _StateTerms(reach, joint_limits, penetration, force, shortfall, joint_margin, lam, W)
+    W_hold = _generator_matrix(problem, T, wx, wy, wnx, wny, mode, slip, problem.holding_mu)
+    _, margin = nnls(W_hold, b[:, None], lam, problem.weight_floor, force_iterations)
+    return _StateTerms(
+        reach, joint_limits, penetration, force, margin, shortfall, joint_margin, lam, W_hold
+    )
 
 
 def _tip_targets(problem, T, local, phi):
@@ -424,6 +434,7 @@ def chain_energy(
             terms.joint_limits + jnp.sum(step_excess, axis=0),
             terms.penetration,
             terms.force,
+            terms.friction_margin,
             terms.clearance_shortfall,
             terms.joint_margin_shortfall,
         )
@@ -443,7 +454,7 @@ def chain_energy(
     psi0 = cg.normal_angle(problem.shape, u0)
     _, (per_step, lams, Ws) = jax.lax.scan(step, (u0, psi0, phi0, q0), inputs)
     lam_end = lams[-1]
-    reach, joint_limits, penetration, force, shortfall, joint_margin = (
+    reach, joint_limits, penetration, force, friction_margin, shortfall, joint_margin = (
         jnp.sum(v, axis=0) + v0
         for v, v0 in zip(
             per_step,
@@ -452,6 +463,7 @@ def chain_energy(
                 first.joint_limits,
                 first.penetration,
                 first.force,
+                first.friction_margin,
                 first.clearance_shortfall,
                 first.joint_margin_shortfall,
             ),
@@ -479,6 +491,7 @@ def chain_energy(
         shortfall,
         joint_margin,
         quality,
+        friction_margin,
     )
     lam = jnp.concatenate([first.lam[None], lams], axis=0)
     return ChainTerms(weighted_energy(weights, parts), *parts, lam)
