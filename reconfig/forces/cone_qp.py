@@ -204,50 +204,58 @@ def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20, rolling=None, li
         return None  # the apex: the cone is not smooth there
     # Linear inequalities r . f <= c: normal bounds f_z <= -f_min and -f_z <= f_max,
     # then the given rows.
-    lin_rows, lin_limits = [], []
-    for i in range(n):
-        for sign, limit in ((1.0, -f_min), (-1.0, f_max)):
-            r = np.zeros(3 * n)
-            r[3 * i + 2] = sign
-            lin_rows.append(r)
-            lin_limits.append(limit)
-    lin_rows = np.concatenate([np.array(lin_rows), R])
-    lin_limits = np.concatenate([np.array(lin_limits), h_lin])
+    bound_rows = np.zeros((2 * n, 3 * n))
+    bound_rows[2 * np.arange(n), 3 * np.arange(n) + 2] = 1.0
+    bound_rows[2 * np.arange(n) + 1, 3 * np.arange(n) + 2] = -1.0
+    lin_rows = np.concatenate([bound_rows, R])
+    lin_limits = np.concatenate([np.tile([-f_min, f_max], n), h_lin])
     f = forces.reshape(-1).copy()
     active = np.flatnonzero(lin_rows @ f >= lin_limits - margin)
     B, c = lin_rows[active], lin_limits[active]
     m_eq, m_cone = A.shape[0], cone_active.size
     m = m_eq + m_cone + active.size
-    if m > 3 * n:
+    N = 3 * n
+    if m > N:
         return None  # degenerate: more active constraints than unknowns
+    # The KKT matrix [[W, J^T], [J, 0]]: its equality and active linear rows are fixed;
+    # the cone rows and the cone curvature blocks of W change with f.
+    K = np.zeros((N + m, N + m))
+    K[N : N + m_eq, :N] = A
+    K[N + m_eq + m_cone :, :N] = B
+    cone_rows = N + m_eq + np.arange(m_cone)
+    block = 3 * cone_active[:, None] + np.arange(2)  # (m_cone, 2): f_x, f_y columns
 
-    def constraints(f):
+    def update(f):
+        """The constraint values at ``f``; fills K's cone rows, returns the 2x2
+        curvature blocks ``(I - d d^T) / |f_t|`` of the active cones."""
         F = f.reshape(n, 3)
-        values = [A @ f - b, _cone_excess(F[cone_active], mu[cone_active]), B @ f - c]
-        J = np.zeros((m, 3 * n))
-        J[:m_eq] = A
-        J[m_eq + m_cone :] = B
-        curvature = np.zeros((3 * n, 3 * n, m_cone))
-        for k, i in enumerate(cone_active):
-            t = F[i, :2]
-            norm = np.linalg.norm(t)
-            d = t / norm
-            J[m_eq + k, 3 * i : 3 * i + 3] = (d[0], d[1], mu[i])
-            curvature[3 * i : 3 * i + 2, 3 * i : 3 * i + 2, k] = (np.eye(2) - np.outer(d, d)) / norm
-        return np.concatenate(values), J, curvature
+        t = F[cone_active, :2]
+        norm = np.hypot(t[:, 0], t[:, 1])
+        d = t / norm[:, None]
+        K[cone_rows, :N] = 0.0
+        K[cone_rows[:, None], block] = d
+        K[cone_rows, 3 * cone_active + 2] = mu[cone_active]
+        h = np.concatenate([A @ f - b, norm + mu[cone_active] * F[cone_active, 2], B @ f - c])
+        curvature = (np.eye(2)[None] - d[:, :, None] * d[:, None, :]) / norm[:, None, None]
+        return h, curvature
 
+    identity = np.eye(N)
     try:
-        h, J, curvature = constraints(f)
-        y = np.linalg.lstsq(J.T, -f, rcond=None)[0]
+        h, curvature = update(f)
+        J = K[N:, :N]
+        # The multipliers that best explain f's stationarity: J J^T y = -J f.
+        y = np.linalg.solve(J @ J.T, -(J @ f))
         for _ in range(iterations):
-            W = np.eye(3 * n) + curvature @ y[m_eq : m_eq + m_cone]
-            stationarity = f + J.T @ y
-            if max(np.max(np.abs(stationarity)), np.max(np.abs(h))) <= POLISH_RESIDUAL * scale:
+            residual = np.concatenate([f + J.T @ y, h])
+            if np.abs(residual).max() <= POLISH_RESIDUAL * scale:
                 break
-            K = np.block([[W, J.T], [J, np.zeros((m, m))]])
-            step = np.linalg.solve(K, -np.concatenate([stationarity, h]))
-            f, y = f + step[: 3 * n], y + step[3 * n :]
-            h, J, curvature = constraints(f)
+            K[:N, :N] = identity
+            cone_y = y[m_eq : m_eq + m_cone, None, None]
+            K[block[:, :, None], block[:, None, :]] += cone_y * curvature
+            K[:N, N:] = J.T
+            step = np.linalg.solve(K, -residual)
+            f, y = f + step[:N], y + step[N:]
+            h, curvature = update(f)
         else:
             return None
     except np.linalg.LinAlgError:
