@@ -7,7 +7,10 @@ feasible ones as one segment through
 opinion, one QP object warm-started along the path, as the planner runs it). Spatial:
 ``SPATIAL_PROBLEMS`` grasps of a 0.3 kg sphere (radius 5 cm) by three contacts near
 its equator (jittered, fixed seed) under gravity, through
-:func:`reconfig.spatial.forces.refine_spatial_segment` (exact cone by cutting planes).
+:func:`reconfig.spatial.forces.refine_spatial_segment` (exact cone by cutting planes):
+unrelated steps, the worst case for its warm start (each solve first polishes the last
+step's answer). Spatial path: the first of those grasps carried along a turn, as a
+plan's segments are (``PATH_STEP_ANGLE`` per step), where the warm start pays.
 
 Each is timed at ``target_margin`` 0 (the minimum-norm forces on the cones' edges: the
 refinement before the margin, one QP per step), at the default 0.3, and at 0.99, which
@@ -31,6 +34,9 @@ from reconfig.spatial.forces import refine_spatial_segment
 
 TARGETS = (0.0, 0.3, 0.99)
 SPATIAL_PROBLEMS = 100
+PATH_STEP_ANGLE = 0.005
+"""rad per step of the carried sphere (:func:`_spatial_path`): 0.5 rad over its 100
+steps, a tenth of the shipped spatial scenes' ``planner.max_step_rotation``."""
 SEED = 0
 
 
@@ -76,6 +82,29 @@ def _spatial_segment():
     return (G_steps, w_ext, mu, modes, slips, 0.1, 50.0)
 
 
+def _rotation_x(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _spatial_path():
+    """The sphere of :func:`_spatial_segment` carried along a path: its first grasp's
+    three contacts fixed on it while it turns about the world x axis by
+    ``PATH_STEP_ANGLE`` per step (``SPATIAL_PROBLEMS`` steps), under gravity."""
+    G0, w_ext, mu, modes, slips, f_min, f_max = _spatial_segment()
+    blocks0 = [G0[0][:3, 3 * i : 3 * i + 3] for i in range(3)]  # contact frames C_i
+    radius = 0.05
+    G_steps = []
+    for k in range(SPATIAL_PROBLEMS):
+        R = _rotation_x(k * PATH_STEP_ANGLE)
+        blocks = []
+        for C0 in blocks0:
+            C = R @ C0
+            blocks.append(np.vstack([C, _hat(radius * C[:, 2]) @ C]))
+        G_steps.append(np.concatenate(blocks, 1))
+    return (np.stack(G_steps), w_ext, mu, modes, slips, f_min, f_max)
+
+
 def _time(refine, segment, repeats):
     """Per target: (median seconds per step, the last pass's result)."""
     results = {t: refine(*segment, target_margin=t) for t in TARGETS}  # warm
@@ -95,6 +124,7 @@ def measure(repeats: int = 5):
     worlds = (
         ("planar", refine_segment_forces, _planar_segment()),
         ("spatial", refine_spatial_segment, _spatial_segment()),
+        ("spatial_path", refine_spatial_segment, _spatial_path()),
     )
     for world, refine, segment in worlds:
         steps = len(segment[0])

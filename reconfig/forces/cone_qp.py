@@ -36,6 +36,7 @@ from reconfig.forces.qp_backends import QPBackend, make_backend
 __all__ = [
     "ACTIVE_MARGIN",
     "DROP_SLACK",
+    "GUESS_ITERATIONS",
     "POLISH_RESIDUAL",
     "SLIP_UNIT_TOLERANCE",
     "ConeSolution",
@@ -51,6 +52,10 @@ ACTIVE_MARGIN = 1e-7
 torque limit) counts as on it when the polish guesses the active set."""
 POLISH_RESIDUAL = 1e-11
 """Largest accepted KKT residual of a polished answer (N, equilibrium scaled to N)."""
+GUESS_ITERATIONS = 4
+"""Newton steps a guess's polish may take (:func:`solve_cone_qp`'s ``guess``): from a
+neighbouring step's optimum with the same active set it certifies in two or three; one
+that needs more has another active set, and the cutting planes take over."""
 SLIP_UNIT_TOLERANCE = 1e-9
 """Largest accepted ``| |s_hat| - 1 |`` of a sliding contact's slip direction."""
 
@@ -67,7 +72,7 @@ class ConeSolution:
     answered); the last round's answer when not solved."""
     rounds: int
     """QP solves done: 1 when the circumscribed pyramid's answer is already in the cone
-    (or polishes to the exact optimum)."""
+    (or polishes to the exact optimum); 0 when the given guess polished to it."""
     cuts: int
     """Tangent planes added in all."""
     polished: bool
@@ -316,6 +321,7 @@ def solve_cone_qp(
     slips=None,
     torque_maps=None,
     max_torque=None,
+    guess=None,
 ) -> ConeSolution:
     """Minimum-norm forces of spatial point contacts within the EXACT friction cone.
 
@@ -350,7 +356,10 @@ def solve_cone_qp(
     optimum, and Newton's method on the KKT equations of the active set it reveals
     gives the exact optimum, accepted only with a KKT certificate. It usually
     succeeds within 2-4 rounds instead of the 10-17 that pure cuts need for tol 1e-9.
-    ``polished`` says which kind of answer came back.
+    ``polished`` says which kind of answer came back. A ``guess`` (n, 3), N (a
+    neighbouring problem's answer: the previous step's along a segment) is polished
+    first, before any QP, for at most :data:`GUESS_ITERATIONS` Newton steps; when it
+    certifies, that is the optimum (``rounds`` 0), else the cutting planes start.
 
     ``backend`` defaults to DAQP (exact active set, with the tight ``primal_tol`` of
     :mod:`reconfig.forces.qp_backends`): near-parallel cuts make the QPs ill-conditioned, and
@@ -431,6 +440,14 @@ def solve_cone_qp(
             torque_violation=torque,
         )
 
+    if polish and guess is not None:
+        guess = checked_array(guess, "guess", (n, 3))
+        exact = _polish(
+            guess, A, b, mu, f_min, f_max, tol, GUESS_ITERATIONS, rolling=rolling, linear=linear
+        )
+        if exact is not None:
+            forces = exact
+            return result("solved", 0, polished=True)
     for rounds in range(1, int(max_rounds) + 1):
         C, lower, upper = _cone_rows(mu, f_min, f_max, cuts, rolling)
         if linear is not None:

@@ -58,6 +58,7 @@ def refine_spatial_forces(
     max_torque=None,
     tol: float = 1e-9,
     max_rounds: int = 20,
+    guess=None,
 ) -> ConeSolution:
     """The minimum-norm contact forces of one spatial step (MODEL.md §4).
 
@@ -70,7 +71,8 @@ def refine_spatial_forces(
     N m (> 0, ``inf`` = unlimited): ``|tau_ij| <= max_torque[i, j]``; both or neither.
     ``backend``: a name (``"proxsuite"``, the default, with its DAQP second opinion, or
     a qpsolvers name) or a :class:`~reconfig.forces.qp_backends.QPBackend`. ``tol``: accepted
-    distance outside a cone, N.
+    distance outside a cone, N. ``guess`` (n, 3), N: forces to polish first (a
+    neighbouring step's; :func:`~reconfig.forces.cone_qp.solve_cone_qp`).
 
     Returns a :class:`~reconfig.forces.cone_qp.ConeSolution`: ``status`` "solved",
     "infeasible" or "failed", ``forces`` (n, 3), ``reason``, ``cone_violation``,
@@ -90,6 +92,7 @@ def refine_spatial_forces(
         slips=slips,
         torque_maps=torque_maps,
         max_torque=max_torque,
+        guess=guess,
     )
 
 
@@ -139,7 +142,8 @@ def refine_spatial_segment(
     (K+1, n); ``slip_steps`` (K+1, n, 2); ``torque_maps`` (K+1, n, L, 3) with
     ``max_torque`` (n, L), or neither. One backend object serves every step. Shapes
     are checked before any solve; every step is solved, and ``status`` and ``reason``
-    name the first step that is not solved.
+    name the first step that is not solved. Each solve first polishes the last exact
+    answer (the previous step's: neighbouring steps mostly share their active set).
     """
     mu = np.asarray(mu, np.float64)
     if mu.ndim != 1:
@@ -164,11 +168,17 @@ def refine_spatial_segment(
         torque_maps = _stepped(torque_maps, "torque_maps", shape)
     target_margin = check_target_margin(target_margin)
     qp = make_backend(backend)
+    previous = {}  # the last exact (polished) forces: the next solve polishes them first
 
     def solve(k, step_mu):
         maps = None if torque_maps is None else torque_maps[k]
         args = (G_steps[k], w_ext_steps[k], step_mu, modes_steps[k], slip_steps[k])
-        return refine_spatial_forces(*args, f_min, f_max, qp, maps, max_torque, tol)
+        solution = refine_spatial_forces(
+            *args, f_min, f_max, qp, maps, max_torque, tol, guess=previous.get("forces")
+        )
+        if solution.solved and solution.polished:
+            previous["forces"] = solution.forces
+        return solution
 
     solutions = solve_steps_with_margin(solve, mu, modes_steps, target_margin)
     return SpatialSegmentForces.from_steps(solutions, lambda s: s.reason)

@@ -486,3 +486,30 @@ def test_margin_of_random_grasps_matches_clarabels_socp(seed):
     oracle = closure_socp(G, mu)
     assert closure.margin == pytest.approx(oracle, abs=1e-7)
     assert closure.margin <= oracle + 1e-9  # the achieved margin never overstates it
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_polished_guess_gives_clarabels_optimum_and_a_wrong_one_falls_back(seed):
+    """Along a segment each solve first polishes the last answer: a neighbouring
+    problem's optimum certifies without any QP, a far one falls back to the cutting
+    planes, and both end at the SOCP's optimum."""
+    n = 3
+    points, frames, G, w_ext, mu = random_grasp(seed, n)
+    modes, slips = np.full(n, ROLL), np.zeros((n, 2))
+    status, oracle = socp_oracle(G, w_ext, mu, modes, slips, F_MIN, F_MAX)
+    if status == "infeasible":
+        pytest.skip("an infeasible grasp has no optimum to guess")
+    # The neighbour: the same grasp under a wrench 0.1% larger.
+    near = spatial_forces.refine_spatial_forces(G, 1.001 * w_ext, mu, modes, slips, F_MIN, F_MAX)
+    assert near.solved
+    warm = spatial_forces.refine_spatial_forces(
+        G, w_ext, mu, modes, slips, F_MIN, F_MAX, guess=near.forces
+    )
+    assert warm.solved and warm.rounds == 0, (warm.rounds, warm.reason)
+    assert_same_optimum(warm, oracle, G, w_ext)
+    wrong = np.random.default_rng(seed).normal(0.0, 5.0, (n, 3))
+    cold = spatial_forces.refine_spatial_forces(
+        G, w_ext, mu, modes, slips, F_MIN, F_MAX, guess=wrong
+    )
+    assert cold.solved and cold.rounds >= 1
+    assert_same_optimum(cold, oracle, G, w_ext)
