@@ -53,9 +53,10 @@ torque limit) counts as on it when the polish guesses the active set."""
 POLISH_RESIDUAL = 1e-11
 """Largest accepted KKT residual of a polished answer (N, equilibrium scaled to N)."""
 GUESS_ITERATIONS = 4
-"""Newton steps a guess's polish may take (:func:`solve_cone_qp`'s ``guess``): from a
-neighbouring step's optimum with the same active set it certifies in two or three; one
-that needs more has another active set, and the cutting planes take over."""
+"""Passes of the polish's Newton loop (each tests the KKT residual, then steps) that a
+guess may take (:func:`solve_cone_qp`'s ``guess``): from a neighbouring step's optimum
+with the same active set it certifies after two or three steps; one that needs more has
+another active set, and the cutting planes take over."""
 SLIP_UNIT_TOLERANCE = 1e-9
 """Largest accepted ``| |s_hat| - 1 |`` of a sliding contact's slip direction."""
 
