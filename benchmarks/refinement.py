@@ -34,6 +34,7 @@ from reconfig.spatial.forces import refine_spatial_segment
 
 TARGETS = (0.0, 0.3, 0.99)
 SPATIAL_PROBLEMS = 100
+SPHERE_RADIUS = 0.05  # m
 PATH_STEP_ANGLE = 0.005
 """rad per step of the carried sphere (:func:`_spatial_path`): 0.5 rad over its 100
 steps, a tenth of the shipped spatial scenes' ``planner.max_step_rotation``."""
@@ -61,21 +62,28 @@ def _hat(v):
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
+def _sphere_grasp(frames) -> np.ndarray:
+    """(6, 3n) grasp matrix of contacts on the sphere with contact frames ``frames``
+    (n of (3, 3), columns x, y and z the outward normal, world axes); moments about
+    the centre."""
+    blocks = [np.vstack([C, _hat(SPHERE_RADIUS * C[:, 2]) @ C]) for C in frames]
+    return np.concatenate(blocks, 1)
+
+
 def _spatial_segment():
     rng = np.random.default_rng(SEED)
-    radius, mass, mu = 0.05, 0.3, np.full(3, 0.6)
+    mass, mu = 0.3, np.full(3, 0.6)
     G_steps = []
     for _ in range(SPATIAL_PROBLEMS):
         azimuth = np.array([0.0, 2.1, 4.2]) + rng.normal(0, 0.15, 3)
         elevation = rng.normal(0, 0.2, 3)
-        blocks = []
+        frames = []
         for a, e in zip(azimuth, elevation, strict=True):
             z = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
             x = np.cross([0.0, 0.0, 1.0], z)
             x /= np.linalg.norm(x)
-            C = np.stack([x, np.cross(z, x), z], 1)
-            blocks.append(np.vstack([C, _hat(radius * z) @ C]))
-        G_steps.append(np.concatenate(blocks, 1))
+            frames.append(np.stack([x, np.cross(z, x), z], 1))
+        G_steps.append(_sphere_grasp(frames))
     G_steps = np.stack(G_steps)
     w_ext = np.tile([0.0, 0.0, -mass * 9.81, 0.0, 0.0, 0.0], (SPATIAL_PROBLEMS, 1))
     modes, slips = np.full((SPATIAL_PROBLEMS, 3), ROLL), np.zeros((SPATIAL_PROBLEMS, 3, 2))
@@ -92,16 +100,11 @@ def _spatial_path():
     three contacts fixed on it while it turns about the world x axis by
     ``PATH_STEP_ANGLE`` per step (``SPATIAL_PROBLEMS`` steps), under gravity."""
     G0, w_ext, mu, modes, slips, f_min, f_max = _spatial_segment()
-    blocks0 = [G0[0][:3, 3 * i : 3 * i + 3] for i in range(3)]  # contact frames C_i
-    radius = 0.05
-    G_steps = []
-    for k in range(SPATIAL_PROBLEMS):
-        R = _rotation_x(k * PATH_STEP_ANGLE)
-        blocks = []
-        for C0 in blocks0:
-            C = R @ C0
-            blocks.append(np.vstack([C, _hat(radius * C[:, 2]) @ C]))
-        G_steps.append(np.concatenate(blocks, 1))
+    frames0 = [G0[0][:3, 3 * i : 3 * i + 3] for i in range(3)]  # contact frames C_i
+    G_steps = [
+        _sphere_grasp([_rotation_x(k * PATH_STEP_ANGLE) @ C for C in frames0])
+        for k in range(SPATIAL_PROBLEMS)
+    ]
     return (np.stack(G_steps), w_ext, mu, modes, slips, f_min, f_max)
 
 

@@ -138,8 +138,8 @@ def candidate_energy(
         W = force_feasibility.generator_matrix(G, model.mu, mode, slip)
         lam, residual = nnls_residual(W, -w * scale, lam, floor, force_iterations)
         W_hold = force_feasibility.generator_matrix(G, model.mu, mode, slip, model.holding_mu)
-        _, shortfall = nnls_residual(W_hold, -w * scale, lam, floor, force_iterations)
-        return lam, (lam, residual, shortfall)
+        _, margin = nnls_residual(W_hold, -w * scale, lam, floor, force_iterations)
+        return lam, (lam, residual, margin)
 
     starts = lambda_start if per_step_start else jnp.zeros((X.shape[1] + 1, 2 * n), X.dtype)
     _, (lambdas, force_residual, margin_residual) = jax.lax.scan(

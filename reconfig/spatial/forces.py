@@ -168,16 +168,17 @@ def refine_spatial_segment(
         torque_maps = _stepped(torque_maps, "torque_maps", shape)
     target_margin = check_target_margin(target_margin)
     qp = make_backend(backend)
-    previous = {}  # the last exact (polished) forces: the next solve polishes them first
+    last_exact = None  # the last polished forces: the next solve polishes them first
 
     def solve(k, step_mu):
+        nonlocal last_exact
         maps = None if torque_maps is None else torque_maps[k]
         args = (G_steps[k], w_ext_steps[k], step_mu, modes_steps[k], slip_steps[k])
         solution = refine_spatial_forces(
-            *args, f_min, f_max, qp, maps, max_torque, tol, guess=previous.get("forces")
+            *args, f_min, f_max, qp, maps, max_torque, tol, guess=last_exact
         )
         if solution.solved and solution.polished:
-            previous["forces"] = solution.forces
+            last_exact = solution.forces
         return solution
 
     solutions = solve_steps_with_margin(solve, mu, modes_steps, target_margin)
