@@ -2,11 +2,20 @@
 
 Each agent's fingertip centre must sit at ``p + r_tip n``: the object's contact point
 ``p`` (the scene's chart-0 ``contact = [u, v]``) pushed out along the outward normal
-``n``. The arm reaches it with its last link pointing into the object (the fingertip frame's z
-axis along ``-n``), at one of :data:`APPROACH_ROLLS` roll angles about that axis, by
-damped least squares from several starts (``kernels.spatial.arm.inverse_kinematics``),
-keeping the solution with the widest joint-limit margin among those within
-:data:`REACH_TOLERANCE`. The contact state
+``n``. The arm reaches it with its last link pointing into the object (the fingertip
+frame's z axis along ``-n``, or tilted from it by :data:`APPROACH_TILT` towards one of
+:data:`APPROACH_AZIMUTHS` sides: the sphere then touches off its axis), at one of
+:data:`APPROACH_ROLLS` roll angles about that axis, by
+damped least squares from several starts (``kernels.spatial.arm.inverse_kinematics``).
+Of the solutions within :data:`REACH_TOLERANCE` it keeps the one that can best carry
+the object to its goal: each is tracked along the straight carry from start to goal
+(:data:`CARRY_STEPS` object poses, position linear and rotation slerped, the fingertip
+fixed on the object, IK warm-started from the previous pose), and the one whose track
+keeps the widest joint-limit margin while it reaches every pose
+(:data:`CARRY_REACH_TOLERANCE`) with no joint turning more than :data:`CARRY_JOINT_STEP`
+per pose wins; when no track is clean, the one that misses least. (Choosing by the
+start's margin alone can put a wrist where the turn to the goal drives it through its
+singularity into a limit.) The contact state
 follows from it: ``u_f`` is the finger's own point that touches (direction ``-n`` in the
 tip frame), ``psi`` the angle with ``C_f = C_o Q(psi)``. Both surfaces' coordinates are
 re-charted away from chart poles.
@@ -26,12 +35,19 @@ from kernels.spatial import contact as spatial_contact
 from kernels.spatial import surfaces as ss
 from reconfig.config import scene as sc
 from reconfig.errors import KinematicsError
-from reconfig.spatial.model import object_surface, spatial_arms
+from reconfig.spatial.model import object_surface, segment_poses, spatial_arms
 
 REACH_TOLERANCE = 1e-7  # m, and rad of fingertip orientation
 STARTS = 16
 APPROACH_ROLLS = 8
+APPROACH_TILT = 0.3  # rad between the last link's axis and -n in the tilted approaches
+APPROACH_AZIMUTHS = 6
 IK_ITERATIONS = 60
+CARRY_STEPS = 64  # object poses along the straight carry from start to goal
+CARRY_IK_ITERATIONS = 8  # per carry pose, warm-started from the previous one
+CARRY_REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
+CARRY_JOINT_STEP = 0.25  # rad per carry pose: a larger turn is a pass near a singularity
+CARRY_CANDIDATES = 64  # reaching solutions tracked, those with the widest start margin
 
 
 @functools.partial(jax.jit, static_argnames=("iterations",))
@@ -48,19 +64,81 @@ def _reach(arm, rotations, target, starts, iterations):
     return jax.vmap(per_start, in_axes=(0, None))(rotations, starts)
 
 
-def approach_rotations(normal: np.ndarray, count: int = APPROACH_ROLLS) -> np.ndarray:
-    """(count, 3, 3) fingertip rotations whose z axis (the last link's direction) points
-    into the object (``-normal``), at ``count`` roll angles about it."""
-    z = -np.asarray(normal, np.float64)
-    helper = np.eye(3)[int(np.argmin(np.abs(z)))]
-    x0 = np.cross(helper, z)
-    x0 /= np.linalg.norm(x0)
-    y0 = np.cross(z, x0)
+@functools.partial(jax.jit, static_argnames=("iterations",))
+def _carry(arm, tip_radius, q_starts, poses, iterations):
+    """Track every start (C, L) with its fingertip fixed in the object frame along the
+    object ``poses`` (M, 7), world: per start the largest fingertip miss (m, position plus
+    ``tip_radius`` times rotation), the largest joint turn between poses (rad) and the
+    smallest joint-limit margin (rad) along the track."""
+    R_0, p_0 = se3.quat_to_matrix(poses[0, 3:]), poses[0, :3]
+
+    def one(q_0):
+        R_tip, p_tip = spatial_arm.tip_pose(arm, q_0)
+        R_in_object, p_in_object = R_0.T @ R_tip, R_0.T @ (p_tip - p_0)
+
+        def step(q, T):
+            R_O = se3.quat_to_matrix(T[3:])
+            q_next, miss, turn = spatial_arm.inverse_kinematics(
+                arm, R_O @ R_in_object, T[:3] + R_O @ p_in_object, q, iterations,
+                orientation_weight=0.05,
+            )  # fmt: skip
+            margin = jnp.min(spatial_arm.joint_limit_margin(arm, q_next))
+            return q_next, (miss + tip_radius * turn, jnp.max(jnp.abs(q_next - q)), margin)
+
+        _, (miss, jump, margin) = jax.lax.scan(step, q_0, poses[1:])
+        start_margin = jnp.min(spatial_arm.joint_limit_margin(arm, q_0))
+        return jnp.max(miss), jnp.max(jump), jnp.minimum(jnp.min(margin), start_margin)
+
+    return jax.vmap(one)(q_starts)
+
+
+def carry_choice(ok, start_margin, track) -> int:
+    """The index of the start solution to keep (module docstring): of the
+    :data:`CARRY_CANDIDATES` reaching (``ok``) solutions with the widest
+    ``start_margin``, the one whose ``track(q_indices) -> (miss, jump, margin)`` is clean
+    with the widest margin, else the one that misses least."""
+    order = np.argsort(np.where(ok, -start_margin, np.inf), kind="stable")
+    chosen = order[: min(CARRY_CANDIDATES, int(ok.sum()))]
+    padded = np.resize(chosen, CARRY_CANDIDATES)  # one compiled shape
+    miss, jump, margin = (np.asarray(x)[: chosen.size] for x in track(padded))
+    clean = (miss <= CARRY_REACH_TOLERANCE) & (jump <= CARRY_JOINT_STEP)
+    if clean.any():
+        return int(chosen[np.argmax(np.where(clean, margin, -np.inf))])
+    return int(chosen[np.argmin(miss)])
+
+
+def approach_rotations(
+    normal: np.ndarray,
+    rolls: int = APPROACH_ROLLS,
+    tilt: float = APPROACH_TILT,
+    azimuths: int = APPROACH_AZIMUTHS,
+) -> np.ndarray:
+    """((1 + azimuths) rolls, 3, 3) fingertip rotations whose z axis (the last link's
+    direction) points into the object: along ``-normal``, and tilted from it by ``tilt``
+    (rad) towards ``azimuths`` evenly spaced sides; each at ``rolls`` roll angles about
+    that axis."""
+    n = np.asarray(normal, np.float64)
+    a, b = _perpendiculars(n)
+    directions = [n] + [
+        np.cos(tilt) * n + np.sin(tilt) * (np.cos(t) * a + np.sin(t) * b)
+        for t in np.linspace(0.0, 2 * np.pi, azimuths, endpoint=False)
+    ]
     out = []
-    for angle in np.linspace(0.0, 2 * np.pi, count, endpoint=False):
-        x = np.cos(angle) * x0 + np.sin(angle) * y0
-        out.append(np.stack([x, np.cross(z, x), z], axis=1))
+    for d in directions:
+        z = -d
+        x0, y0 = _perpendiculars(z)
+        for angle in np.linspace(0.0, 2 * np.pi, rolls, endpoint=False):
+            x = np.cos(angle) * x0 + np.sin(angle) * y0
+            out.append(np.stack([x, np.cross(z, x), z], axis=1))
     return np.stack(out)
+
+
+def _perpendiculars(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors completing the unit ``z`` to a right-handed frame ``(x, y, z)``."""
+    helper = np.eye(3)[int(np.argmin(np.abs(z)))]
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return x, np.cross(z, x)
 
 
 def _finger_state(finger, surface, uv_o, chart_o, R_tip, R_O):
@@ -89,6 +167,7 @@ def initial_state(scene: sc.Scene, seed: int = 0):
     arms = spatial_arms(scene)
     T = jnp.asarray(scene.object.start, jnp.float64)
     R_O = se3.quat_to_matrix(T[3:])
+    goal_track = jnp.asarray(segment_poses(scene.object.start, scene.object.goal, CARRY_STEPS))
     rng = np.random.default_rng(seed)
     states, qs = [], []
     for i, agent in enumerate(scene.agents):
@@ -113,8 +192,13 @@ def initial_state(scene: sc.Scene, seed: int = 0):
                 f"{miss.min():.3g} m out of reach within the joint limits with the fingertip "
                 "pointing at the object; allowed: a contact the arm reaches"
             )
-        margin = np.min(np.minimum(q - lo, hi - q), axis=1)
-        best = int(np.argmax(np.where(ok, margin, -np.inf)))
+        tip_radius = jnp.float64(agent.tip_radius)
+
+        def track(indices, arm=arm, q=q, tip_radius=tip_radius):
+            return _carry(arm, tip_radius, jnp.asarray(q[indices]), goal_track, CARRY_IK_ITERATIONS)
+
+        start_margin = np.min(np.minimum(q - lo, hi - q), axis=1)
+        best = carry_choice(ok, start_margin, track)
         R_tip, _ = spatial_arm.tip_pose(arm, jnp.asarray(q[best]))
         finger = ss.Sphere(jnp.float64(agent.tip_radius))
         uv_f, chart_f, psi = _finger_state(finger, surface, uv_o, chart_o, R_tip, R_O)

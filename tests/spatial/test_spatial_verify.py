@@ -61,7 +61,11 @@ def world():
     from reconfig.spatial.placement import initial_state
 
     scene = loading.load_scene(SCENE)
-    _, q0 = initial_state(scene)
+    # The start placement looks ahead along the carry to the goal; these plans roll and
+    # slide at the start pose instead, so they start from the arms placed for a scene
+    # whose goal is its start (the widest joint-limit margin at the start).
+    held = dataclasses.replace(scene.object, goal=scene.object.start)
+    _, q0 = initial_state(dataclasses.replace(scene, object=held))
     arms = [
         spatial_arm.spatial_arm(a.base, a.dh, a.joint_limits, a.tip_radius, a.link_radius)
         for a in scene.agents
