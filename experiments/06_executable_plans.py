@@ -42,6 +42,8 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCENES = (
     "three-arms-ellipse",
     "three-arms-ellipse-obstacle",
+    "disc-vertical",
+    "rounded-polygon",
     "spatial-sphere",
     "spatial-ellipsoid",
     "spatial-cylinder",
