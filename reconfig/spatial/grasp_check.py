@@ -1,10 +1,10 @@
 """``reconfig check`` for spatial scenes: can the arms hold the object at its start?
 
 Places every arm at its contact (``reconfig.spatial.placement``: an IK solution with the
-fingertip pointing into the object), then checks the start and goal poses against the
-obstacles, every body pair at the start (the planner's distances,
-``kernels.spatial.energy.body_distances``) against ``planner.clearance``, the forces
-that hold the object against gravity in the exact friction cones
+fingertip pointing into the object, chosen to carry it to its goal), then checks the
+start and goal poses against the obstacles, every body pair at the start (the planner's
+distances, ``kernels.spatial.energy.body_distances``) against ``planner.clearance``, the
+forces that hold the object against gravity in the exact friction cones
 (``reconfig.spatial.forces``, every contact fixed) and the grasp's force-closure margin.
 Every problem is named with the key it comes from.
 """
