@@ -2,9 +2,9 @@
 
 Each scene is planned in a fresh Python process, so nothing is compiled yet:
 
-- ``wall_s``: the first ``plan_scene`` in the process, compilation included, with
+- ``wall_s``: the first ``reconfig.pipeline.plan`` in the process, compilation included, with
   JAX's persistent compilation cache off (a first run on a new machine);
-- ``warm_s``: a second ``plan_scene`` of the same scene in the same process;
+- ``warm_s``: a second ``plan`` of the same scene in the same process;
 - ``cached_s``: the first plan of another fresh process whose persistent cache holds
   the first process's executables (what ``reconfig plan`` gives from its second run on,
   since the command keeps that cache).
@@ -29,19 +29,15 @@ SCENES = ("three-arms-ellipse", "three-arms-ellipse-obstacle", "disc-vertical", 
 def _one(scene_name: str, repeats: int) -> dict:
     """Run in a child process: plan the scene ``repeats + 1`` times."""
     t0 = time.perf_counter()
-    from reconfig.spatial.pipeline import plan_spatial_scene
-
     from reconfig.config.loading import load_scene
-    from reconfig.pipeline import plan_scene
+    from reconfig.pipeline import plan
 
     import_s = time.perf_counter() - t0
-    scene = load_scene(EXAMPLES / f"{scene_name}.toml")
-    if scene.dimension == 3:
-        plan_scene = plan_spatial_scene  # noqa: F811  (the same pipeline, in space)
+    scene = load_scene(EXAMPLES / f"{scene_name}.toml")  # either world: one pipeline
     times, statuses, compile_s = [], [], 0.0
     for _ in range(repeats + 1):
         t0 = time.perf_counter()
-        result = plan_scene(scene)
+        result = plan(scene)
         times.append(time.perf_counter() - t0)
         statuses.append(result.status)
         compile_s = compile_s or result.timings["compile_s"]

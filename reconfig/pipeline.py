@@ -38,7 +38,7 @@ STEP_BUDGET = 0.95
 
 
 class Progress(Protocol):
-    """What :func:`plan_scene` reports while it works (all optional to act on)."""
+    """What :func:`plan` reports while it works (all optional to act on)."""
 
     def search(self, expansions: int) -> None: ...
     def segment(self, index: int, total: int, start, target, depth: int) -> None: ...
