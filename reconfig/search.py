@@ -52,6 +52,10 @@ BLOCKED_SAMPLE = 0.25
 """Lattice units between the samples of a blocked motion."""
 MOTION_PIECE = 0.5
 """Lattice units: longest piece of a motion tested against blocked motions."""
+BLOCKED_COSINE = 0.5
+"""A piece runs along a blocked motion when their directions (lattice units) are within
+60 degrees. (Any positive dot product, 90 degrees, blocks half of all directions per
+failed motion: two or three failures from one pose left A* no way out at all.)"""
 CUBE_MOVES = np.array(
     [
         (i, j, k)
@@ -202,7 +206,8 @@ class Blocked:
     """Motions no route may run along, sampled every :data:`BLOCKED_SAMPLE` lattice unit:
     a piece of motion (a lattice edge, or a piece at most :data:`MOTION_PIECE` unit long of
     any other motion) is blocked when its midpoint is near a sample (``geometry.near``)
-    and its direction has a positive dot product with the blocked motion's there."""
+    and its direction is within 60 degrees of the blocked motion's there (cosine above
+    :data:`BLOCKED_COSINE`)."""
 
     def __init__(self, motions, geometry: TubeGeometry):
         self.geometry = geometry
@@ -232,7 +237,7 @@ class Blocked:
         if not self or len(midpoints) == 0:
             return np.zeros(len(midpoints), bool)
         near = self.geometry.near(midpoints, self.points)
-        forward = directions @ self.directions.T > TOLERANCE
+        forward = _unit_rows(directions) @ _unit_rows(self.directions).T > BLOCKED_COSINE
         return np.any(near & forward, axis=1)
 
     def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:
@@ -245,6 +250,12 @@ class Blocked:
             return True
         poses = _along(self.geometry, a, b, max(1, math.ceil(span / MOTION_PIECE)))
         return bool(np.any(self.pieces_blocked(*self.geometry.pieces(poses[:-1], poses[1:]))))
+
+
+def _unit_rows(directions: np.ndarray) -> np.ndarray:
+    """Each row scaled to unit length (a zero row stays zero: it runs along nothing)."""
+    norms = np.linalg.norm(directions, axis=1, keepdims=True)
+    return np.divide(directions, norms, out=np.zeros_like(directions), where=norms > TOLERANCE)
 
 
 def _along(geometry: TubeGeometry, a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:

@@ -59,11 +59,12 @@ failed on. In lattice units (x and y divided by ``dxy``, theta by ``dtheta``) th
 motion is sampled every quarter unit, each sample with the motion's direction there. A
 lattice edge (or a piece, at most half a unit long, of any other motion) is *blocked* when
 its midpoint lies within one lattice unit in every coordinate of some sample (the Chebyshev
-ball of radius 1) and its direction has a positive dot product with that sample's
-direction. So no route can advance along a blocked motion anywhere within one lattice step
-of it, in any coordinate: edges crossing its tube sideways (zero or negative component along
-it) stay usable, so a search started on it can leave, but the new route has to run at
-least one step beside it. Zero-length blocked motions block nothing.
+ball of radius 1) and its direction is within 60 degrees of that sample's direction
+(``reconfig.search.BLOCKED_COSINE``). So no route can advance along a blocked motion
+anywhere within one lattice step of it, in any coordinate: edges crossing its tube
+(more than 60 degrees off it) stay usable, so a search started on it can leave, but the
+new route has to run at least one step beside it. Zero-length blocked motions block
+nothing.
 """
 
 from __future__ import annotations

@@ -81,10 +81,10 @@ length ``|delta_p| / position_step + angle / rotation_step``; its direction is t
 world rotation vector. A lattice edge (or a piece, at most :data:`MOTION_PIECE` unit long,
 of any other motion) is *blocked* when its midpoint lies within one unit of some sample
 (each position coordinate within 1, the rotation between them within 1) and its direction
-has a positive dot product with the blocked motion's. So no route advances along a blocked
-motion within one lattice step of it; moves across it (zero or negative component along
-it) stay usable, so a search started on it can leave it. Zero-length blocked motions block
-nothing.
+is within 60 degrees of the blocked motion's (``reconfig.search.BLOCKED_COSINE``). So no
+route advances along a blocked motion within one lattice step of it; moves across it
+(more than 60 degrees off it) stay usable, so a search started on it can leave it.
+Zero-length blocked motions block nothing.
 """
 
 from __future__ import annotations

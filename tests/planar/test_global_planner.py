@@ -394,7 +394,9 @@ def tube_violations(poses, blocked, unit, pieces=20):
         mid = 0.5 * (line[1:] + line[:-1])
         direction = np.diff(line, axis=0)
         near = np.all(np.abs(mid[:, None] - along[None]) <= 1.0, axis=2)
-        forward = direction @ tangent.T > 1e-9
+        unit_d = direction / np.linalg.norm(direction, axis=1, keepdims=True)
+        unit_t = tangent / np.linalg.norm(tangent, axis=1, keepdims=True)
+        forward = unit_d @ unit_t.T > 0.5  # within 60 degrees
         bad += int(np.any(near & forward))
     return bad
 
