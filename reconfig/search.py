@@ -226,7 +226,8 @@ class Blocked:
             points.append(sampled)
             directions.append(tangent)
         self.points = np.concatenate(points) if points else np.zeros((0, 0))
-        self.directions = np.concatenate(directions) if directions else np.zeros((0, 0))
+        self.directions = _unit_rows(np.concatenate(directions)) if directions else np.zeros((0, 0))
+        """(S, D) unit directions of the blocked motions at their samples."""
 
     def __bool__(self) -> bool:
         return len(self.points) > 0
@@ -237,7 +238,7 @@ class Blocked:
         if not self or len(midpoints) == 0:
             return np.zeros(len(midpoints), bool)
         near = self.geometry.near(midpoints, self.points)
-        forward = _unit_rows(directions) @ _unit_rows(self.directions).T > BLOCKED_COSINE
+        forward = _unit_rows(directions) @ self.directions.T > BLOCKED_COSINE
         return np.any(near & forward, axis=1)
 
     def motion_blocked(self, a: np.ndarray, b: np.ndarray) -> bool:

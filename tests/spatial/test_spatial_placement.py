@@ -2,8 +2,8 @@
 contacts exactly, and each start can carry the object to its goal.
 
 The carry is checked here apart from the placement's own look-ahead: finer poses (four
-times as many), many more IK iterations per pose, the fingertip pose taken from forward
-kinematics in NumPy."""
+times as many), many more IK iterations per pose, the fingertip targets built in NumPy
+from the start's forward kinematics."""
 
 from __future__ import annotations
 
