@@ -1,0 +1,121 @@
+"""Forward kinematics and point Jacobians of a robot's kinematic tree (URDF joints).
+
+A tree of ``L`` links in tree order (every parent before its children, link 0 the root)
+is split in two:
+
+- :class:`TreeStructure`, static and hashable: each link's parent and joint type, and
+  the entry of ``q`` that drives its joint. Functions close over it, so ``jax.jit``
+  unrolls the tree once per robot;
+- :class:`TreeArrays`, arrays: each joint's origin in its parent link's frame (4x4),
+  unit axis, and mimic multiplier and offset.
+
+Link ``i``'s pose is ``T_world_i = T_world_parent(i) @ origin_i @ M_i(q)``, with
+``M_i`` a rotation by ``theta = multiplier_i q[k_i] + offset_i`` rad about ``axis_i``
+(revolute, continuous), a translation by ``theta`` m along it (prismatic), or the
+identity (fixed). The root is at the robot's ``base`` pose ``(x, y, z, qw, qx, qy, qz)``.
+SI units, world frame; dtype-preserving; one configuration per call (batch with vmap).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from kernels.lie import se3
+
+FIXED, REVOLUTE, PRISMATIC = 0, 1, 2
+"""Joint kinds (a continuous joint is revolute without limits)."""
+
+
+class TreeStructure(NamedTuple):
+    """The static part of a tree: tuples of Python ints, one entry per link."""
+
+    parents: tuple[int, ...]  # -1 for the root
+    kinds: tuple[int, ...]  # FIXED, REVOLUTE or PRISMATIC
+    joint_index: tuple[int, ...]  # entry of q driving the joint; -1 when fixed
+
+
+class TreeArrays(NamedTuple):
+    """The array part of a tree (L links)."""
+
+    origins: Array  # (L, 4, 4) joint origin in the parent link's frame
+    axes: Array  # (L, 3) unit joint axes in the joint frame
+    multipliers: Array  # (L,)
+    offsets: Array  # (L,) rad or m
+
+
+def axis_rotation(axis: Array, angle: Array) -> Array:
+    """(3, 3) rotation by ``angle`` rad about unit ``axis`` (Rodrigues)."""
+    K = se3.hat(axis)
+    return jnp.eye(3, dtype=axis.dtype) + jnp.sin(angle) * K + (1 - jnp.cos(angle)) * (K @ K)
+
+
+def joint_motion(kind: int, axis: Array, theta: Array) -> Array:
+    """(4, 4) the motion of a joint of ``kind`` by ``theta`` (rad or m)."""
+    dtype = axis.dtype
+    if kind == FIXED:
+        return jnp.eye(4, dtype=dtype)
+    top = (
+        jnp.concatenate([axis_rotation(axis, theta), jnp.zeros((3, 1), dtype)], axis=1)
+        if kind == REVOLUTE
+        else jnp.concatenate([jnp.eye(3, dtype=dtype), (axis * theta)[:, None]], axis=1)
+    )
+    return jnp.concatenate([top, jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype)], axis=0)
+
+
+def link_poses(structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array) -> Array:
+    """(L, 4, 4) world pose of every link at joint vector ``q`` (n,)."""
+    root = se3.matrix(base)
+    poses = []
+    for i, (parent, kind, k) in enumerate(
+        zip(structure.parents, structure.kinds, structure.joint_index, strict=True)
+    ):
+        if parent < 0:
+            poses.append(root)
+            continue
+        theta = (
+            arrays.multipliers[i] * q[k] + arrays.offsets[i]
+            if k >= 0
+            else jnp.zeros((), arrays.axes.dtype)
+        )
+        local = arrays.origins[i] @ joint_motion(kind, arrays.axes[i], theta)
+        poses.append(poses[parent] @ local)
+    return jnp.stack(poses)
+
+
+def link_point(
+    structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int, point: Array
+) -> Array:
+    """(3,) world position of ``point`` (3,) m, given in link ``link``'s frame."""
+    T = link_poses(structure, arrays, base, q)[link]
+    return T[:3, :3] @ point + T[:3, 3]
+
+
+def point_jacobian(
+    structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int, point: Array
+) -> Array:
+    """(3, n) ``d p / d q`` of the world position of ``point`` on link ``link``: m per
+    rad (revolute) or m per m (prismatic). Joints not on the link's path give zeros."""
+    return jax.jacfwd(lambda x: link_point(structure, arrays, base, x, link, point))(q)
+
+
+def link_rotation_jacobian(
+    structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int
+) -> Array:
+    """(3, n) world angular velocity of link ``link`` per unit joint rate: the world axis
+    of every revolute joint on its path (times its mimic multiplier), zeros elsewhere."""
+    poses = link_poses(structure, arrays, base, q)
+    n = q.shape[0]
+    columns = jnp.zeros((3, n), q.dtype)
+    i = link
+    while structure.parents[i] >= 0:
+        k = structure.joint_index[i]
+        if structure.kinds[i] == REVOLUTE:
+            joint_frame = poses[structure.parents[i]] @ arrays.origins[i]
+            world_axis = joint_frame[:3, :3] @ arrays.axes[i]
+            columns = columns.at[:, k].add(arrays.multipliers[i] * world_axis)
+        i = structure.parents[i]
+    return columns

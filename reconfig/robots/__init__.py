@@ -1,0 +1,1 @@
+"""Robots read from URDF: kinematic trees whose links carry one or more fingertips."""
