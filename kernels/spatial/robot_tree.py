@@ -119,3 +119,34 @@ def link_rotation_jacobian(
             columns = columns.at[:, k].add(arrays.multipliers[i] * world_axis)
         i = structure.parents[i]
     return columns
+
+
+def joint_torques(
+    structure: TreeStructure,
+    arrays: TreeArrays,
+    base: Array,
+    q: Array,
+    links: tuple[int, ...],
+    centres: Array,
+    tip_radii: Array,
+    forces: Array,
+    normals: Array,
+) -> Array:
+    """(n,) joint torques (N m, or N on prismatic joints) ``tau = sum_t J_c,t^T f_t`` for
+    fingertips ``t`` on links ``links``: sphere centres ``centres`` (T, 3) in their link
+    frames, radii ``tip_radii`` (T,) m, each applying ``forces[t]`` (3,) N on the object
+    at the contact where its outward unit normal is ``normals[t]`` (3,), world.
+
+    ``J_c,t`` is the velocity Jacobian of the contact point ``centre - r n`` as a point
+    of the tip's link, so a tangential force's moment about the centre is included.
+    Sign as in :func:`kernels.spatial.arm.joint_torques`: the actuator torques that hold
+    the object's push-back ``-f`` (virtual work). Fingertips sharing joints add up."""
+    poses = link_poses(structure, arrays, base, q)
+    tau = jnp.zeros_like(q)
+    for t, link in enumerate(links):
+        R, p = poses[link, :3, :3], poses[link, :3, 3]
+        contact_world = R @ centres[t] + p - tip_radii[t] * normals[t]
+        contact_local = R.T @ (contact_world - p)
+        J = point_jacobian(structure, arrays, base, q, link, contact_local)
+        tau = tau + J.T @ forces[t]
+    return tau

@@ -1,0 +1,132 @@
+"""Shared-joint IK: every fingertip of one robot placed together, checked with the
+independent NumPy forward kinematics of test_urdf_tree."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from kernels.spatial import robot_tree_ik
+from reconfig.robots.tree_arrays import tree_arrays, tree_structure
+from reconfig.robots.urdf_tree import load_robot_tree
+from tests.robots.test_urdf_tree import (
+    BASE_POSE,
+    EXAMPLES,
+    MOVABLE,
+    base_matrix,
+    numpy_link_poses,
+    urdf_text,
+    write,
+)
+
+jax.config.update("jax_enable_x64", True)
+
+TIPS = ("f1_tip", "f2_tip")
+POINTS = np.array([[0.004, 0.0, 0.0], [0.0, 0.0, 0.01]])
+
+
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory):
+    return load_robot_tree(write(tmp_path_factory.mktemp("urdf"), urdf_text()))
+
+
+def numpy_tips(q) -> np.ndarray:
+    poses = numpy_link_poses(dict(zip(MOVABLE, q, strict=True)), base_matrix())
+    return np.stack(
+        [poses[name][:3, :3] @ p + poses[name][:3, 3] for name, p in zip(TIPS, POINTS, strict=True)]
+    )
+
+
+def solver(tree, links):
+    structure, arrays = tree_structure(tree), tree_arrays(tree, jnp.float64)
+    lower, upper = jnp.asarray(tree.lower), jnp.asarray(tree.upper)
+    return jax.jit(
+        lambda q0, targets: robot_tree_ik.solve_tips(
+            structure, arrays, jnp.asarray(BASE_POSE), q0, links, jnp.asarray(POINTS[: len(links)]),
+            targets, lower, upper, iterations=40,
+        )
+    )  # fmt: skip
+
+
+def test_two_fingertips_sharing_joints_reach_their_targets_together(tree):
+    solve = solver(tree, tuple(tree.link_index(n) for n in TIPS))
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        goal = np.array([rng.uniform(-0.08, 0.18), *rng.uniform(-0.9, 0.9, 3)])
+        start = goal + rng.normal(scale=0.15, size=4)
+        start[0] = np.clip(start[0], tree.lower[0], tree.upper[0])
+        result = solve(jnp.asarray(start), jnp.asarray(numpy_tips(goal)))
+        np.testing.assert_allclose(numpy_tips(np.asarray(result.q)), numpy_tips(goal), atol=1e-9)
+        assert float(result.miss.max()) < 1e-9
+
+
+def test_unreachable_target_stays_within_limits_and_reports_its_miss(tree):
+    solve = solver(tree, (tree.link_index("f1_tip"),))
+    far = jnp.asarray(numpy_tips(np.zeros(4))[:1] + np.array([0.0, 0.0, 1.0]))
+    result = solve(jnp.zeros(4), far)
+    q = np.asarray(result.q)
+    assert np.all(q >= tree.lower) and np.all(q <= tree.upper)
+    assert q[0] == pytest.approx(tree.upper[0])  # the slide pushed to its end
+    expected_miss = np.linalg.norm(numpy_tips(q)[0] - np.asarray(far[0]))
+    assert float(result.miss[0]) == pytest.approx(expected_miss, rel=1e-9)
+    assert expected_miss > 0.5
+
+
+def test_panda_flange_reaches_a_pose_from_a_nearby_start():
+    panda = load_robot_tree(EXAMPLES / "robots" / "panda.urdf")
+    structure, arrays = tree_structure(panda), tree_arrays(panda, jnp.float64)
+    link = panda.link_index("panda_link8")
+    base = jnp.array([0.0, 0, 0, 1, 0, 0, 0])
+    rng = np.random.default_rng(5)
+    goal = rng.uniform(panda.lower + 0.3, panda.upper - 0.3)
+    target = robot_tree_ik.tip_positions(
+        structure, arrays, base, jnp.asarray(goal), (link,), jnp.zeros((1, 3))
+    )
+    start = goal + rng.normal(scale=0.2, size=7)
+    result = robot_tree_ik.solve_tips(
+        structure, arrays, base, jnp.asarray(start), (link,), jnp.zeros((1, 3)), target,
+        jnp.asarray(panda.lower), jnp.asarray(panda.upper),
+    )  # fmt: skip
+    assert float(result.miss[0]) < 1e-9
+
+
+def test_joint_torques_do_the_virtual_work_of_the_contact_forces(tree):
+    """tau . dq equals sum_t f_t . (displacement of the contact point held on its link),
+    measured by moving q and tracking each contact point with the NumPy FK."""
+    from kernels.spatial import robot_tree
+
+    structure, arrays = tree_structure(tree), tree_arrays(tree, jnp.float64)
+    rng = np.random.default_rng(6)
+    q = np.array([0.05, 0.3, -0.4, 0.7])
+    links = tuple(tree.link_index(n) for n in TIPS)
+    radii = np.array([0.01, 0.008])
+    normals = rng.normal(size=(2, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    forces = rng.normal(size=(2, 3))
+    tau = np.asarray(
+        robot_tree.joint_torques(
+            structure, arrays, jnp.asarray(BASE_POSE), jnp.asarray(q), links,
+            jnp.asarray(POINTS), jnp.asarray(radii), jnp.asarray(forces), jnp.asarray(normals),
+        )
+    )  # fmt: skip
+
+    def contact_points(x, at):
+        poses = numpy_link_poses(dict(zip(MOVABLE, x, strict=True)), base_matrix())
+        return np.stack([poses[n][:3, :3] @ at[t] + poses[n][:3, 3] for t, n in enumerate(TIPS)])
+
+    poses = numpy_link_poses(dict(zip(MOVABLE, q, strict=True)), base_matrix())
+    contact_local = []
+    for t, name in enumerate(TIPS):
+        R, p = poses[name][:3, :3], poses[name][:3, 3]
+        contact_local.append(R.T @ (R @ POINTS[t] + p - radii[t] * normals[t] - p))
+    contact_local = np.array(contact_local)
+    h = 1e-6
+    for _ in range(4):
+        dq = rng.normal(size=4)
+        moved = contact_points(q + h * dq, contact_local) - contact_points(
+            q - h * dq, contact_local
+        )
+        work = float(np.sum(forces * moved) / (2 * h))
+        assert float(tau @ dq) == pytest.approx(work, rel=1e-7, abs=1e-10)
