@@ -142,11 +142,18 @@ def joint_torques(
     Sign as in :func:`kernels.spatial.arm.joint_torques`: the actuator torques that hold
     the object's push-back ``-f`` (virtual work). Fingertips sharing joints add up."""
     poses = link_poses(structure, arrays, base, q)
-    tau = jnp.zeros_like(q)
-    for t, link in enumerate(links):
-        R, p = poses[link, :3, :3], poses[link, :3, 3]
-        contact_world = R @ centres[t] + p - tip_radii[t] * normals[t]
-        contact_local = R.T @ (contact_world - p)
-        J = point_jacobian(structure, arrays, base, q, link, contact_local)
-        tau = tau + J.T @ forces[t]
-    return tau
+    # Each contact point in its link's frame, held there while q moves.
+    local = jnp.stack(
+        [
+            centres[t] - tip_radii[t] * (poses[link, :3, :3].T @ normals[t])
+            for t, link in enumerate(links)
+        ]
+    )
+
+    def contact_points(x):
+        moved = link_poses(structure, arrays, base, x)
+        return jnp.concatenate(
+            [moved[link, :3, :3] @ local[t] + moved[link, :3, 3] for t, link in enumerate(links)]
+        )
+
+    return jax.jacfwd(contact_points)(q).T @ forces.reshape(-1)
