@@ -94,6 +94,22 @@ def link_point(
     return T[:3, :3] @ point + T[:3, 3]
 
 
+def link_points(
+    structure: TreeStructure,
+    arrays: TreeArrays,
+    base: Array,
+    q: Array,
+    links: tuple[int, ...],
+    points: Array,
+) -> Array:
+    """(T, 3) world positions of ``points`` (T, 3) m, point ``t`` in link ``links[t]``'s
+    frame."""
+    poses = link_poses(structure, arrays, base, q)
+    return jnp.stack(
+        [poses[link, :3, :3] @ points[t] + poses[link, :3, 3] for t, link in enumerate(links)]
+    )
+
+
 def point_jacobian(
     structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int, point: Array
 ) -> Array:
@@ -151,9 +167,6 @@ def joint_torques(
     )
 
     def contact_points(x):
-        moved = link_poses(structure, arrays, base, x)
-        return jnp.concatenate(
-            [moved[link, :3, :3] @ local[t] + moved[link, :3, 3] for t, link in enumerate(links)]
-        )
+        return link_points(structure, arrays, base, x, links, local).reshape(-1)
 
     return jax.jacfwd(contact_points)(q).T @ forces.reshape(-1)

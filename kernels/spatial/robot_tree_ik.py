@@ -29,21 +29,6 @@ class TipsIK(NamedTuple):
     miss: Array  # (T,) m, distance of each point from its target at q
 
 
-def tip_positions(
-    structure: TreeStructure,
-    arrays: TreeArrays,
-    base: Array,
-    q: Array,
-    links: tuple[int, ...],
-    points: Array,
-) -> Array:
-    """(T, 3) world positions of ``points`` (T, 3), each in the frame of its link."""
-    poses = robot_tree.link_poses(structure, arrays, base, q)
-    return jnp.stack(
-        [poses[link, :3, :3] @ points[t] + poses[link, :3, 3] for t, link in enumerate(links)]
-    )
-
-
 def solve_tips(
     structure: TreeStructure,
     arrays: TreeArrays,
@@ -61,7 +46,7 @@ def solve_tips(
     within ``[lower, upper]`` (n,), from ``q0``; ``damping`` is lambda (m)."""
 
     def positions(q):
-        return tip_positions(structure, arrays, base, q, links, points).reshape(-1)
+        return robot_tree.link_points(structure, arrays, base, q, links, points).reshape(-1)
 
     goal = targets.reshape(-1)
     eye = jnp.eye(goal.shape[0], dtype=q0.dtype)
@@ -74,6 +59,6 @@ def solve_tips(
 
     q = jax.lax.fori_loop(0, iterations, step, jnp.clip(q0, lower, upper))
     miss = jnp.linalg.norm(
-        tip_positions(structure, arrays, base, q, links, points) - targets, axis=1
+        robot_tree.link_points(structure, arrays, base, q, links, points) - targets, axis=1
     )
     return TipsIK(q=q, miss=miss)

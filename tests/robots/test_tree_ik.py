@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from kernels.spatial import robot_tree_ik
+from kernels.spatial import robot_tree, robot_tree_ik
 from reconfig.robots.tree_arrays import tree_arrays, tree_structure
 from reconfig.robots.urdf_tree import load_robot_tree
 from tests.robots.test_urdf_tree import (
@@ -81,7 +81,7 @@ def test_panda_flange_reaches_a_pose_from_a_nearby_start():
     base = jnp.array([0.0, 0, 0, 1, 0, 0, 0])
     rng = np.random.default_rng(5)
     goal = rng.uniform(panda.lower + 0.3, panda.upper - 0.3)
-    target = robot_tree_ik.tip_positions(
+    target = robot_tree.link_points(
         structure, arrays, base, jnp.asarray(goal), (link,), jnp.zeros((1, 3))
     )
     start = goal + rng.normal(scale=0.2, size=7)
@@ -95,8 +95,6 @@ def test_panda_flange_reaches_a_pose_from_a_nearby_start():
 def test_joint_torques_do_the_virtual_work_of_the_contact_forces(tree):
     """tau . dq equals sum_t f_t . (displacement of the contact point held on its link),
     measured by moving q and tracking each contact point with the NumPy FK."""
-    from kernels.spatial import robot_tree
-
     structure, arrays = tree_structure(tree), tree_arrays(tree, jnp.float64)
     rng = np.random.default_rng(6)
     q = np.array([0.05, 0.3, -0.4, 0.7])
