@@ -134,6 +134,12 @@ def _read_scene(data: Any, problems: Problems, source: str | None, sha256: str) 
     parts = {"object": None, "environment": None, "agents": None}
     if dimension in DIMENSIONS:
         parts = scene_reader(dimension)(top, problems, base_dir)
+        if "robots" in top and "robots" not in parts:  # this world reads no robots
+            problems.add(
+                "robots",
+                "only spatial scenes (dimension = 3) load robots; allowed: [[robots]] in a "
+                "scene with dimension = 3",
+            )
     settings = {
         table: read_settings(cls, top.get(table), table, problems)
         for table, cls in SETTINGS_TABLES.items()
@@ -146,6 +152,7 @@ def _read_scene(data: Any, problems: Problems, source: str | None, sha256: str) 
         object=parts["object"],
         environment=parts["environment"],
         agents=parts["agents"],
+        robots=parts.get("robots") or (),
         source=source,
         sha256=sha256,
         base_dir=base_dir,

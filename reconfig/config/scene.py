@@ -72,13 +72,16 @@ class Scene:
     ``SpatialEnvironment``)."""
     agents: tuple
     """At least one agent, names unique (the world's ``PlanarArmSpec``,
-    ``SpatialArmSpec``)."""
+    ``SpatialArmSpec``, ``reconfig.spatial.robot_specs.RobotTipSpec``)."""
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     """The ``[planner]`` table (defaults when absent)."""
     annealer: AnnealerSettings = field(default_factory=AnnealerSettings)
     """The ``[annealer]`` table (defaults when absent)."""
     forces: ForceSettings = field(default_factory=ForceSettings)
     """The ``[forces]`` table (defaults when absent)."""
+    robots: tuple = ()
+    """Robots loaded from URDF (spatial scenes, ``reconfig.spatial.robot_specs.RobotSpec``);
+    empty otherwise."""
     source: str | None = None
     """Path of the scene file (or any label given to the parser); ``None`` if unknown."""
     sha256: str = ""
@@ -93,7 +96,8 @@ class Scene:
 # Validation
 # --------------------------------------------------------------------------------------
 
-SCENE_KEYS = ("name", "dimension", "object", "environment", "agents", *SETTINGS_TABLES)
+SCENE_KEYS = ("name", "dimension", "object", "environment", "agents", "robots", *SETTINGS_TABLES)
+"""Top-level keys of a scene; ``robots`` only where the world reads it (spatial scenes)."""
 OBJECT_KEYS = ("shape", "mass", "start", "goal")
 """Keys of ``[object]`` in both worlds; each shape adds its own (the world's
 ``SHAPE_KEYS``)."""

@@ -351,6 +351,10 @@ class PlannerSettings:
     max_joint_step: float = _setting(0.5, Number(gt=0, unit="rad"))
     """rad. Largest change of any joint angle between consecutive plan steps (more would
     be a jump, such as an elbow flipping, not a motion); > 0. Default 0.5."""
+    max_prismatic_step: float = _setting(0.05, Number(gt=0, unit="m"))
+    """m. Largest change of any prismatic joint (robots from URDF) between consecutive
+    plan steps, as ``max_joint_step`` bounds revolute joints in radians; > 0.
+    Default 0.05."""
 
 
 @dataclass(frozen=True)

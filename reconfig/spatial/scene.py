@@ -7,7 +7,8 @@ its key as a dotted path and what is allowed. Poses are ``(x, y, z, qw, qx, qy, 
 with a unit quaternion (scalar first; ``|q|`` within :data:`UNIT_TOLERANCE` of 1, then
 normalised). Lengths m, masses kg, angles rad. A mesh obstacle's path is resolved
 against the scene file's folder and the file is checked (readable, a closed triangle
-mesh) here, before any planning.
+mesh) here, before any planning. ``[[robots]]`` (URDF robots) and ``kind = "robot_tip"``
+agents are read by :mod:`reconfig.spatial.robot_specs`.
 """
 
 from __future__ import annotations
@@ -37,9 +38,8 @@ from reconfig.config.settings import (
     read_table,
     show,
 )
-
-UNIT_TOLERANCE = 1e-6
-"""Largest accepted ``| |q| - 1 |`` of a quaternion in a scene file."""
+from reconfig.spatial.pose_checks import POSE, QUATERNION
+from reconfig.spatial.robot_specs import check_robot_agents, read_robot_tip, read_robots
 
 
 @dataclass(frozen=True)
@@ -175,57 +175,30 @@ _LENGTH = Number(gt=0, unit="m")
 _POINT = Numbers(3, Number(unit="m"), "(x, y, z)")
 
 
-class _WithUnitQuaternion:
-    """Check for ``size`` numbers whose last four are a unit quaternion (scalar first),
-    returned with the quaternion normalised."""
-
-    def __init__(self, size: int, what: str):
-        self.size, self.what = size, what
-
-    def describe(self) -> str:
-        return self.what
-
-    def read(self, value: Any, path: str, problems: Problems) -> tuple[float, ...] | None:
-        numbers = Numbers(self.size, Number(), self.what).read(value, path, problems)
-        if numbers is None:
-            return None
-        q = _unit(numbers[-4:], path, problems)
-        return None if q is None else (*numbers[:-4], *q)
-
-
-_POSE = _WithUnitQuaternion(
-    7, "[x, y, z, qw, qx, qy, qz]: a position (m) and a unit quaternion, scalar first"
-)
-"""Check for a spatial pose ``[x, y, z, qw, qx, qy, qz]`` with a unit quaternion."""
-_QUATERNION = _WithUnitQuaternion(4, "[qw, qx, qy, qz]: a unit quaternion, scalar first")
-
-
-def _unit(q, path: str, problems: Problems) -> tuple[float, ...] | None:
-    norm = math.sqrt(sum(x * x for x in q))
-    if abs(norm - 1.0) > UNIT_TOLERANCE:
-        problems.add(
-            path,
-            f"the quaternion has norm {norm:.9g}; allowed: a unit quaternion (norm within "
-            f"{UNIT_TOLERANCE:g} of 1)",
-        )
-        return None
-    return tuple(x / norm for x in q)
-
-
 def read_world(top: Mapping[str, Any], problems: Problems, base_dir: Path | None) -> dict:
-    """``object``, ``environment`` and ``agents`` of a spatial scene (``None`` where a
-    part had problems, which are in ``problems``); mesh obstacles' paths are resolved
-    against ``base_dir`` (the scene file's folder; ``None``: the working directory)."""
+    """``object``, ``environment``, ``agents`` and ``robots`` of a spatial scene (``None``
+    where a part had problems, which are in ``problems``; ``robots`` is ``()`` when the
+    scene has no ``[[robots]]``); mesh obstacles' and URDFs' paths are resolved against
+    ``base_dir`` (the scene file's folder; ``None``: the working directory). The
+    ``robot_tip`` agents are checked against the robots
+    (:func:`reconfig.spatial.robot_specs.check_robot_agents`) when both read cleanly."""
 
     def read_environment(value: Any, path: str, problems: Problems):
         return _read_environment(value, path, problems, base_dir)
 
-    return read_world_tables(top, problems, _read_object, read_environment, _read_agents)
+    out = read_world_tables(top, problems, _read_object, read_environment, _read_agents)
+    robots: tuple | None = ()
+    if "robots" in top:
+        robots = read_robots(top["robots"], "robots", problems, base_dir)
+    if robots is not None and out["agents"] is not None:
+        check_robot_agents(robots, out["agents"], problems)
+    out["robots"] = robots
+    return out
 
 
 def _read_object(value: Any, path: str, problems: Problems) -> SpatialObject | None:
     before = len(problems)
-    common = read_object_table(value, path, problems, SHAPE_KEYS, _POSE)
+    common = read_object_table(value, path, problems, SHAPE_KEYS, POSE)
     if common is None:
         return None
     table, shape_name, mass, start, goal = common
@@ -284,14 +257,14 @@ def _read_obstacle(item: Mapping, path: str, problems: Problems, base_dir: Path 
     if kind == "box":
         center = read_key(spec, "center", spec_path, _POINT, problems)
         half = read_key(spec, "half_extents", spec_path, Numbers(3, _LENGTH), problems)
-        quat = read_key(spec, "quat", spec_path, _QUATERNION, problems, (1.0, 0.0, 0.0, 0.0))
+        quat = read_key(spec, "quat", spec_path, QUATERNION, problems, (1.0, 0.0, 0.0, 0.0))
         return None if len(problems) > before else BoxObstacle(center, half, quat)
     if kind == "sphere":
         center = read_key(spec, "center", spec_path, _POINT, problems)
         radius = read_key(spec, "radius", spec_path, _LENGTH, problems)
         return None if len(problems) > before else SphereObstacle(center, radius)
     name = read_key(spec, "path", spec_path, Text(), problems)
-    pose = read_key(spec, "pose", spec_path, _POSE, problems, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
+    pose = read_key(spec, "pose", spec_path, POSE, problems, (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0))
     if name is None or pose is None:
         return None
     resolved = Path(name) if base_dir is None else Path(base_dir) / name
@@ -318,8 +291,24 @@ def mesh_problem(path: Path) -> str:
     return ""
 
 
-def _read_agents(value: Any, path: str, problems: Problems) -> tuple[SpatialArmSpec, ...] | None:
-    return read_named_tables(value, path, problems, _read_arm)
+AGENT_KINDS = ("spatial_arm", "robot_tip")
+"""The spatial ``[[agents]]`` kinds: DH arms, and fingertips on a robot from URDF
+(``reconfig.spatial.robot_specs``)."""
+
+
+def _read_agents(value: Any, path: str, problems: Problems) -> tuple | None:
+    return read_named_tables(value, path, problems, _read_agent)
+
+
+def _read_agent(table: Mapping[str, Any], path: str, problems: Problems):
+    """One ``[[agents]]`` table, read by the reader of its ``kind``."""
+
+    kind = read_key(table, "kind", path, Text(choices=AGENT_KINDS), problems)
+    if kind == "spatial_arm":
+        return _read_arm(table, path, problems)
+    if kind == "robot_tip":
+        return read_robot_tip(table, path, problems)
+    return None
 
 
 def _read_arm(table: Mapping[str, Any], path: str, problems: Problems) -> SpatialArmSpec | None:
@@ -327,7 +316,7 @@ def _read_arm(table: Mapping[str, Any], path: str, problems: Problems) -> Spatia
     before = len(problems)
     name = read_key(table, "name", path, Text(), problems)
     read_key(table, "kind", path, Text(choices=("spatial_arm",)), problems)
-    base = read_key(table, "base", path, _POSE, problems)
+    base = read_key(table, "base", path, POSE, problems)
     dh = _read_dh(table, path, problems)
     joints = len(dh) if dh else None
     limits = read_joint_limits(table, path, joints, problems, "joint")
