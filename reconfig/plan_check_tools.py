@@ -150,7 +150,11 @@ class PlanSteps:
     modes: np.ndarray
     """(N, n) contact modes ("fixed", "roll", "slide"), object dtype."""
     q: list[np.ndarray]
-    """Per agent, (N, L) joint angles, rad."""
+    """Per agent, (N, L) joint angles, rad ((N, 0) for a ``robot_tip`` agent, whose
+    joints are its robot's)."""
+    joints: np.ndarray | None = None
+    """(N, J) a spatial plan's joint vector, every robot's joints
+    (``reconfig.spatial.robot_model``); None until the spatial checks fill it."""
 
     @classmethod
     def from_plan(cls, plan: dict, scene: sc.Scene) -> PlanSteps:
@@ -166,7 +170,9 @@ class PlanSteps:
             forces=np.array([[c["force"] for c in cs] for cs in contacts], np.float64),
             modes=np.array([[c["mode"] for c in cs] for cs in contacts], dtype=object),
             q=[
-                np.array([cs[i]["q"] for cs in contacts], np.float64)
+                np.array([cs[i].get("q", []) for cs in contacts], np.float64).reshape(
+                    len(steps), -1
+                )
                 for i in range(len(scene.agents))
             ],
         )
@@ -214,7 +220,8 @@ def motion_residuals(
     joint_step = np.full((max(steps.N - 1, 0), len(steps.q)), np.nan)
     if steps.N > 1:
         for i, q_i in enumerate(steps.q):
-            joint_step[:, i] = np.max(np.abs(np.diff(q_i, axis=0)), axis=1)
+            if q_i.shape[1]:  # a robot_tip agent has no joints of its own
+                joint_step[:, i] = np.max(np.abs(np.diff(q_i, axis=0)), axis=1)
     return {
         "step translation": Residual(translation, in_motion),
         "step rotation": Residual(rotation, in_motion),

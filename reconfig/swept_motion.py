@@ -140,6 +140,8 @@ class MotionSamples:
     """(S, pose) the object's poses along its screw (world)."""
     q: list[np.ndarray]
     """Per agent, (S, L) joint angles, linear in q, rad."""
+    joints: np.ndarray | None = None
+    """(S, J) a spatial plan's joint vector (every robot's joints), linear, or None."""
 
 
 def sample_steps(steps: PlanSteps, samples: MotionSamples, index: np.ndarray) -> PlanSteps:
@@ -157,6 +159,7 @@ def sample_steps(steps: PlanSteps, samples: MotionSamples, index: np.ndarray) ->
         forces=np.zeros_like(steps.forces[k]),
         modes=steps.modes[k],
         q=[q_i[index] for q_i in samples.q],
+        joints=None if samples.joints is None else samples.joints[index],
     )
 
 

@@ -50,6 +50,7 @@ from reconfig.plan_check_tools import (
     agent_where,
     resolve_tolerance,
 )
+from reconfig.world import world_for
 
 __all__ = [
     "ConstraintCheck",
@@ -294,6 +295,7 @@ def scene_identity(plan: dict, scene: sc.Scene) -> tuple[ConstraintCheck, str]:
         mismatches.append(f"dimension {plan['dimension']} is not the scene's {scene.dimension}")
         reason = "the plan's dimension is not the scene's"
     names = [a.name for a in scene.agents]
+    in_order = True
     for k, step in enumerate(plan["steps"]):
         listed = [c["agent"] for c in step["contacts"]]
         if listed != names:
@@ -301,14 +303,12 @@ def scene_identity(plan: dict, scene: sc.Scene) -> tuple[ConstraintCheck, str]:
                 f"steps[{k}].contacts list agents {listed}, not the scene's {names} in order"
             )
             reason = reason or "the contacts do not list the scene's agents in order"
-            continue
-        for i, (contact, agent) in enumerate(zip(step["contacts"], scene.agents, strict=True)):
-            if len(contact["q"]) != len(agent.links):
-                mismatches.append(
-                    f"steps[{k}].contacts[{i}].q has {len(contact['q'])} angles; agent "
-                    f"{agent.name!r} has {len(agent.links)} joints"
-                )
-                reason = reason or "joint angles do not match the agents' joints"
+            in_order = False
+    if in_order and not reason:
+        joints = world_for(scene).joint_mismatches(plan, scene)
+        mismatches += joints
+        if joints:
+            reason = "joint angles do not match the agents' joints"
     where = mismatches[0] if mismatches else ""
     if len(mismatches) > 1:
         where += f" (and {len(mismatches) - 1} more)"

@@ -72,6 +72,10 @@ class World(Protocol):
     def join(self, scene, accepted: list) -> JoinedPlan: ...
 
     # reconfig verify, figures, animate.
+    def joint_mismatches(self, plan: dict, scene) -> list[str]:
+        """What keeps the plan's joint angles from matching the scene's agents and robots
+        (empty when they match); the plan lists the scene's agents in order."""
+
     def plan_checks(self, plan: dict, scene, **options) -> list: ...
     def save_plan_path_figure(self, path, scene, plan: Mapping): ...
     def save_plan_animation(self, output, scene, plan: Mapping, fps: float, max_frames: int): ...
@@ -131,6 +135,9 @@ class ModuleWorld:
 
     def join(self, scene, accepted: list) -> JoinedPlan:
         return self._module("plan_steps").join_segments(scene, accepted)
+
+    def joint_mismatches(self, plan: dict, scene) -> list[str]:
+        return self._module("world").joint_mismatches(plan, scene)
 
     def plan_checks(self, plan: dict, scene, **options) -> list:
         return self._module("plan_checks").plan_checks(plan, scene, **options)

@@ -1,15 +1,15 @@
 """Energy of a spatial candidate motion (MODEL.md §7), from its rollout.
 
-Hard residuals, summed over steps and agents (each in m, rad or N, times
-``weights.hard``): the inverse kinematics' fingertip miss (position, plus the
-orientation error times the tip radius: an arc in m), joint steps beyond
-``max_joint_step``, penetration below ``clearance`` of every body pair (links and
-fingertips against obstacles and the object, the agents against one another, the object
-against obstacles), a contact leaving the valid part of the surface (the cylinder's
-lateral band), and force infeasibility: the NNLS residual of equilibrium over the
-inscribed 4-face pyramids (``kernels.spatial.force_feasibility``), with torque rows
-divided by a lever arm so it reads in N. Soft terms: sliding distance (rolling is
-preferred), the RVM's step-to-step change, and joint-limit margin.
+Hard residuals, summed over steps and agents (each in m, rad or N, times ``weights.hard``): the
+inverse kinematics' fingertip miss (position, plus the orientation error times the tip radius: an
+arc in m), joint steps beyond ``max_joint_step`` (``max_prismatic_step`` on prismatic joints: the
+robots' ``max_step``), penetration below ``clearance`` of every body pair (links and fingertips
+against obstacles and the object, bodies of different robots and one robot's non-adjacent links
+against each other, the object against obstacles), a contact leaving the valid part of the surface
+(the cylinder's lateral band), and force infeasibility: the NNLS residual of equilibrium over the
+inscribed 4-face pyramids (``kernels.spatial.force_feasibility``), with torque rows divided by a
+lever arm so it reads in N. Soft terms: sliding distance (rolling is preferred), the RVM's
+step-to-step change, and joint-limit margin.
 
 One candidate per call; ``vmap`` batches chains. dtype-preserving.
 """
@@ -24,9 +24,9 @@ from jax import Array
 
 from kernels.modes import SLIDE
 from kernels.nnls import nnls_residual
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import distance as sd
 from kernels.spatial import force_feasibility as sff
+from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
 from kernels.spatial import surfaces as ss
 
@@ -68,14 +68,14 @@ class SpatialWeights(NamedTuple):
     smoothness: Array  # per (rad or m)^2 of step-to-step change of X
     joint_margin: Array  # per rad of joint-limit margin below ``joint_margin_threshold``
     joint_margin_threshold: Array  # rad
-    joint_step: Array  # rad: the largest joint change per step
     weight_floor: Array  # N: floor on each pyramid weight (min normal force / 4)
     lever: Array  # m: torque rows of the force check are divided by it
     friction_margin: Array  # per N of NNLS residual in the holding contacts' shrunken cones
 
 
-def default_weights(joint_step=0.5, min_normal_force=0.1, lever=0.05, dtype=jnp.float64):
-    values = (1e3, 1.0, 10.0, 1.0, 0.1, joint_step, min_normal_force / 4, lever, 0.1)
+def default_weights(min_normal_force=0.1, lever=0.05, dtype=jnp.float64):
+    """The weights; the largest joint step per plan step is the robots' ``max_step``."""
+    values = (1e3, 1.0, 10.0, 1.0, 0.1, min_normal_force / 4, lever, 0.1)
     return SpatialWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -131,23 +131,17 @@ def object_clearance(obstacles: spatial_rollout.Obstacles, points: Array, T: Arr
     return jnp.min(jax.vmap(lambda p: obstacle_distance(obstacles, p))(world))
 
 
-def _capsule_set_distances(a: Array, b: Array) -> Array:
-    """(La, Lb) segment distances between two arms' link axes (La, 2, 3), (Lb, 2, 3)."""
-
-    def row(c):
-        return jax.vmap(lambda e: sd.segment_segment_distance(c[0], c[1], e[0], e[1]))(b)
-
-    return jax.vmap(row)(a)
-
-
 def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
-    """Every body pair's signed distance at one step (object pose ``T``, joint angles
-    ``q`` (n, L)), as a flat vector (m)."""
+    """Every body pair's signed distance at one step (object pose ``T``, joint vector
+    ``q`` (J,)), as a flat vector (m), in the order: bodies to obstacles, bodies (not the
+    fingertips) to the object, object points to obstacles, body pairs
+    (``kernels.spatial.robots``: different robots, or one robot's non-adjacent links)."""
+    robots = segment.robots
+    layout = robots.layout
     R_O, p_O = spatial_rollout.object_frame(T)
-    capsules = jax.vmap(spatial_arm.link_capsules)(segment.arms, q)  # (n, L, 2, 3)
-    tips = capsules[:, -1, 1]  # (n, 3) fingertip centres
-    link_r = segment.arms.link_radius
-    tip_r = segment.arms.tip_radius
+    poses = kr.link_poses(robots, q)
+    capsules = kr.bodies(robots, poses)  # (B, 2, 3)
+    radius = robots.body_radius
 
     def to_obstacles(p):
         return obstacle_distance(segment.obstacles, p)
@@ -155,36 +149,22 @@ def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
     def to_object(p):
         return object_distance(segment.surface, segment.half_length, R_O.T @ (p - p_O))
 
-    def along_links(field, links):
-        return jax.vmap(jax.vmap(lambda c: segment_minimum(field, c[0], c[1])))(links)
+    def along(field, ends):
+        return jax.vmap(lambda c: segment_minimum(field, c[0], c[1]))(ends)
 
-    links_obstacles = along_links(to_obstacles, capsules) - link_r[:, None]
-    tips_obstacles = jax.vmap(to_obstacles)(tips) - tip_r
-    # The last link ends at the fingertip centre, the tip radius from the object: it is
-    # checked against the object shortened by the tip radius (it touches by design).
-    last = capsules[:, -1]
-    direction = last[:, 1] - last[:, 0]
-    length = jnp.linalg.norm(direction, axis=1, keepdims=True)
-    shorter = jnp.maximum(length - tip_r[:, None], 0.0) / jnp.maximum(length, 1e-12)
-    shortened = capsules.at[:, -1, 1].set(last[:, 0] + shorter * direction)
-    links_object = along_links(to_object, shortened) - link_r[:, None]
+    bodies_obstacles = along(to_obstacles, capsules) - radius
+    on_object = jnp.asarray(layout.object_bodies)
+    shortened = kr.bodies(robots, poses, against_object=True)[on_object]
+    bodies_object = along(to_object, shortened) - radius[on_object]
     object_points = p_O + segment.object_points @ R_O.T
-    object_obstacles = jax.vmap(lambda p: obstacle_distance(segment.obstacles, p))(object_points)
-
-    n = capsules.shape[0]
-    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    agents = []
-    for i, j in pairs:
-        d = _capsule_set_distances(capsules[i], capsules[j])
-        agents.append((d - link_r[i] - link_r[j]).reshape(-1))
-        agents.append(jnp.linalg.norm(tips[i] - tips[j])[None] - tip_r[i] - tip_r[j])
-    parts = [
-        links_obstacles.reshape(-1),
-        tips_obstacles,
-        links_object.reshape(-1),
-        object_obstacles,
-        *agents,
-    ]
+    object_obstacles = jax.vmap(to_obstacles)(object_points)
+    parts = [bodies_obstacles, bodies_object, object_obstacles]
+    if layout.body_pairs:
+        i, j = (jnp.asarray(x) for x in zip(*layout.body_pairs, strict=True))
+        pair = jax.vmap(sd.segment_segment_distance)(
+            capsules[i, 0], capsules[i, 1], capsules[j, 0], capsules[j, 1]
+        )
+        parts.append(pair - radius[i] - radius[j])
     return jnp.concatenate(parts)
 
 
@@ -192,7 +172,7 @@ def contact_band_excess(segment, contacts) -> Array:
     """(n,) m by which contacts lie outside the cylinder's lateral band (0 otherwise)."""
     if not isinstance(segment.surface, ss.Cylinder):
         return jnp.zeros(contacts.u_o.shape[0], contacts.u_o.dtype)
-    limit = segment.half_length - segment.arms.tip_radius
+    limit = segment.half_length - segment.robots.tip_radius
     return jax.nn.relu(jnp.abs(contacts.u_o[:, 1]) - limit)
 
 
@@ -261,12 +241,12 @@ def candidate_energy(
     ik_iterations: int = 6,
 ) -> tuple[SpatialTerms, spatial_rollout.SpatialRollout]:
     """The energy of ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` and ``q_start``
-    (n, L); ``lam`` (K+1, 4n) warm-starts the force checks."""
+    (J,); ``lam`` (K+1, 4n) warm-starts the force checks."""
     r = spatial_rollout.rollout(segment, contacts, q_start, X, modes, ik_iterations)
-    tip_r = segment.arms.tip_radius[None]
+    tip_r = segment.robots.tip_radius[None]
     reach = jnp.sum(r.position_error + tip_r * r.orientation_error)
     dq = jnp.abs(r.q[1:] - r.q[:-1])
-    joint_step = jnp.sum(jax.nn.relu(dq - weights.joint_step))
+    joint_step = jnp.sum(jax.nn.relu(dq - segment.robots.max_step))
     distances = jax.vmap(lambda T, q: body_distances(segment, T, q))(segment.poses, r.q)
     penetration = jnp.sum(jax.nn.relu(segment.clearance - distances))
     band = jnp.sum(jax.vmap(lambda c: contact_band_excess(segment, c))(r.contacts))
@@ -277,9 +257,7 @@ def candidate_energy(
     friction_margin = jnp.sum(margin_residual)
     sliding = jnp.sum(jnp.where(modes == SLIDE, jnp.linalg.norm(X, axis=2), 0.0))
     smoothness = jnp.sum((X[:, 1:] - X[:, :-1]) ** 2)
-    margin = jax.vmap(jax.vmap(spatial_arm.joint_limit_margin), in_axes=(None, 0))(
-        segment.arms, r.q
-    )
+    margin = jax.vmap(lambda qk: kr.joint_limit_margin(segment.robots, qk))(r.q)
     joint_margin = jnp.sum(jax.nn.relu(weights.joint_margin_threshold - margin))
     energy = (
         weights.hard * (reach + joint_step + penetration + band + force)

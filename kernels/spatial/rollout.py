@@ -8,9 +8,10 @@ fixed step does neither. The object's world poses ``poses`` (K+1, 7) are given (
 subgoal pair, interpolated). Each step integrates Montana's equations
 (``kernels.spatial.contact.step``: RK4, re-charting near a chart's pole), places the
 fingertip exactly on the object by re-projection (``finger_pose``: contact points
-coincide, ``C_f = C_o Q(psi)``, so the contact never drifts), and solves the arm's
-damped-least-squares inverse kinematics for that fingertip pose, warm-started from the
-previous step's joint angles.
+coincide, ``C_f = C_o Q(psi)``, so the contact never drifts), and solves the robots'
+damped-least-squares inverse kinematics for every fingertip pose at once
+(``kernels.spatial.robots``: fingertips on one robot share its joints), warm-started
+from the previous step's joint angles.
 
 One segment per call; ``vmap`` batches chains. dtype-preserving.
 """
@@ -25,8 +26,8 @@ from jax import Array
 
 from kernels.lie import se3
 from kernels.modes import ROLL, SLIDE
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
+from kernels.spatial import robots as kr
 from kernels.spatial import surfaces as ss
 from kernels.spatial.distance import DistanceGrid
 
@@ -49,7 +50,7 @@ class SpatialSegment(NamedTuple):
     """Everything a spatial segment's rollout and energy need, as arrays."""
 
     poses: Array  # (K+1, 7) object world poses
-    arms: spatial_arm.SpatialArm  # stacked: every field has a leading agent axis n
+    robots: kr.Robots  # every agent's robot, one tree; joint vector (J,)
     finger: ss.Sphere  # fingertip surfaces, radius (n,)
     surface: object  # the object's surface (ss.Sphere, ss.Ellipsoid or ss.Cylinder)
     half_length: Array  # () m: a cylinder's half length (contacts must stay within)
@@ -65,7 +66,7 @@ class SpatialRollout(NamedTuple):
     """States at every step, index 0 the start."""
 
     contacts: spatial_contact.ContactState  # fields (K+1, n, ...)
-    q: Array  # (K+1, n, L) rad
+    q: Array  # (K+1, J) rad (m on prismatic joints)
     position_error: Array  # (K+1, n) m: fingertip miss of the IK
     orientation_error: Array  # (K+1, n) rad
 
@@ -108,15 +109,23 @@ def rollout(
     substeps: int = 1,
 ) -> SpatialRollout:
     """Integrate ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` (fields (n, ...)) and
-    joint angles ``q`` (n, L) along ``segment.poses``."""
+    joint angles ``q`` (J,) along ``segment.poses``."""
 
-    def place(state, q_previous, T, arm, finger):
+    def place(states, q_previous, T):
         R_O, p_O = object_frame(T)
-        R_F, p_F = spatial_contact.finger_pose(finger, segment.surface, state, R_O, p_O)
-        q_new, miss, turn = spatial_arm.inverse_kinematics(
-            arm, R_F, p_F, q_previous, ik_iterations, orientation_weight=IK_ORIENTATION_WEIGHT
+        R_F, p_F = jax.vmap(
+            lambda finger, state: spatial_contact.finger_pose(
+                finger, segment.surface, state, R_O, p_O
+            )
+        )(segment.finger, states)
+        return kr.inverse_kinematics(
+            segment.robots,
+            R_F,
+            p_F,
+            q_previous,
+            ik_iterations,
+            orientation_weight=IK_ORIENTATION_WEIGHT,
         )
-        return q_new, miss, turn
 
     def advance(state, x, mode, finger):
         omega, v = relative_motion(x, mode)
@@ -126,14 +135,10 @@ def rollout(
         state, q_previous = carry
         x, mode, T = inputs
         state = jax.vmap(advance)(state, x, mode, segment.finger)
-        q_new, miss, turn = jax.vmap(place, in_axes=(0, 0, None, 0, 0))(
-            state, q_previous, T, segment.arms, segment.finger
-        )
+        q_new, miss, turn = place(state, q_previous, T)
         return (state, q_new), (state, q_new, miss, turn)
 
-    q0, miss0, turn0 = jax.vmap(place, in_axes=(0, 0, None, 0, 0))(
-        contacts, q, segment.poses[0], segment.arms, segment.finger
-    )
+    q0, miss0, turn0 = place(contacts, q, segment.poses[0])
     inputs = (jnp.swapaxes(X, 0, 1), modes.T, segment.poses[1:])
     _, (states, qs, misses, turns) = jax.lax.scan(step, (contacts, q0), inputs)
 

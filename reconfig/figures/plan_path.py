@@ -47,6 +47,8 @@ class PlanArrays:
     next."""
     subgoals: np.ndarray
     """(S, 3) or (S, 7) subgoal poses."""
+    joints: np.ndarray | None = None
+    """(N, J) spatial: the robots' joint vectors (``reconfig.spatial.robot_model``)."""
 
     @property
     def steps(self) -> int:
@@ -68,7 +70,8 @@ def plan_arrays(scene: sc.Scene, plan: Mapping, modes: Collection[str] | None = 
     n = len(agents)
     joint = "link" if d == 2 else "DH row"  # what each joint angle goes with
     poses = np.empty((len(steps), 3 if d == 2 else 7))
-    q = [np.empty((len(steps), len(a.links))) for a in agents]
+    own = [getattr(a, "kind", "") != "robot_tip" for a in agents]  # robot_tip: no q
+    q = [np.empty((len(steps), len(a.links) if o else 0)) for a, o in zip(agents, own, strict=True)]
     points, normals, forces = (np.empty((len(steps), n, d)) for _ in range(3))
     mode_names = np.empty((len(steps), n), dtype=object)
     for k, step in enumerate(steps):
@@ -81,7 +84,7 @@ def plan_arrays(scene: sc.Scene, plan: Mapping, modes: Collection[str] | None = 
             )
         for i, agent in enumerate(agents):
             contact = by_name[agent.name]
-            if len(contact["q"]) != len(agent.links):
+            if own[i] and len(contact.get("q", [])) != len(agent.links):
                 raise ReconfigError(
                     f"steps[{k}].contacts[{agent.name}].q: {len(contact['q'])} joint angles; "
                     f"allowed: {len(agent.links)}, one per {joint} of agent {agent.name!r}"
@@ -91,7 +94,8 @@ def plan_arrays(scene: sc.Scene, plan: Mapping, modes: Collection[str] | None = 
                     f"steps[{k}].contacts[{agent.name}].mode: {contact['mode']!r}; "
                     f"allowed: one of {', '.join(modes)}"
                 )
-            q[i][k] = contact["q"]
+            if own[i]:
+                q[i][k] = contact["q"]
             points[k, i] = contact["point"]
             normals[k, i] = contact["normal"]
             forces[k, i] = contact["force"]

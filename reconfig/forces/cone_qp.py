@@ -156,29 +156,37 @@ def _sliding_rows(mu, sliding, slips):
 
 
 def _torque_rows(torque_maps, max_torque):
-    """``R f <= h``: ``+-tau_ij <= max_torque[i, j]`` for every finite limit, each row
-    divided by its largest coefficient (m) so it reads in newtons."""
-    n, links = max_torque.shape
+    """``R f <= h``: ``+-tau_m <= max_torque[m]`` for every finite limit (``tau_m = sum_i
+    torque_maps[i, m] . f_i``), each row divided by its largest coefficient (m) so it
+    reads in newtons."""
+    n = torque_maps.shape[0]
     rows, limits = [], []
-    for i in range(n):
-        for j in range(links):
-            if not np.isfinite(max_torque[i, j]):
-                continue
-            r = np.zeros(3 * n)
-            r[3 * i : 3 * i + 3] = torque_maps[i, j]
-            scale = np.max(np.abs(r))
-            scale = scale if scale > 1e-12 else 1.0
-            rows += [r / scale, -r / scale]
-            limits += [max_torque[i, j] / scale] * 2
+    for m in np.flatnonzero(np.isfinite(max_torque)):
+        r = torque_maps[:, m, :].reshape(3 * n)
+        scale = np.max(np.abs(r))
+        scale = scale if scale > 1e-12 else 1.0
+        rows += [r / scale, -r / scale]
+        limits += [max_torque[m] / scale] * 2
     return np.array(rows).reshape(-1, 3 * n), np.array(limits)
 
 
 def _torque_excess(forces, torque_maps, max_torque) -> float:
-    """Worst ``|tau_ij| - max_torque[i, j]``, clipped at 0, N m."""
+    """Worst ``|tau_m| - max_torque[m]``, clipped at 0, N m."""
     if torque_maps is None:
         return 0.0
-    tau = np.einsum("ilk,ik->il", torque_maps, forces)
+    tau = np.einsum("imk,ik->m", torque_maps, forces)
     return float(max(np.max(np.abs(tau) - max_torque, initial=0.0), 0.0))
+
+
+def joint_torque_form(torque_maps, max_torque) -> tuple[np.ndarray, np.ndarray]:
+    """Per-agent torque maps (n, L, 3) and limits (n, L), agent ``i``'s joints loaded by
+    its own force alone, as the joint form (n, n L, 3) and (n L,) whose joint ``m``
+    takes ``sum_i maps[i, m] . f_i``."""
+    n, L = max_torque.shape
+    joint = np.zeros((n, n * L, 3))
+    for i in range(n):
+        joint[i, i * L : (i + 1) * L] = torque_maps[i]
+    return joint, max_torque.reshape(-1)
 
 
 def _polish(forces, A, b, mu, f_min, f_max, tol, iterations=20, rolling=None, linear=None):
@@ -294,17 +302,26 @@ def _check_modes(modes, slips, n):
 
 
 def _check_torques(torque_maps, max_torque, n):
-    """``(torque_maps (n, L, 3), max_torque (n, L))`` or ``(None, None)``."""
+    """``(torque_maps (n, M, 3), max_torque (M,))`` in the joint form (joint ``m`` takes
+    ``sum_i torque_maps[i, m] . f_i``; per-agent maps (n, L, 3) with limits (n, L) are
+    turned into it), or ``(None, None)``."""
     if (torque_maps is None) != (max_torque is None):
         raise ReconfigError("give both torque_maps and max_torque, or neither")
     if torque_maps is None:
         return None, None
-    max_torque = checked_array(max_torque, "max_torque", (n, -1), finite=False)
+    max_torque = np.asarray(max_torque, np.float64)
+    if max_torque.ndim == 2:
+        max_torque = checked_array(max_torque, "max_torque", (n, -1), finite=False)
+    else:
+        max_torque = checked_array(max_torque, "max_torque", (-1,), finite=False)
     if np.any(np.isnan(max_torque)) or np.any(max_torque <= 0):
         raise ReconfigError(
             f"max_torque must be > 0 N m (inf for an unlimited joint), got {max_torque.tolist()}"
         )
-    torque_maps = checked_array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
+    if max_torque.ndim == 2:
+        torque_maps = checked_array(torque_maps, "torque_maps", (n, max_torque.shape[1], 3))
+        return joint_torque_form(torque_maps, max_torque)
+    torque_maps = checked_array(torque_maps, "torque_maps", (n, max_torque.shape[0], 3))
     return torque_maps, max_torque
 
 
@@ -333,7 +350,7 @@ def solve_cone_qp(
         minimise 1/2 |f|^2  s.t.  G f = -w_ext,  f_min <= -f_z <= f_max,
                                   sqrt(f_x^2 + f_y^2) <= -mu f_z   (rolling, fixed)
                                   f_t = -mu f_z s_hat              (sliding)
-                                  |tau_ij| <= max_torque[i, j]     (optional)
+                                  |tau_m| <= max_torque[m]         (optional)
 
     ``modes`` (n,) of FIXED, ROLL, SLIDE (:mod:`kernels.planar.contact`; default all
     ROLL) with ``slips`` (n, 2) the agent's unit slip direction relative to the object
@@ -341,7 +358,10 @@ def solve_cone_qp(
     two linear equalities put its force on the cone along the slip (MODEL.md §2.4).
     ``torque_maps`` (n, L, 3), N m per N, with ``max_torque`` (n, L), N m (> 0, ``inf``
     = unlimited), give both or neither: agent i's joint torques are ``torque_maps[i] @
-    f_i``; each limit row is divided by its largest coefficient (m) so it reads in N.
+    f_i``. Or, for joints that several contacts load (fingertips sharing a robot's
+    joints), the joint form ``torque_maps`` (n, J, 3) with ``max_torque`` (J,): joint
+    ``m``'s torque is ``sum_i torque_maps[i, m] @ f_i``. Each limit row is divided by its
+    largest coefficient (m) so it reads in N.
 
     Cutting planes (MODEL.md §4): first with the circumscribed 4-face pyramid
     ``|f_x|, |f_y| <= -mu f_z`` (it contains the cone), then, at every rolling or fixed

@@ -40,40 +40,50 @@ def plan_document(
     subgoals: np.ndarray,
     stats: dict[str, Any],
     scene_file: str | None = None,
+    robots: list | None = None,
 ) -> dict:
     """The document of S steps, world frame: ``poses`` (S, P) object poses (P = 3 planar,
     7 spatial); ``q`` (S, n, L) joint angles; ``modes`` (S, n) of the motion from each
-    step to the next (the last step's is written "fixed"); ``points``, ``normals`` (outward,
+    step to the next (the last step's is written "fixed"), or per agent its (S, L) or None
+    (a ``robot_tip``: no ``q``); ``robots``: per URDF robot ``(name, joint names,
+    (S, J_r))``, each step's ``robots`` key (spatial scenes with robots); ``points``,
+    ``normals`` (outward,
     unit) and ``forces`` (on the object, N) (S, n, d); ``external_wrenches`` (S, W) about
     the COM, N and N m; ``subgoals`` (M, P). Each contact also gets its
     ``friction_usage`` ``|f_t| / (mu |f_n|)`` and each step its ``min_margin`` (1 minus
     the largest usage of its fixed and rolling contacts; FORMATS.md, "Holding margin")."""
     names = [a.name for a in scene.agents]
+    per_agent = [q[:, i] for i in range(len(names))] if isinstance(q, np.ndarray) else list(q)
     modes = np.array(modes, copy=True)
     modes[-1] = FIXED  # the last step is at rest
     usages = world_friction_usages(forces, normals, [a.friction for a in scene.agents])
     margins = min_margins(usages, modes)
     steps = []
     for k in range(len(poses)):
-        steps.append(
-            {
-                "object_pose": floats(poses[k]),
-                "external_wrench": floats(external_wrenches[k]),
-                "contacts": [
-                    {
-                        "agent": names[i],
-                        "mode": MODE_NAMES[int(modes[k, i])],
-                        "q": floats(q[k, i]),
-                        "point": floats(points[k, i]),
-                        "normal": floats(normals[k, i]),
-                        "force": floats(forces[k, i]),
-                        "friction_usage": _json_number(usages[k, i]),
-                    }
-                    for i in range(len(names))
-                ],
-                "min_margin": _json_number(margins[k]),
-            }
-        )
+        contacts = []
+        for i in range(len(names)):
+            contact = {"agent": names[i], "mode": MODE_NAMES[int(modes[k, i])]}
+            if per_agent[i] is not None:
+                contact["q"] = floats(per_agent[i][k])
+            contact.update(
+                point=floats(points[k, i]),
+                normal=floats(normals[k, i]),
+                force=floats(forces[k, i]),
+                friction_usage=_json_number(usages[k, i]),
+            )
+            contacts.append(contact)
+        step = {
+            "object_pose": floats(poses[k]),
+            "external_wrench": floats(external_wrenches[k]),
+            "contacts": contacts,
+        }
+        if robots:
+            step["robots"] = [
+                {"name": name, "joints": list(joints), "q": floats(values[k])}
+                for name, joints, values in robots
+            ]
+        step["min_margin"] = _json_number(margins[k])
+        steps.append(step)
     pose_length = np.asarray(poses).shape[-1]
     document = {
         "format": FORMAT,

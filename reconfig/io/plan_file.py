@@ -45,7 +45,11 @@ TOP_KEYS = (
 )
 OPTIONAL_TOP_KEYS = ("scene_file",)
 STEP_KEYS = ("object_pose", "external_wrench", "contacts")
-CONTACT_KEYS = ("agent", "mode", "q", "point", "normal", "force")
+CONTACT_KEYS = ("agent", "mode", "point", "normal", "force")
+OPTIONAL_CONTACT_KEYS = ("q", "friction_usage")
+"""``q`` is left out for ``robot_tip`` agents (their robot's joints are the step's
+``robots``); whether a contact needs one is the scene's to say (``reconfig verify``)."""
+ROBOT_KEYS = ("name", "joints", "q")
 # Lengths per dimension: pose, wrench, point / normal / force.
 LENGTHS = {2: (3, 3, 2), 3: (7, 6, 3)}
 
@@ -202,8 +206,10 @@ def _step(step, path, lengths, problems) -> None:
     if not isinstance(step, Mapping):
         problems.append(f"{path}: must be an object with keys {', '.join(STEP_KEYS)}")
         return
-    _keys(step, path, STEP_KEYS, ("min_margin",), problems)
+    _keys(step, path, STEP_KEYS, ("robots", "min_margin"), problems)
     _optional_number(step, "min_margin", path, problems)
+    if "robots" in step:
+        _robots(step["robots"], f"{path}.robots", problems)
     if "object_pose" in step:
         _numbers(step["object_pose"], f"{path}.object_pose", pose_n, problems)
     if "external_wrench" in step:
@@ -217,18 +223,41 @@ def _step(step, path, lengths, problems) -> None:
         if not isinstance(contact, Mapping):
             problems.append(f"{where}: must be an object with keys {', '.join(CONTACT_KEYS)}")
             continue
-        _keys(contact, where, CONTACT_KEYS, ("friction_usage",), problems)
+        _keys(contact, where, CONTACT_KEYS, OPTIONAL_CONTACT_KEYS, problems)
         _optional_number(contact, "friction_usage", where, problems)
         if "agent" in contact and not isinstance(contact["agent"], str):
             problems.append(f"{where}.agent: must be a string (an agent's name)")
         if "mode" in contact and contact["mode"] not in MODES:
             allowed = ", ".join(MODES)
             problems.append(f"{where}.mode: must be one of {allowed}, got {contact['mode']!r}")
-        q = contact.get("q", [])
-        if not isinstance(q, list) or not q:
-            problems.append(f"{where}.q: must be a non-empty list of joint angles")
-        else:
-            _numbers(q, f"{where}.q", len(q), problems)
+        if "q" in contact:
+            q = contact["q"]
+            if not isinstance(q, list) or not q:
+                problems.append(f"{where}.q: must be a non-empty list of joint angles")
+            else:
+                _numbers(q, f"{where}.q", len(q), problems)
         for key in ("point", "normal", "force"):
             if key in contact:
                 _numbers(contact[key], f"{where}.{key}", vector_n, problems)
+
+
+def _robots(robots, path, problems) -> None:
+    """A step's ``robots``: a list of ``{name, joints, q}``, as many joint names (strings)
+    as finite values (FORMATS.md, "Robots from URDF")."""
+    if not isinstance(robots, list):
+        problems.append(f"{path}: must be a list of robots ({', '.join(ROBOT_KEYS)})")
+        return
+    for j, robot in enumerate(robots):
+        where = f"{path}[{j}]"
+        if not isinstance(robot, Mapping):
+            problems.append(f"{where}: must be an object with keys {', '.join(ROBOT_KEYS)}")
+            continue
+        if not _keys(robot, where, ROBOT_KEYS, (), problems):
+            continue
+        if not isinstance(robot["name"], str):
+            problems.append(f"{where}.name: must be a string (a robot's name)")
+        joints = robot["joints"]
+        if not isinstance(joints, list) or not all(isinstance(x, str) for x in joints):
+            problems.append(f"{where}.joints: must be a list of joint names (strings)")
+            continue
+        _numbers(robot["q"], f"{where}.q", len(joints), problems)

@@ -37,6 +37,20 @@ def local_planner(scene, settings=None) -> LocalPlanner:
     return LocalPlanner(scene, settings)
 
 
+def joint_mismatches(plan: dict, scene) -> list[str]:
+    """Contacts whose ``q`` is not as long as their agent's joint count."""
+    problems = []
+    for k, step in enumerate(plan["steps"]):
+        for i, (contact, agent) in enumerate(zip(step["contacts"], scene.agents, strict=True)):
+            got = len(contact.get("q", []))
+            if got != len(agent.links):
+                problems.append(
+                    f"steps[{k}].contacts[{i}].q has {got} angles; agent {agent.name!r} has "
+                    f"{len(agent.links)} joints"
+                )
+    return problems
+
+
 def save_scene_figure(scene, output) -> GraspReport:
     """Draw the scene with the at-rest holding forces of ``reconfig check`` (world
     vectors on the object, N); returns its report."""

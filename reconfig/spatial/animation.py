@@ -27,7 +27,6 @@ from reconfig.errors import ReconfigError
 from reconfig.figures.drawing import (
     FAILED_COLOUR,
     PATH_COLOUR,
-    arm_colour,
     force_scale,
     free_figure,
     legend_outside,
@@ -50,14 +49,15 @@ from reconfig.spatial.scene_view import (
     FIGURE_SIZE,
     FORCE_LENGTH,
     Z_PATH,
-    arm_origins,
     choose_view,
-    draw_arm,
     draw_contacts,
     draw_goal,
     draw_object,
     draw_obstacles,
+    draw_robots,
     legend_handles,
+    robot_poses,
+    robot_reach,
     scene_extent,
     set_view,
 )
@@ -75,7 +75,7 @@ def render_plan_frames(
         raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
     data = spatial_plan_arrays(scene, plan)
     shown = evenly_spaced(data.steps, max_frames)
-    chains = [arm_origins(agent, data.q[i][shown]) for i, agent in enumerate(scene.agents)]
+    at = robot_poses(scene, data.joints[shown])
     size = bounding_radius(scene.object.shape)
     largest = float(np.max(np.linalg.norm(data.forces, axis=-1)))
     metres_per_newton, force_label = force_scale(largest, size, FORCE_LENGTH)
@@ -84,9 +84,7 @@ def render_plan_frames(
     reach = [points, points + metres_per_newton * forces]
     for centre in (data.poses[:, :3], np.asarray(scene.object.goal, float)[None, :3]):
         reach += [centre - AXIS_LENGTH * size, centre + AXIS_LENGTH * size]
-    for agent, chain in zip(scene.agents, chains, strict=True):
-        pad = max(agent.tip_radius, agent.link_radius)
-        reach += [chain - pad, chain + pad]
+    reach += robot_reach(scene, at)
     extent = scene_extent(scene, reach)
     view = choose_view(scene, data.poses[0, :3])
 
@@ -117,8 +115,7 @@ def render_plan_frames(
             moving.clear()
             k = int(shown[j])
             moving.extend(draw_object(ax, view, scene, data.poses[k]))
-            for i, agent in enumerate(scene.agents):
-                moving.extend(draw_arm(ax, view, agent, chains[i][j], arm_colour(i)))
+            moving.extend(draw_robots(ax, view, scene, at.at(j)))
             moving.extend(
                 draw_contacts(ax, points[j], forces[j], list(data.modes[k]), metres_per_newton)
             )

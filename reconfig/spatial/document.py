@@ -2,7 +2,8 @@
 
 Per step, world frame: ``object_pose`` (x, y, z, qw, qx, qy, qz); ``external_wrench``
 gravity's ``(f, tau)`` about the COM (the object frame's origin), N and N m; per contact
-the joint angles ``q``, the contact ``point`` and the object's outward unit ``normal``
+the joint angles ``q`` (DH arms; a URDF robot's joints are the step's ``robots``),
+the contact ``point`` and the object's outward unit ``normal``
 there, and the ``force`` (3,) the agent applies on the object, N: the contact-frame
 force ``f`` turned into the world by the object's contact frame ``C_o`` (columns x, y, z,
 z the outward normal).
@@ -20,6 +21,7 @@ from kernels.spatial import rollout as spatial_rollout
 from reconfig.config import scene as sc
 from reconfig.io.plan_document import plan_document as document_from_arrays
 from reconfig.spatial import model as sg
+from reconfig.spatial.robot_model import plan_joints, scene_robots
 
 
 def world_contacts(scene: sc.Scene, poses: np.ndarray, contacts) -> tuple[np.ndarray, np.ndarray]:
@@ -54,14 +56,18 @@ def plan_document(
     stats: dict[str, Any],
 ) -> dict:
     """The document of S steps: ``poses`` (S, 7); ``contacts`` contact states (fields
-    (S, n, ...)); ``q`` (S, n, L); ``modes`` (S, n) of the motion from each step (the last
-    step's is written "fixed"); ``forces`` (S, n, 3) in the object contact frames, N."""
+    (S, n, ...)); ``q`` (S, J) the robots' joint vectors
+    (``reconfig.spatial.robot_model``: DH arms' joints go to their contacts' ``q``, URDF
+    robots' to each step's ``robots``); ``modes`` (S, n) of the motion from each step (the
+    last step's is written "fixed"); ``forces`` (S, n, 3) in the object contact frames, N."""
     poses = np.asarray(poses, np.float64)
     points, frames = world_contacts(scene, poses, contacts)
+    per_agent, per_robot = plan_joints(scene_robots(scene), q)
     return document_from_arrays(
         scene,
         poses=poses,
-        q=q,
+        q=per_agent,
+        robots=per_robot,
         modes=modes,
         points=points,
         normals=frames[..., :, 2],

@@ -138,12 +138,13 @@ def refine_spatial_segment(
     cones shrunk to ``(1 - s) mu``; :func:`reconfig.forces.holding_margin.solve_with_margin`;
     0, the default, is the plain problem).
 
-    ``G_steps`` (K+1, 6, 3n); ``w_ext_steps`` (K+1, 6); ``mu`` (n,); ``modes_steps``
-    (K+1, n); ``slip_steps`` (K+1, n, 2); ``torque_maps`` (K+1, n, L, 3) with
-    ``max_torque`` (n, L), or neither. One backend object serves every step. Shapes
-    are checked before any solve; every step is solved, and ``status`` and ``reason``
-    name the first step that is not solved. Each solve first polishes the last exact
-    answer (the previous step's: neighbouring steps mostly share their active set).
+    ``G_steps`` (K+1, 6, 3n); ``w_ext_steps`` (K+1, 6); ``mu`` (n,); ``modes_steps`` (K+1, n);
+    ``slip_steps`` (K+1, n, 2); ``torque_maps`` (K+1, n, L, 3) with ``max_torque`` (n, L) per agent,
+    or in the joint form (K+1, n, J, 3) with (J,) for joints several contacts load
+    (``reconfig.forces.cone_qp.solve_cone_qp``), or neither. One backend object serves every step.
+    Shapes are checked before any solve; every step is solved, and ``status`` and ``reason`` name
+    the first step that is not solved. Each solve first polishes the last exact answer (the previous
+    step's: neighbouring steps mostly share their active set).
     """
     mu = np.asarray(mu, np.float64)
     if mu.ndim != 1:
@@ -162,9 +163,11 @@ def refine_spatial_segment(
         raise ReconfigError("give both torque_maps and max_torque, or neither")
     if torque_maps is not None:
         max_torque = np.asarray(max_torque, np.float64)
-        if max_torque.ndim != 2 or max_torque.shape[0] != n:
-            raise ReconfigError(f"max_torque has shape {max_torque.shape}; expected ({n}, L)")
-        shape = (steps, n, max_torque.shape[1], 3)
+        if max_torque.ndim not in (1, 2) or (max_torque.ndim == 2 and max_torque.shape[0] != n):
+            raise ReconfigError(
+                f"max_torque has shape {max_torque.shape}; expected ({n}, L) or (J,)"
+            )
+        shape = (steps, n, max_torque.shape[-1], 3)
         torque_maps = _stepped(torque_maps, "torque_maps", shape)
     target_margin = check_target_margin(target_margin)
     qp = make_backend(backend)

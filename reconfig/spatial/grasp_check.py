@@ -1,6 +1,6 @@
-"""``reconfig check`` for spatial scenes: can the arms hold the object at its start?
+"""``reconfig check`` for spatial scenes: can the robots hold the object at its start?
 
-Places every arm at its contact (``reconfig.spatial.placement``: an IK solution with the
+Places every fingertip at its contact (``reconfig.spatial.placement``: an IK solution with the
 fingertip pointing into the object, chosen to carry it to its goal), then checks the
 start and goal poses against the obstacles, every body pair at the start (the planner's
 distances, ``kernels.spatial.energy.body_distances``) against ``planner.clearance``, the
@@ -28,6 +28,7 @@ from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_forces, spatial_force_closure
 from reconfig.spatial.mass_properties import mass_properties
 from reconfig.spatial.placement import initial_state
+from reconfig.spatial.robot_model import scene_robots
 
 
 @dataclass
@@ -36,7 +37,8 @@ class GraspReport:
 
     scene: sc.Scene
     q: np.ndarray | None
-    """(n, L) joint angles at the start, rad (None when an arm cannot reach)."""
+    """(J,) the robots' joint vector at the start (``reconfig.spatial.robot_model``), rad
+    or m (None when an agent cannot reach)."""
     points: np.ndarray | None
     """(n, 3) world contact points at the start."""
     forces: np.ndarray | None
@@ -134,6 +136,26 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
     )
 
 
+def _approximation_lines(scene: sc.Scene) -> list[str]:
+    """What ``reconfig check`` says of URDF collision geometry the planner approximates:
+    meshes by their bounding capsules, boxes by the capsules that contain them."""
+    lines = []
+    for robot in getattr(scene, "robots", ()):
+        tree = robot.tree
+        if tree.approximated:
+            lines.append(
+                f"  robot {robot.name!r}: mesh collisions checked as bounding capsules on "
+                f"links {', '.join(tree.approximated)}"
+            )
+        boxes = sorted({tree.links[b.link] for b in tree.boxes})
+        if boxes:
+            lines.append(
+                f"  robot {robot.name!r}: collision boxes checked as the capsules that contain "
+                f"them on links {', '.join(boxes)}"
+            )
+    return lines
+
+
 def object_mass_properties(scene: sc.Scene):
     """The object's mass, centre of mass and inertia from its shape (uniform density)."""
     name, dims = sg.shape_dims(scene.object.shape)
@@ -162,8 +184,18 @@ def format_report(report: GraspReport) -> str:
         lines.append(
             f"  smallest distance between bodies at the start: {report.body_clearance:.4f} m"
         )
-        for agent, q in zip(scene.agents, report.q, strict=True):
-            lines.append(f"  {agent.name}: q = {np.round(q, 3).tolist()} rad")
+        robots = scene_robots(scene)
+        for entry, q in zip(robots.robots, robots.split(report.q), strict=True):
+            if entry.from_urdf:
+                tips = [a.name for a, r in zip(scene.agents, robots.agent_robot, strict=True)
+                        if robots.robots[r] is entry]  # fmt: skip
+                lines.append(
+                    f"  robot {entry.name!r} ({len(entry.tree.joint_names)} joints, "
+                    f"fingertips {', '.join(tips)}): q = {np.round(q, 3).tolist()}"
+                )
+            else:
+                lines.append(f"  {entry.name}: q = {np.round(q, 3).tolist()} rad")
+    lines += _approximation_lines(scene)
     if report.forces is not None:
         normal = [float(np.linalg.norm(f)) for f in report.forces]
         lines.append("  holding forces (exact cone): " + ", ".join(f"{x:.3f} N" for x in normal))

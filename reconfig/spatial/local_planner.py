@@ -29,9 +29,9 @@ import numpy as np
 
 from kernels import annealer
 from kernels.modes import FIXED, SLIDE
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import energy as spatial_energy
+from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
 from reconfig import annealing
 from reconfig.annealing import EXECUTABLES, INITIAL_ACCEPTANCE, AnnealingResult
@@ -41,6 +41,7 @@ from reconfig.errors import ReconfigError
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_segment
 from reconfig.spatial.placement import initial_state
+from reconfig.spatial.robot_model import scene_robots
 from reconfig.spatial.swept_collisions import swept_violation
 
 REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
@@ -56,7 +57,8 @@ ADMISSIBLE_ENERGY = 1.0
 @dataclass(frozen=True)
 class SpatialState:
     """Where a segment starts: the object pose (7,), world; the contact states (fields
-    with a leading agent axis, NumPy); joint angles (n, L), rad. ``initial(scene)`` is
+    with a leading agent axis, NumPy); the robots' joint vector (J,), rad (m on prismatic
+    joints; ``reconfig.spatial.robot_model``). ``initial(scene)`` is
     the scene's start, agents placed at their contacts (``placement``)."""
 
     pose: np.ndarray
@@ -149,7 +151,6 @@ class SpatialLocalPlanner:
         self.n = len(scene.agents)
         self._timings = {"compile_s": 0.0}  # replaced per plan() call
         self.weights = spatial_energy.default_weights(
-            joint_step=scene.planner.max_joint_step,
             min_normal_force=scene.forces.min_normal_force,
             lever=sg.bounding_radius(scene.object.shape),
         )
@@ -332,8 +333,7 @@ class SpatialLocalPlanner:
         rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
         reason = self._geometric_violation(segment, rollout, X, modes)
         if not reason:  # between the steps: links, fingertips and object along the motion
-            names = [a.name for a in self.scene.agents]
-            reason = swept_violation(segment, rollout.q, names, PENETRATION_TOLERANCE)
+            reason = swept_violation(segment, rollout.q, self.scene, PENETRATION_TOLERANCE)
         timings["judge_s"] = time.perf_counter() - t0
         forces = None
         if not reason:
@@ -386,9 +386,10 @@ class SpatialLocalPlanner:
     def _geometric_violation(self, segment, rollout, X, modes) -> str:
         """The first violated geometric constraint ("" when none), step by step."""
         names = [a.name for a in self.scene.agents]
+        robots = scene_robots(self.scene)
         tip_r = np.array([a.tip_radius for a in self.scene.agents])
         miss = rollout.position_error + tip_r[None] * rollout.orientation_error
-        limit = self.scene.planner.max_joint_step
+        max_step = np.asarray(segment.robots.max_step)
         steps = miss.shape[0]
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
         distances, band = (
@@ -397,6 +398,7 @@ class SpatialLocalPlanner:
                 segment, jnp.asarray(rollout.q), contacts
             )
         )
+        labels = robots.distance_labels(int(segment.object_points.shape[0]))
         for k in range(steps):
             for i, name in enumerate(names):
                 if miss[k, i] > REACH_TOLERANCE:
@@ -405,16 +407,22 @@ class SpatialLocalPlanner:
                         f"{rollout.position_error[k, i]:.3g} m and "
                         f"{rollout.orientation_error[k, i]:.3g} rad)"
                     )
-                if k and np.max(np.abs(rollout.q[k, i] - rollout.q[k - 1, i])) > limit + 1e-12:
-                    jump = np.max(np.abs(rollout.q[k, i] - rollout.q[k - 1, i]))
+            if k:
+                excess = np.abs(rollout.q[k] - rollout.q[k - 1]) - max_step
+                if np.max(excess) > 1e-12:
+                    j = int(np.argmax(excess))
+                    robot, joint = robots.joint_name(j)
+                    limit = "max_prismatic_step" if robots.prismatic[j] else "max_joint_step"
                     return (
-                        f"step {k}: agent {name!r} turns a joint by {jump:.3g} rad in one step "
-                        f"(planner.max_joint_step = {limit:g})"
+                        f"step {k}: {robot} moves joint {joint!r} by "
+                        f"{abs(rollout.q[k, j] - rollout.q[k - 1, j]):.3g} in one step "
+                        f"(planner.{limit} = {max_step[j]:g})"
                     )
             worst = float(np.min(distances[k]))
             if worst < float(segment.clearance) - PENETRATION_TOLERANCE:
+                pair = labels[int(np.argmin(distances[k]))]
                 return (
-                    f"step {k}: two bodies are {worst:.3g} m apart, below planner.clearance = "
+                    f"step {k}: {pair} are {worst:.3g} m apart, below planner.clearance = "
                     f"{float(segment.clearance):g} m"
                 )
             if np.any(band[k] > 0):
@@ -442,11 +450,7 @@ class SpatialLocalPlanner:
         )  # fmt: skip
         G, slips, torque_maps = G[steps], slips[steps], torque_maps[steps]
         f = self.scene.forces
-        limits = [a.max_torque for a in self.scene.agents]
-        max_torque = None
-        if f.torque_limits and any(m is not None for m in limits):
-            L = torque_maps.shape[2]
-            max_torque = np.array([m if m is not None else [np.inf] * L for m in limits])
+        max_torque = scene_robots(self.scene).max_torque if f.torque_limits else None
         return refine_spatial_segment(
             G,
             np.asarray(segment.w_ext)[steps],
@@ -464,30 +468,27 @@ class SpatialLocalPlanner:
 
 def _grasp_terms(segment, contacts, q, X_at, modes_at):
     """Per step (S): the grasp matrix (6, 3n), the sliding contacts' unit slips (n, 2) and
-    the joint-torque maps (n, L, 3) of contact-frame forces, ``tau = J_c^T C_o f``
-    (:func:`joint_torque_maps` at the outward normal ``C_o``'s z axis)."""
+    the joint-torque maps (n, J, 3) of contact-frame forces, ``tau = sum_i J_c,i^T C_o,i
+    f_i`` (:func:`joint_torque_maps` at the outward normals, ``C_o``'s z axes)."""
 
     def one(contacts_k, T, q_k, X_k, modes_k):
         G, frames = spatial_energy.step_grasp(segment, contacts_k, T)
         slips = spatial_energy.step_slips(contacts_k, X_k, modes_k)
-        maps = joint_torque_maps(segment.arms, q_k, frames[..., 2]) @ frames
+        maps = joint_torque_maps(segment.robots, q_k, frames[..., 2]) @ frames
         return G, slips, maps
 
     return jax.vmap(one)(contacts, segment.poses, q, X_at, modes_at)
 
 
-def joint_torque_maps(arms, q, normals):
-    """Per agent (n, L, 3): joint torques (N m) per unit world force (N) on the object at
-    the contact point, ``J_c^T`` (``kernels.spatial.arm.contact_jacobian``: the contact
-    point as a material point of the last link, ``-tip_radius n`` from the fingertip
-    centre, so a tangential force's moment about the centre is included). ``arms``
-    stacked (n agents), ``q`` (n, L) rad, ``normals`` (n, 3) the object's outward unit
-    normals at the contacts, world; the sign of ``kernels.spatial.arm.joint_torques``."""
-
-    def one(arm, qi, ni):
-        return spatial_arm.contact_jacobian(arm, qi, spatial_arm.contact_offset(arm, ni)).T
-
-    return jax.vmap(one)(arms, q, normals)
+def joint_torque_maps(robots, q, normals):
+    """(n, J, 3): the joint torques (N m) per unit world force (N) of each contact on
+    the object, ``J_c^T`` of the contact point as a material point of its tip link,
+    ``tip_radius`` from the fingertip centre against the outward unit normal ``normals``
+    (n, 3), world (``kernels.spatial.robots.contact_jacobians``: a tangential force's
+    moment about the centre is included); ``q`` (J,). Joint ``m``'s torque is ``sum_i
+    maps[i, m] @ f_i``: fingertips sharing a robot's joints add up. Sign of
+    ``kernels.spatial.robots.joint_torques``."""
+    return jnp.swapaxes(kr.contact_jacobians(robots, q, normals), 1, 2)
 
 
 __all__ = ["SLIDE", "SpatialLocalPlanner", "SpatialPlanResult", "SpatialState"]

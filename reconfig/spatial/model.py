@@ -22,6 +22,7 @@ from kernels.spatial import surfaces as ss
 from reconfig.config import scene as sc
 from reconfig.spatial import scene as sp
 from reconfig.spatial.mesh import distance_grid, load_mesh, surface_samples
+from reconfig.spatial.robot_model import scene_robots
 
 OBJECT_SAMPLES = 96  # object surface points checked against obstacles
 FAR = 1e3  # m: where the dummy of an empty obstacle kind sits
@@ -124,7 +125,7 @@ def segment(scene: sc.Scene, poses, dtype=jnp.float64) -> spatial_rollout.Spatia
     agents = scene.agents
     return spatial_rollout.SpatialSegment(
         poses=jnp.asarray(poses, dtype),
-        arms=spatial_arms(scene, dtype),
+        robots=scene_robots(scene).kernel.astype(dtype),
         finger=ss.Sphere(jnp.asarray([a.tip_radius for a in agents], dtype)),
         surface=object_surface(shape, dtype),
         half_length=jnp.asarray(min(half_length(shape), FAR), dtype),

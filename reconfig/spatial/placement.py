@@ -32,10 +32,13 @@ import numpy as np
 from kernels.lie import se3
 from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
+from kernels.spatial import robot_tree_ik
+from kernels.spatial import robots as kr
 from kernels.spatial import surfaces as ss
 from reconfig.config import scene as sc
 from reconfig.errors import KinematicsError
-from reconfig.spatial.model import object_surface, segment_poses, spatial_arms
+from reconfig.spatial.model import object_surface, segment_poses
+from reconfig.spatial.robot_model import scene_robots
 
 REACH_TOLERANCE = 1e-7  # m, and rad of fingertip orientation
 STARTS = 16
@@ -48,6 +51,7 @@ CARRY_IK_ITERATIONS = 8  # per carry pose, warm-started from the previous one
 CARRY_REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
 CARRY_JOINT_STEP = 0.25  # rad per carry pose: a larger turn is a pass near a singularity
 CARRY_CANDIDATES = 64  # reaching solutions tracked, those with the widest start margin
+TREE_IK_ITERATIONS = 100  # a URDF robot's fingertips placed together from q_init
 
 
 @functools.partial(jax.jit, static_argnames=("iterations",))
@@ -161,50 +165,114 @@ def _finger_state(finger, surface, uv_o, chart_o, R_tip, R_O):
 
 def initial_state(scene: sc.Scene, seed: int = 0):
     """``(contacts, q)``: the start's contact states (fields with a leading agent axis)
-    and joint angles (n, L). Raises :class:`KinematicsError` naming an agent that cannot
-    reach its contact."""
+    and the joint vector (J,) of every robot (``reconfig.spatial.robot_model``). Raises
+    :class:`KinematicsError` naming an agent that cannot reach its contact.
+
+    A DH arm (``spatial_arm``) is placed as the module docstring says. A URDF robot's
+    fingertips are placed together, positions only, by damped least squares over its
+    whole tree from the scene's ``q_init`` (``kernels.spatial.robot_tree_ik``): the
+    fingertip's orientation is what that grasp gives, and the contact's point on the
+    fingertip follows from it."""
     surface = object_surface(scene.object.shape)
-    arms = spatial_arms(scene)
+    robots = scene_robots(scene)
     T = jnp.asarray(scene.object.start, jnp.float64)
     R_O = se3.quat_to_matrix(T[3:])
-    goal_track = jnp.asarray(segment_poses(scene.object.start, scene.object.goal, CARRY_STEPS))
-    rng = np.random.default_rng(seed)
-    states, qs = [], []
-    for i, agent in enumerate(scene.agents):
-        arm = jax.tree_util.tree_map(lambda x, i=i: x[i], arms)
+    targets, frames = [], []
+    for agent in scene.agents:
         uv_o, chart_o = jnp.asarray(agent.contact, jnp.float64), jnp.int32(0)
         uv_o, chart_o, _ = ss.recharted(surface, uv_o, chart_o, jnp.float64(0.0))
         p, C_o = spatial_contact.contact_frame(surface, uv_o, chart_o)
-        target = T[:3] + R_O @ (p + agent.tip_radius * C_o[:, 2])
-        lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
-        starts = rng.uniform(lo, hi, (STARTS, lo.size))
-        starts[0] = np.clip(0.0, lo, hi)
-        rotations = approach_rotations(np.asarray(R_O @ C_o[:, 2]))
-        q, miss, turn = (
-            np.asarray(x).reshape(-1, *np.shape(x)[2:])
-            for x in _reach(arm, jnp.asarray(rotations), target, jnp.asarray(starts), IK_ITERATIONS)
-        )
-        ok = (miss <= REACH_TOLERANCE) & (turn <= REACH_TOLERANCE)
-        if not ok.any():
-            raise KinematicsError(
-                f"agents[{i}] ({agent.name!r}) cannot reach its initial contact {agent.contact}:"
-                f" the fingertip centre {np.round(np.asarray(target), 4).tolist()} is "
-                f"{miss.min():.3g} m out of reach within the joint limits with the fingertip "
-                "pointing at the object; allowed: a contact the arm reaches"
-            )
-        tip_radius = jnp.float64(agent.tip_radius)
-
-        def track(indices, arm=arm, q=q, tip_radius=tip_radius):
-            return _carry(arm, tip_radius, jnp.asarray(q[indices]), goal_track, CARRY_IK_ITERATIONS)
-
-        start_margin = np.min(np.minimum(q - lo, hi - q), axis=1)
-        best = carry_choice(ok, start_margin, track)
-        R_tip, _ = spatial_arm.tip_pose(arm, jnp.asarray(q[best]))
+        targets.append(np.asarray(T[:3] + R_O @ (p + agent.tip_radius * C_o[:, 2])))
+        frames.append((uv_o, chart_o, C_o))
+    q = robots.q_init.copy()
+    rng = np.random.default_rng(seed)  # one stream: the arms draw their starts in turn
+    for r, entry in enumerate(robots.robots):
+        agents = [i for i, ar in enumerate(robots.agent_robot) if ar == r]
+        if entry.from_urdf:
+            q[entry.joints] = _place_tree(scene, robots, entry, agents, np.stack(targets), q)
+        else:
+            (i,) = agents
+            q[entry.joints] = _place_arm(scene, i, targets[i], frames[i][2], R_O, rng)
+    poses = kr.link_poses(robots.kernel, jnp.asarray(q))
+    R_tips, _ = kr.tip_frames(robots.kernel, poses)
+    states = []
+    for i, agent in enumerate(scene.agents):
+        uv_o, chart_o, _ = frames[i]
         finger = ss.Sphere(jnp.float64(agent.tip_radius))
-        uv_f, chart_f, psi = _finger_state(finger, surface, uv_o, chart_o, R_tip, R_O)
+        uv_f, chart_f, psi = _finger_state(finger, surface, uv_o, chart_o, R_tips[i], R_O)
         states.append(
             spatial_contact.ContactState(uv_f, uv_o, psi, jnp.int32(chart_f), jnp.int32(chart_o))
         )
-        qs.append(q[best])
     contacts = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *states)
-    return contacts, np.stack(qs)
+    return contacts, q
+
+
+def _place_tree(scene, robots, entry, agents, targets, q) -> np.ndarray:
+    """The joints of URDF robot ``entry`` placing its fingertips (agents ``agents``) at
+    ``targets[agents]`` from ``q`` (the scene's ``q_init``)."""
+    k = robots.kernel
+    lower, upper = np.asarray(k.lower), np.asarray(k.upper)
+    fixed = np.ones(robots.joints, bool)
+    fixed[entry.joints] = False
+    # Joints of other robots stay where they are: their limits pin them.
+    lo = np.where(fixed, q, lower)
+    hi = np.where(fixed, q, upper)
+    links = tuple(k.layout.tip_links[i] for i in agents)
+    solved = robot_tree_ik.solve_tips(
+        k.layout.structure,
+        k.arrays,
+        jnp.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]),
+        jnp.asarray(q),
+        links,
+        jnp.zeros((len(links), 3)),
+        jnp.asarray(targets[list(agents)]),
+        jnp.asarray(lo),
+        jnp.asarray(hi),
+        TREE_IK_ITERATIONS,
+    )
+    miss = np.asarray(solved.miss)
+    if np.max(miss) > REACH_TOLERANCE:
+        worst = int(np.argmax(miss))
+        i = agents[worst]
+        agent = scene.agents[i]
+        raise KinematicsError(
+            f"agents[{i}] ({agent.name!r}) cannot reach its initial contact {agent.contact}: "
+            f"robot {entry.name!r} placing all its fingertips together from its q_init "
+            f"misses the fingertip centre {np.round(targets[i], 4).tolist()} by "
+            f"{miss[worst]:.3g} m within the joint limits; allowed: contacts the robot "
+            "reaches together (move the contacts, the base, or q_init nearer the grasp)"
+        )
+    return np.asarray(solved.q)[entry.joints]
+
+
+def _place_arm(scene, i, target, C_o, R_O, rng) -> np.ndarray:
+    """The joints of DH arm agent ``i`` at its start contact (module docstring)."""
+    agent = scene.agents[i]
+    arm = spatial_arm.spatial_arm(
+        agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
+    )
+    goal_track = jnp.asarray(segment_poses(scene.object.start, scene.object.goal, CARRY_STEPS))
+    target = jnp.asarray(target)
+    lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
+    starts = rng.uniform(lo, hi, (STARTS, lo.size))
+    starts[0] = np.clip(0.0, lo, hi)
+    rotations = approach_rotations(np.asarray(R_O @ C_o[:, 2]))
+    q, miss, turn = (
+        np.asarray(x).reshape(-1, *np.shape(x)[2:])
+        for x in _reach(arm, jnp.asarray(rotations), target, jnp.asarray(starts), IK_ITERATIONS)
+    )
+    ok = (miss <= REACH_TOLERANCE) & (turn <= REACH_TOLERANCE)
+    if not ok.any():
+        raise KinematicsError(
+            f"agents[{i}] ({agent.name!r}) cannot reach its initial contact {agent.contact}:"
+            f" the fingertip centre {np.round(np.asarray(target), 4).tolist()} is "
+            f"{miss.min():.3g} m out of reach within the joint limits with the fingertip "
+            "pointing at the object; allowed: a contact the arm reaches"
+        )
+    tip_radius = jnp.float64(agent.tip_radius)
+
+    def track(indices):
+        return _carry(arm, tip_radius, jnp.asarray(q[indices]), goal_track, CARRY_IK_ITERATIONS)
+
+    start_margin = np.min(np.minimum(q - lo, hi - q), axis=1)
+    return q[carry_choice(ok, start_margin, track)]

@@ -90,6 +90,7 @@ Checks, with residual and tolerance constant:
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -98,8 +99,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import distance as sd
+from kernels.spatial import robots as kr
 from reconfig import plan_check_tools as tools
 from reconfig import swept_motion
 from reconfig.config import scene as sc
@@ -107,6 +108,7 @@ from reconfig.plan_check_tools import PlanSteps, Residual
 from reconfig.spatial import scene as sp
 from reconfig.spatial import swept_collisions as swept
 from reconfig.spatial.mesh import load_mesh, point_triangle_distances, surface_samples
+from reconfig.spatial.robot_model import joint_vectors, scene_robots
 from reconfig.verify import (
     ConstraintCheck,
     named_checks,
@@ -212,17 +214,18 @@ def plan_checks(plan: dict, scene: sc.Scene, *, reason: str = "") -> list[Constr
     if reason:
         return not_checked(CHECKS, scene, reason)
     steps = PlanSteps.from_plan(plan, scene)
+    steps = dataclasses.replace(steps, joints=joint_vectors(scene_robots(scene), scene, plan))
     kin = _Kinematics.evaluate(steps, scene)
     frames = _ContactFrames.of(steps, scene, kin)
     residuals = {
         **start_goal_residuals(plan, scene, steps, _pose_error, _start_points(scene)),
-        **_motion(steps, kin),
+        **_motion(steps, scene, kin),
         **_contact(steps, scene, kin, frames),
         **_kinematics(steps, scene, kin, frames),
         **tools.rest_residual(steps),
         **_wrenches(steps, scene, kin),
         **_friction(steps, scene, _slips(steps, scene, kin)),
-        **tools.limit_residuals(steps, scene, kin.torques),
+        **_limits(steps, scene, kin),
         **_collisions(steps, scene, kin),
         "swept collisions": _swept_collisions(steps, scene),
     }
@@ -475,13 +478,20 @@ def segment_field_minimum(field, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @jax.jit
-def _arm_kinematics(arm, q, forces, normals):
-    """Per step: the arm's frames (N, L+1, 4, 4) and joint torques ``J_c^T f`` (N, L) of
-    the force ``f`` on the object at the contact (``kernels.spatial.arm.joint_torques``:
-    the contact ``-tip_radius normal`` from the fingertip centre)."""
+def _robot_kinematics(robots, q, forces, normals):
+    """Per step: every link's world pose (N, L, 4, 4), the bodies' axes (N, B, 2, 3) and
+    their ends against the object (N, B, 2, 3), and the joint torques ``sum_t J_c,t^T
+    f_t`` (N, J) of the contact forces (``kernels.spatial.robots.joint_torques``: each
+    contact ``-tip_radius normal`` from its fingertip centre)."""
 
     def one(qk, fk, nk):
-        return spatial_arm.frames(arm, qk), spatial_arm.joint_torques(arm, qk, fk, nk)
+        poses = kr.link_poses(robots, qk)
+        return (
+            poses,
+            kr.bodies(robots, poses),
+            kr.bodies(robots, poses, against_object=True),
+            kr.joint_torques(robots, qk, fk, nk),
+        )
 
     return jax.vmap(one)(q, forces, normals)
 
@@ -508,43 +518,45 @@ def _padded_call(function, *arrays):
 
 @dataclass(frozen=True)
 class _Kinematics:
-    """The object's and the arms' frames per step (world frame)."""
+    """The object's and the robots' frames per step (world frame)."""
 
     R_O: np.ndarray
     """(N, 3, 3) object rotations."""
     p_O: np.ndarray
     """(N, 3) object positions (the COM), m."""
-    frames: list[np.ndarray]
-    """Per agent, (N, L+1, 4, 4) its DH frames; the last one the fingertip's."""
-    torques: list[np.ndarray]
-    """Per agent, (N, L) joint torques ``J_c^T f`` of its contact force, N m."""
+    torques: np.ndarray
+    """(N, J) joint torques ``sum_t J_c,t^T f_t`` of the contact forces, N m."""
     R_F: np.ndarray
-    """(N, n, 3, 3) fingertip rotations."""
+    """(N, n, 3, 3) fingertip rotations (their tip links')."""
     p_F: np.ndarray
     """(N, n, 3) fingertip sphere centres, m."""
+    bodies: np.ndarray
+    """(N, B, 2, 3) every body's axis (``reconfig.spatial.robot_model``), m."""
+    object_bodies: np.ndarray
+    """(N, B, 2, 3) the same, with the ends used against the object, m."""
 
     @classmethod
     def evaluate(cls, steps: PlanSteps, scene: sc.Scene) -> _Kinematics:
-        frames, torques = [], []
-        for i, (agent, q_i) in enumerate(zip(scene.agents, steps.q, strict=True)):
-            arm = spatial_arm.spatial_arm(
-                agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
+        robots = scene_robots(scene).kernel
+        layout = robots.layout
+        poses, bodies, object_bodies, torques = (
+            np.asarray(x)[: steps.N]
+            for x in _robot_kinematics(
+                robots,
+                jnp.asarray(tools.pad_steps(steps.joints)),
+                jnp.asarray(tools.pad_steps(steps.forces)),
+                jnp.asarray(tools.pad_steps(steps.normals)),
             )
-            T, tau = _arm_kinematics(
-                arm,
-                jnp.asarray(tools.pad_steps(q_i)),
-                jnp.asarray(tools.pad_steps(steps.forces[:, i])),
-                jnp.asarray(tools.pad_steps(steps.normals[:, i])),
-            )
-            frames.append(np.asarray(T)[: steps.N])
-            torques.append(np.asarray(tau)[: steps.N])
+        )
+        tips = poses[:, list(layout.tip_links)]
         return cls(
             R_O=quat_matrices(steps.poses[:, 3:]),
             p_O=steps.poses[:, :3],
-            frames=frames,
             torques=torques,
-            R_F=np.stack([T[:, -1, :3, :3] for T in frames], axis=1),
-            p_F=np.stack([T[:, -1, :3, 3] for T in frames], axis=1),
+            R_F=tips[:, :, :3, :3],
+            p_F=tips[:, :, :3, 3],
+            bodies=bodies,
+            object_bodies=object_bodies,
         )
 
 
@@ -576,12 +588,63 @@ def _start_points(scene: sc.Scene) -> np.ndarray:
     return start[:3] + local @ quat_matrices(start[3:]).T
 
 
-def _motion(steps: PlanSteps, kin: _Kinematics) -> dict[str, Residual]:
+def _motion(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
     """Step translation ``|dp_O|`` (m), step rotation (angle of ``R_O,k^T R_O,k+1``,
-    rad) and joint steps."""
+    rad) and joint steps: per robot, the largest ``|dq_j| - max_step_j`` plus
+    ``planner.max_joint_step`` (``max_prismatic_step`` on prismatic joints: the excess
+    reads as a revolute joint's step), rad."""
     translation = np.linalg.norm(np.diff(kin.p_O, axis=0), axis=1)
     relative = np.einsum("kji,kjl->kil", kin.R_O[:-1], kin.R_O[1:])
-    return tools.motion_residuals(steps, translation, rotation_angles(relative))
+    residuals = tools.motion_residuals(steps, translation, rotation_angles(relative))
+    robots = scene_robots(scene)
+    limit = np.asarray(robots.kernel.max_step)
+    excess = np.abs(np.diff(steps.joints, axis=0)) - limit + scene.planner.max_joint_step
+    residuals["joint step"] = Residual(
+        _per_robot(robots, excess, np.max), _robot_where(robots, True)
+    )
+    return residuals
+
+
+def _per_robot(robots, values: np.ndarray, reduce) -> np.ndarray:
+    """(N, R) ``reduce`` of ``values`` (N, J) over each robot's joints."""
+    out = np.full((values.shape[0], len(robots.robots)), np.nan)
+    for r, entry in enumerate(robots.robots):
+        if entry.joints.stop > entry.joints.start:
+            out[:, r] = reduce(values[:, entry.joints], axis=1)
+    return out
+
+
+def _robot_where(robots, motion: bool):
+    """Where an entry indexed ``(step, robot)`` is: "step k[ (to k + 1)], agent 'a'" for
+    a DH arm, "..., robot 'hand'" for a URDF robot."""
+
+    def where(index):
+        k, r = int(index[0]), int(index[1])
+        step = f"step {k} (to {k + 1})" if motion else f"step {k}"
+        entry = robots.robots[r]
+        return f"{step}, {'robot' if entry.from_urdf else 'agent'} {entry.name!r}"
+
+    return where
+
+
+def _limits(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
+    """ "joint limits": the excess of ``q`` over the limits (the scene's, or a URDF's
+    tightened by it), rad or m; "torque limits": with ``forces.torque_limits``,
+    ``|tau_j| - max_torque_j`` (``tau = sum_t J_c,t^T f_t``: fingertips sharing a robot's
+    joints add up), N m, per robot."""
+    robots = scene_robots(scene)
+    lower, upper = np.asarray(robots.kernel.lower), np.asarray(robots.kernel.upper)
+    over = np.maximum(lower - steps.joints, steps.joints - upper)
+    at_step = _robot_where(robots, False)
+    torque = np.full((steps.N, len(robots.robots)), np.nan)
+    if scene.forces.torque_limits and robots.max_torque is not None:
+        excess = np.abs(kin.torques) - robots.max_torque  # inf limits: -inf
+        torque = _per_robot(robots, excess, np.max)
+        torque[np.isneginf(torque)] = np.nan
+    return {
+        "joint limits": Residual(_per_robot(robots, over, np.max), at_step),
+        "torque limits": Residual(torque, at_step),
+    }
 
 
 def _contact(
@@ -723,27 +786,43 @@ def slip_direction_excess(
 # ------------------------------------------------------------------------ collisions
 
 
-def _bodies(kin: _Kinematics, agent: sp.SpatialArmSpec, i: int):
-    """Agent ``i``'s bodies per step: axes ``(N, L+1, 2, 3)`` (the links, then the
-    fingertip sphere as a zero-length axis) and radii (L+1,)."""
-    origins = kin.frames[i][:, :, :3, 3]  # (N, L+1, 3)
-    links = np.stack([origins[:, :-1], origins[:, 1:]], axis=2)
-    tip = np.repeat(origins[:, -1:, None], 2, axis=2)
-    radii = np.array([agent.link_radius] * links.shape[1] + [agent.tip_radius])
-    return np.concatenate([links, tip], axis=1), radii
-
-
 def _collisions(steps: PlanSteps, scene: sc.Scene, kin: _Kinematics) -> dict[str, Residual]:
-    """The collision checks: ``planner.clearance - distance``, m."""
+    """The collision checks: ``planner.clearance - distance``, m, per body
+    (``reconfig.spatial.robot_model``: its names in the where-strings)."""
+    robots = scene_robots(scene)
+    layout = robots.kernel.layout
+    radii = np.asarray(robots.kernel.body_radius, np.float64)
+    names = robots.body_names
     clearance = scene.planner.clearance
-    bodies = [_bodies(kin, agent, i) for i, agent in enumerate(scene.agents)]
-    return tools.collision_residuals(
-        steps,
-        clearance - _agent_agent_distances(bodies, steps.N),
-        clearance - _agent_obstacle_distances(bodies, scene, steps.N),
-        clearance - _agent_object_distances(bodies, scene, kin),
-        clearance - _object_obstacle_distances(scene, kin),
-    )
+    pairs = list(layout.body_pairs)
+    on_object = list(layout.object_bodies)
+
+    def pair_where(index):
+        i, j = pairs[int(index[1])]
+        return f"step {int(index[0])}, {names[i]} and {names[j]}"
+
+    def obstacle_where(index):
+        k, b, m = (int(x) for x in index)
+        return f"step {k}, {names[b]}, obstacle {m}"
+
+    def object_where(index):
+        return f"step {int(index[0])}, {names[on_object[int(index[1])]]}"
+
+    return {
+        "collision: agent-agent": Residual(
+            clearance - _pair_distances(kin.bodies, radii, pairs), pair_where
+        ),
+        "collision: agent-obstacle": Residual(
+            clearance - _body_obstacle_distances(kin.bodies, radii, scene), obstacle_where
+        ),
+        "collision: agent-object": Residual(
+            clearance - _body_object_distances(kin, radii, on_object, scene), object_where
+        ),
+        "collision: object-obstacle": Residual(
+            clearance - _object_obstacle_distances(scene, kin),
+            lambda index: f"step {int(index[0])}, obstacle {int(index[1])}",
+        ),
+    }
 
 
 def _swept_collisions(steps: PlanSteps, scene: sc.Scene) -> Residual:
@@ -756,76 +835,57 @@ def _swept_collisions(steps: PlanSteps, scene: sc.Scene) -> Residual:
     )
 
 
-def _agent_agent_distances(bodies, N: int) -> np.ndarray:
-    """(N, pairs) the least distance between any body of one agent and any of another
-    (exact segment distances), m."""
-    pairs = tools.agent_pairs(len(bodies))
-    pair_distance = np.full((N, len(pairs)), np.nan)
-    for j, (a, b) in enumerate(pairs):
-        (axes_a, radii_a), (axes_b, radii_b) = bodies[a], bodies[b]
-        A = np.broadcast_to(axes_a[:, :, None], (N, len(radii_a), len(radii_b), 2, 3))
-        B = np.broadcast_to(axes_b[:, None], (N, len(radii_a), len(radii_b), 2, 3))
-        d = _padded_call(
-            _segment_distances,
-            A[..., 0, :].reshape(-1, 3),
-            A[..., 1, :].reshape(-1, 3),
-            B[..., 0, :].reshape(-1, 3),
-            B[..., 1, :].reshape(-1, 3),
-        ).reshape(N, len(radii_a), len(radii_b))
-        d = d - radii_a[None, :, None] - radii_b[None, None, :]
-        pair_distance[:, j] = d.reshape(N, -1).min(axis=1)
-    return pair_distance
+def _pair_distances(bodies: np.ndarray, radii: np.ndarray, pairs) -> np.ndarray:
+    """(N, P) the distance between the bodies of each pair (exact segment distances), m."""
+    N = len(bodies)
+    if not pairs:
+        return np.zeros((N, 0))
+    i, j = (np.array(x) for x in zip(*pairs, strict=True))
+    A, B = bodies[:, i], bodies[:, j]  # (N, P, 2, 3)
+    d = _padded_call(
+        _segment_distances,
+        A[..., 0, :].reshape(-1, 3),
+        A[..., 1, :].reshape(-1, 3),
+        B[..., 0, :].reshape(-1, 3),
+        B[..., 1, :].reshape(-1, 3),
+    ).reshape(N, len(pairs))
+    return d - radii[i][None] - radii[j][None]
 
 
-def _agent_obstacle_distances(bodies, scene: sc.Scene, N: int) -> np.ndarray:
-    """(N, n, M) the least distance of each agent's bodies to each obstacle, m."""
+def _body_obstacle_distances(bodies: np.ndarray, radii: np.ndarray, scene: sc.Scene):
+    """(N, B, M) the distance of each body to each obstacle, m."""
     obstacles = scene.environment.obstacles
-    to_obstacles = np.full((N, len(bodies), len(obstacles)), np.nan)
+    N, B = bodies.shape[:2]
+    out = np.full((N, B, len(obstacles)), np.nan)
     for m, obstacle in enumerate(obstacles):
-        for i, (axes, radii) in enumerate(bodies):
-            if isinstance(obstacle, sp.SphereObstacle):
-                centre = np.broadcast_to(
-                    np.asarray(obstacle.center, np.float64), axes[..., 0, :].shape
-                )
-                d = _padded_call(
-                    _point_segment_distances,
-                    centre.reshape(-1, 3),
-                    axes[..., 0, :].reshape(-1, 3),
-                    axes[..., 1, :].reshape(-1, 3),
-                ).reshape(axes.shape[:2])
-                d = d - obstacle.radius
-            else:
-                field = (
-                    box_field(obstacle)
-                    if isinstance(obstacle, sp.BoxObstacle)
-                    else (mesh_field(obstacle))
-                )
-                d = segment_field_minimum(field, axes[..., 0, :], axes[..., 1, :])
-            to_obstacles[:, i, m] = np.min(d - radii[None], axis=1)
-    return to_obstacles
+        if isinstance(obstacle, sp.SphereObstacle):
+            centre = np.broadcast_to(np.asarray(obstacle.center, np.float64), (N, B, 3))
+            d = _padded_call(
+                _point_segment_distances,
+                centre.reshape(-1, 3),
+                bodies[..., 0, :].reshape(-1, 3),
+                bodies[..., 1, :].reshape(-1, 3),
+            ).reshape(N, B)
+            d = d - obstacle.radius
+        else:
+            field = (
+                box_field(obstacle)
+                if isinstance(obstacle, sp.BoxObstacle)
+                else mesh_field(obstacle)
+            )
+            d = segment_field_minimum(field, bodies[..., 0, :], bodies[..., 1, :])
+        out[:, :, m] = d - radii[None]
+    return out
 
 
-def _agent_object_distances(bodies, scene: sc.Scene, kin: _Kinematics) -> np.ndarray:
-    """(N, n) the least distance of each agent's links to the object, the last link
-    shortened by the tip radius at the fingertip (the fingertip touches by design), m."""
+def _body_object_distances(kin: _Kinematics, radii, on_object, scene: sc.Scene) -> np.ndarray:
+    """(N, B') the distance of each body but the fingertips to the object (a DH arm's
+    last link stops a tip radius short of the fingertip centre), m."""
     shape = scene.object.shape
-    N = len(kin.p_O)
-    to_object = np.full((N, len(bodies)), np.nan)
-    for i, (axes, _) in enumerate(bodies):
-        agent = scene.agents[i]
-        links = axes[:, :-1].copy()  # (N, L, 2, 3): no fingertip sphere
-        last = links[:, -1]
-        direction = last[:, 1] - last[:, 0]
-        length = np.linalg.norm(direction, axis=-1)
-        keep = np.maximum(length - agent.tip_radius, 0.0) / np.maximum(length, 1e-12)
-        links[:, -1, 1] = last[:, 0] + keep[:, None] * direction
-        # Into the object frame of each step.
-        local = np.einsum("kji,kasj->kasi", kin.R_O, links - kin.p_O[:, None, None])
-        d = segment_field_minimum(
-            lambda p: object_field(shape, p), local[..., 0, :], local[..., 1, :]
-        )
-        to_object[:, i] = np.min(d, axis=1) - agent.link_radius
-    return to_object
+    axes = kin.object_bodies[:, on_object]  # (N, B', 2, 3)
+    local = np.einsum("kji,kasj->kasi", kin.R_O, axes - kin.p_O[:, None, None])
+    d = segment_field_minimum(lambda p: object_field(shape, p), local[..., 0, :], local[..., 1, :])
+    return d - radii[on_object][None]
 
 
 def _object_obstacle_distances(scene: sc.Scene, kin: _Kinematics) -> np.ndarray:

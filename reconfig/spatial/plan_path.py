@@ -7,15 +7,16 @@ every step is a line, the subgoals are dots and the start's centre a ring. World
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Mapping
 from pathlib import Path
 
-import numpy as np
-
 from reconfig.config import scene as sc
+from reconfig.errors import ReconfigError
 from reconfig.figures.drawing import check_output_path, free_figure, write_png
 from reconfig.figures.plan_path import CONTACT_MODES, PlanArrays, plan_arrays
+from reconfig.spatial.robot_model import joint_mismatches, joint_vectors, scene_robots
 from reconfig.spatial.scene_view import DPI, FIGURE_SIZE, draw_spatial_scene
 
 __all__ = ["save_plan_path_figure", "spatial_plan_arrays"]
@@ -25,10 +26,16 @@ PATH_COLOUR = "#222222"
 
 def spatial_plan_arrays(scene: sc.Scene, plan: Mapping) -> PlanArrays:
     """The steps of a spatial plan document (FORMATS.md) as arrays
-    (:func:`reconfig.figures.plan_path.plan_arrays`, every contact's mode checked);
-    :class:`ReconfigError` if the plan is not of the scene's dimension or the contacts do
-    not match the agents."""
-    return plan_arrays(scene, plan, modes=CONTACT_MODES)
+    (:func:`reconfig.figures.plan_path.plan_arrays`, every contact's mode checked), with
+    the robots' joint vectors in ``joints``; :class:`ReconfigError` if the plan is not of
+    the scene's dimension or its contacts or joints do not match the agents and robots."""
+    arrays = plan_arrays(scene, plan, modes=CONTACT_MODES)
+    robots = scene_robots(scene)
+    problems = joint_mismatches(robots, scene, dict(plan))
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise ReconfigError(f"{problems[0]}{more}; allowed: the scene's agents' and robots' joints")
+    return dataclasses.replace(arrays, joints=joint_vectors(robots, scene, dict(plan)))
 
 
 def save_plan_path_figure(
@@ -38,7 +45,7 @@ def save_plan_path_figure(
     target = check_output_path(path, "figure")
     data = spatial_plan_arrays(scene, plan)
     last = data.steps - 1
-    q = np.stack([q_i[last] for q_i in data.q])
+    q = data.joints[last]
     with free_figure(figsize=FIGURE_SIZE, layout="constrained") as figure:
         ax = figure.add_subplot(projection="3d")
         draw_spatial_scene(

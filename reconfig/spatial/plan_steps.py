@@ -20,7 +20,7 @@ from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialPlanResul
 @dataclass(frozen=True)
 class JoinedRollout:
     """The joined plan's states as :meth:`SpatialLocalPlanner.refine` reads them: contact
-    states (fields (S, n, ...)) and joint angles ``q`` (S, n, L)."""
+    states (fields (S, n, ...)) and joint vectors ``q`` (S, J)."""
 
     contacts: Any
     q: np.ndarray

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from matplotlib import patheffects
 from matplotlib.colors import to_rgba
@@ -38,7 +39,8 @@ from matplotlib.patches import Patch
 from mpl_toolkits.mplot3d import Axes3D
 from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
-from kernels.spatial import arm as spatial_arm
+from kernels.spatial import robots as kr
+from reconfig import plan_check_tools as tools
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
 from reconfig.figures.drawing import (
@@ -54,17 +56,18 @@ from reconfig.figures.drawing import (
     legend_outside,
     write_png,
 )
-from reconfig.planar import model as geometry
 from reconfig.spatial import scene as sp
 from reconfig.spatial.mesh import load_mesh
 from reconfig.spatial.model import bounding_radius
+from reconfig.spatial.robot_model import scene_robots
 
 __all__ = [
     "MODE_COLOURS",
     "Extent",
     "View",
     "choose_view",
-    "arm_origins",
+    "robot_poses",
+    "draw_robots",
     "draw_spatial_scene",
     "save_scene_figure",
 ]
@@ -222,27 +225,61 @@ def _mesh_triangles(obstacle: sp.MeshObstacle) -> np.ndarray:
     return vertices[np.asarray(mesh.faces)]
 
 
-def _model(agent: sp.SpatialArmSpec) -> spatial_arm.SpatialArm:
-    return spatial_arm.spatial_arm(
-        agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
-    )
+@dataclass(frozen=True)
+class RobotPoses:
+    """Where every robot's parts are at one or more joint vectors (world, m): leading
+    axes ``...`` of the joint vectors ``q`` (..., J)."""
+
+    bodies: np.ndarray
+    """(..., B, 2, 3) each body's axis (``reconfig.spatial.robot_model``)."""
+    joints: np.ndarray
+    """(..., M, 3) a point on every movable joint's axis (its link's origin)."""
+    bases: np.ndarray
+    """(..., R, 3) each robot's root."""
+    tips: np.ndarray
+    """(..., n, 3) the fingertip centres."""
+
+    def at(self, j: int) -> RobotPoses:
+        """The poses at entry ``j`` of the leading axis."""
+        return RobotPoses(self.bodies[j], self.joints[j], self.bases[j], self.tips[j])
 
 
-def _origins(arm: spatial_arm.SpatialArm, qs):
-    return jax.vmap(lambda q: spatial_arm.frames(arm, q)[:, :3, 3])(qs)
+@jax.jit
+def _robot_points(robots, q):
+    def one(qk):
+        poses = kr.link_poses(robots, qk)
+        return kr.bodies(robots, poses), poses[:, :3, 3]
+
+    return jax.vmap(one)(q)
 
 
-def arm_origins(agent: sp.SpatialArmSpec, q) -> np.ndarray:
-    """World origins of the arm's frames 0..L, m: (L+1, 3) for ``q`` (L,), or
-    (S, L+1, 3) for ``q`` (S, L); the last is the fingertip centre."""
+def robot_poses(scene: sc.Scene, q) -> RobotPoses:
+    """:class:`RobotPoses` at joint vectors ``q`` (J,) or (S, J) rad (m on prismatic
+    joints); :class:`ReconfigError` when ``q`` is not as long as the robots' joint
+    vector."""
+    robots = scene_robots(scene)
     q = np.asarray(q, float)
-    if q.shape[-1] != len(agent.dh):
+    if q.shape[-1] != robots.joints:
         raise ReconfigError(
-            f"agent {agent.name!r}: got {q.shape[-1]} joint angles; allowed: {len(agent.dh)}, "
-            "one per DH row"
+            f"q: got {q.shape[-1]} joint values; allowed: {robots.joints}, the robots' "
+            "joint vector (reconfig.spatial.robot_model)"
         )
-    origins = geometry.evaluate(_origins, _model(agent), q.reshape(-1, q.shape[-1]))
-    return origins.reshape(*q.shape[:-1], len(agent.dh) + 1, 3)
+    flat = q.reshape(-1, robots.joints)
+    layout = robots.kernel.layout
+    bodies, origins = (
+        np.asarray(x) for x in _robot_points(robots.kernel, jnp.asarray(tools.pad_steps(flat)))
+    )
+    bodies, origins = bodies[: len(flat)], origins[: len(flat)]
+    s = layout.structure
+    movable = [i for i, k in enumerate(s.joint_index) if k >= 0]
+    roots = [e.link_offset for e in robots.robots]
+    lead = q.shape[:-1]
+    return RobotPoses(
+        bodies=bodies.reshape(*lead, *bodies.shape[1:]),
+        joints=origins[:, movable].reshape(*lead, len(movable), 3),
+        bases=origins[:, roots].reshape(*lead, len(roots), 3),
+        tips=origins[:, list(layout.tip_links)].reshape(*lead, len(layout.tip_links), 3),
+    )
 
 
 def contact_points_from_tips(scene: sc.Scene, pose, tips: np.ndarray) -> np.ndarray:
@@ -454,41 +491,88 @@ def draw_object(ax: Axes3D, view: View, scene: sc.Scene, pose) -> list:
     return artists
 
 
-def draw_arm(ax: Axes3D, view: View, agent: sp.SpatialArmSpec, origins: np.ndarray, colour) -> list:
-    """One arm through its frame origins (L+1, 3): a thick line per link (each stacked
-    by its own depth; their points together are the origins, gid ``arm-<name>``),
-    joint dots, the base square and the fingertip sphere."""
-    origins = np.asarray(origins, float)
+def robot_colours(scene: sc.Scene) -> list:
+    """Per robot (``reconfig.spatial.robot_model``), the colour of its first agent."""
+    robots = scene_robots(scene)
+    return [arm_colour(robots.agent_robot.index(r)) for r in range(len(robots.robots))]
+
+
+def draw_robots(ax: Axes3D, view: View, scene: sc.Scene, at: RobotPoses) -> list:
+    """Every robot at one joint vector (``at``, unbatched): a thick line per body in its
+    robot's colour (each stacked by its own depth, gid ``arm-<robot>``; a sphere body is
+    a dot), joint dots, the base squares and each agent's fingertip sphere in the
+    agent's colour (gid ``fingertip-<agent>``)."""
+    robots = scene_robots(scene)
+    layout = robots.kernel.layout
+    colours = robot_colours(scene)
+    radii = np.asarray(robots.kernel.body_radius)
+    link_robot = _link_robots(robots)
+    tips = set(layout.tip_bodies)
     artists = []
-    for i in range(len(origins) - 1):
+    for b, axis in enumerate(at.bodies):
+        if b in tips:
+            continue
+        r = link_robot[layout.body_links[b]]
         (link,) = ax.plot(
-            *origins[i : i + 2].T,
-            color=colour,
-            linewidth=5.0,
+            *axis.T,
+            color=colours[r],
+            linewidth=5.0 if radii[b] >= 0.008 else 3.5,
             solid_capstyle="round",
             path_effects=_OUTLINE,
-            zorder=view.depth_order(origins[i : i + 2].mean(axis=0)),
-            gid=f"arm-{agent.name}",
+            zorder=view.depth_order(axis.mean(axis=0)),
+            gid=f"arm-{robots.robots[r].name}",
         )
         artists.append(link)
-    for i, origin in enumerate(origins[:-1]):
-        base = i == 0
+    for r, base in enumerate(at.bases):
+        (marker,) = ax.plot(
+            *base[:, None],
+            linestyle="none",
+            marker="s",
+            markersize=9.0,
+            markerfacecolor=colours[r],
+            markeredgecolor="black",
+            markeredgewidth=0.8,
+            zorder=view.depth_order(base) + 1e-3,
+            gid=f"base-{robots.robots[r].name}",
+        )
+        artists.append(marker)
+    for origin in at.joints:
         (marker,) = ax.plot(
             *origin[:, None],
             linestyle="none",
-            marker="s" if base else "o",
-            markersize=9.0 if base else 4.5,
-            markerfacecolor=colour if base else "white",
+            marker="o",
+            markersize=4.5,
+            markerfacecolor="white",
             markeredgecolor="black",
             markeredgewidth=0.8,
             zorder=view.depth_order(origin) + 1e-3,
-            gid=f"base-{agent.name}" if base else f"joint-{agent.name}",
+            gid="joint",
         )
         artists.append(marker)
-    tip = _ellipsoid_grid((agent.tip_radius,) * 3, rows=7, cols=13) + origins[-1]
-    zorder = view.depth_order(origins[-1]) + 2e-3
-    artists.append(_surface(ax, view, _quads(tip), colour, zorder, f"fingertip-{agent.name}"))
+    for i, agent in enumerate(scene.agents):
+        tip = _ellipsoid_grid((agent.tip_radius,) * 3, rows=7, cols=13) + at.tips[i]
+        zorder = view.depth_order(at.tips[i]) + 2e-3
+        artists.append(
+            _surface(ax, view, _quads(tip), arm_colour(i), zorder, f"fingertip-{agent.name}")
+        )
     return artists
+
+
+def _link_robots(robots) -> list[int]:
+    """The robot of each link of the joined tree (-1: the world root)."""
+    owner = [-1] * len(robots.kernel.layout.structure.parents)
+    for r, e in enumerate(robots.robots):
+        for i in range(len(e.tree.links)):
+            owner[e.link_offset + i] = r
+    return owner
+
+
+def robot_reach(scene: sc.Scene, at: RobotPoses) -> list[np.ndarray]:
+    """Points that bound the drawn robots (their bodies padded by their radii)."""
+    radii = np.asarray(scene_robots(scene).kernel.body_radius)
+    ends = at.bodies.reshape(-1, len(radii), 2, 3)
+    pad = radii[None, :, None, None]
+    return [(ends - pad).reshape(-1, 3), (ends + pad).reshape(-1, 3)]
 
 
 def draw_contacts(ax: Axes3D, points, forces=None, modes=None, metres_per_newton=0.0) -> list:
@@ -550,13 +634,11 @@ def legend_handles(scene: sc.Scene, force_label: str | None, modes: bool = False
     return handles
 
 
-def _check_state(scene: sc.Scene, pose, q, forces, points):
+def _check_state(scene: sc.Scene, pose, forces, points):
     n = len(scene.agents)
     pose = np.asarray(pose, float)
     if pose.shape != (7,):
         raise ReconfigError(f"pose: shape {pose.shape}; allowed: (7,) (x, y, z, qw, qx, qy, qz)")
-    if len(q) != n:
-        raise ReconfigError(f"q: {len(q)} rows for {n} agents; allowed: one row per agent")
     for name, value in (("forces", forces), ("points", points)):
         if value is not None and np.shape(value) != (n, 3):
             raise ReconfigError(
@@ -574,30 +656,27 @@ def draw_spatial_scene(
     points=None,
     modes: Sequence[str] | None = None,
 ) -> Extent:
-    """Draw ``scene`` with the object at ``pose`` (7,) and the arms at ``q`` (n, L) rad
-    on the 3D ``ax``: obstacles, goal wireframe, object, arms, contact points (``points``
-    (n, 3) m, or each fingertip's point nearest the object's centre) coloured by
-    ``modes`` if given, ``forces`` (n, 3) N on the object as arrows, legend on the right,
-    equal scale. Returns the extent shown."""
-    pose = _check_state(scene, pose, q, forces, points)
-    chains = [arm_origins(agent, q_i) for agent, q_i in zip(scene.agents, q, strict=True)]
-    tips = np.stack([chain[-1] for chain in chains])
+    """Draw ``scene`` with the object at ``pose`` (7,) and the robots at the joint vector
+    ``q`` (J,) (``reconfig.spatial.robot_model``) on the 3D ``ax``: obstacles, goal
+    wireframe, object, robots, contact points (``points`` (n, 3) m, or each fingertip's
+    point nearest the object's centre) coloured by ``modes`` if given, ``forces`` (n, 3)
+    N on the object as arrows, legend on the right, equal scale. Returns the extent
+    shown."""
+    pose = _check_state(scene, pose, forces, points)
+    at = robot_poses(scene, q)
     if points is None:
-        points = contact_points_from_tips(scene, pose, tips)
+        points = contact_points_from_tips(scene, pose, at.tips)
     points = np.asarray(points, float)
     size = bounding_radius(scene.object.shape)
     force_label = None
     metres_per_newton = 0.0
-    reach = [points]
+    reach = [points, *robot_reach(scene, at)]
     if forces is not None:
         forces = np.asarray(forces, float)
         metres_per_newton, force_label = force_scale(
             float(np.max(np.linalg.norm(forces, axis=1))), size, FORCE_LENGTH
         )
         reach.append(points + metres_per_newton * forces)
-    for agent, chain in zip(scene.agents, chains, strict=True):
-        pad = max(agent.tip_radius, agent.link_radius)
-        reach += [chain - pad, chain + pad]
     for centre in (pose[:3], np.asarray(scene.object.goal, float)[:3]):
         reach += [centre - AXIS_LENGTH * size, centre + AXIS_LENGTH * size]
     extent = scene_extent(scene, reach)
@@ -606,8 +685,7 @@ def draw_spatial_scene(
     draw_obstacles(ax, view, scene, extent)
     draw_goal(ax, view, scene)
     draw_object(ax, view, scene, pose)
-    for k, (agent, chain) in enumerate(zip(scene.agents, chains, strict=True)):
-        draw_arm(ax, view, agent, chain, arm_colour(k))
+    draw_robots(ax, view, scene, at)
     draw_contacts(ax, points, forces, modes, metres_per_newton)
     set_view(ax, view, extent)
     ax.set_title(scene.name)
@@ -623,8 +701,8 @@ def save_scene_figure(
     points=None,
     dpi: int = DPI,
 ) -> Path:
-    """Draw the spatial scene at its start (the object at ``scene.object.start``, the arms
-    at ``q`` (n, L) rad, or at :func:`reconfig.spatial.placement.initial_state` when
+    """Draw the spatial scene at its start (the object at ``scene.object.start``, the robots
+    at the joint vector ``q`` (J,), or at :func:`reconfig.spatial.placement.initial_state` when
     ``q`` is None) and write it as a PNG at ``output_path``, atomically.
     :class:`ReconfigError` before drawing if the path cannot be written. Returns it."""
     target = check_output_path(output_path, "figure")

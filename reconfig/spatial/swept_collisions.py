@@ -9,10 +9,11 @@ at a constant angular velocity about a fixed axis (the constant twist of
 are its samples), so the checked motion is the planned one; the SE(3) exponential screw
 between the same two poses differs from it by at most about ``|dp| |dtheta| / 8``
 (0.006 mm for a 5 mm, 0.05 rad step), far inside the sampling allowance. The samples and
-their count are ``reconfig.swept_motion``'s, with travel bounds per interval: an arm's
-``sum_i |dq_i| R_i`` (``swept_motion.arm_sweep_bounds`` with ``l_j = hypot(a_j, d_j)``,
-the distance between consecutive DH frame origins), the object's ``|dp| + |dtheta| rho``
-(``rho`` its bounding radius, m).
+their count are ``reconfig.swept_motion``'s, with travel bounds per interval: a robot
+body's ``sum_j levers[b, j] |dq_j|`` (``reconfig.spatial.robot_model.SceneRobots.levers``:
+its distance from each joint's axis bounded by the joint origins between them), the
+object's ``|dp| + |dtheta| rho`` (``rho`` its bounding radius, m). Each body's radius
+sets its sampling; the object's is the smallest body radius.
 
 The clearances at a sample are the step checks' own: the planner's
 ``kernels.spatial.energy.body_distances`` for the judgement, the verifier's collision
@@ -35,10 +36,11 @@ from reconfig import swept_motion as sm
 from reconfig.config import scene as sc
 from reconfig.plan_check_tools import PlanSteps
 from reconfig.spatial import model as sg
+from reconfig.spatial.robot_model import scene_robots
 
 __all__ = [
     "SampleDistances",
-    "body_labels",
+    "interval_counts",
     "motion_samples",
     "object_travel",
     "sample_distances",
@@ -55,10 +57,15 @@ def object_travel(poses: np.ndarray, radius: float) -> np.ndarray:
     return np.linalg.norm(np.diff(poses[:, :3], axis=0), axis=1) + 2 * np.arccos(dots) * radius
 
 
-def _link_lengths(dh) -> np.ndarray:
-    """(..., L) m: the distances between consecutive DH frame origins."""
-    dh = np.asarray(dh, np.float64)
-    return np.hypot(dh[..., 0], dh[..., 2])
+def interval_counts(object_travel_m: np.ndarray, q: np.ndarray, robots) -> np.ndarray:
+    """(N - 1,) substeps per interval (``swept_motion.substep_counts``) of a motion whose
+    object points travel at most ``object_travel_m`` (N - 1,) m per interval and whose
+    joint vector is ``q`` (N, J) (``robots``: the scene's ``SceneRobots``)."""
+    dq = np.abs(np.diff(np.asarray(q, np.float64), axis=0))  # (N - 1, J)
+    bodies = dq @ robots.levers.T  # (N - 1, B)
+    radii = np.asarray(robots.kernel.body_radius, np.float64)
+    travel = np.concatenate([bodies, np.asarray(object_travel_m, np.float64)[:, None]], axis=1)
+    return sm.substep_counts(travel, np.append(radii, np.min(radii)))
 
 
 _SCREW_SAMPLES = jax.jit(jax.vmap(se3.interpolate))
@@ -82,13 +89,11 @@ def _screw_poses(poses: np.ndarray, interval: np.ndarray, fraction: np.ndarray) 
 
 
 def motion_samples(steps: PlanSteps, scene: sc.Scene) -> sm.MotionSamples:
-    """The between-step samples of a spatial plan's steps (module docstring)."""
-    counts = sm.interval_counts(
-        object_travel(steps.poses, sg.bounding_radius(scene.object.shape)),
-        steps.q,
-        [_link_lengths(a.dh) for a in scene.agents],
-        [a.link_radius for a in scene.agents],
-        [a.tip_radius for a in scene.agents],
+    """The between-step samples of a spatial plan's steps (module docstring); their
+    joint vectors in ``joints``."""
+    robots = scene_robots(scene)
+    counts = interval_counts(
+        object_travel(steps.poses, sg.bounding_radius(scene.object.shape)), steps.joints, robots
     )
     interval, fraction = sm.schedule(counts)
     return sm.MotionSamples(
@@ -96,6 +101,7 @@ def motion_samples(steps: PlanSteps, scene: sc.Scene) -> sm.MotionSamples:
         fraction=fraction,
         poses=_screw_poses(steps.poses, interval, fraction),
         q=[sm.linear_joints(q_i, interval, fraction) for q_i in steps.q],
+        joints=sm.linear_joints(steps.joints, interval, fraction),
     )
 
 
@@ -114,32 +120,31 @@ class SampleDistances:
     """(S,)"""
     distances: np.ndarray
     """(S, D) every body pair's signed distance, in ``body_distances``' order
-    (:func:`body_labels`)."""
+    (``SceneRobots.distance_labels``)."""
 
 
 def _chunk_distances(segment, q, interval, fraction):
     T = jax.vmap(se3.interpolate)(segment.poses[interval], segment.poses[interval + 1], fraction)
-    qs = q[interval] + fraction[:, None, None] * (q[interval + 1] - q[interval])
+    qs = q[interval] + fraction[:, None] * (q[interval + 1] - q[interval])
     return jax.vmap(lambda Tk, qk: spatial_energy.body_distances(segment, Tk, qk))(T, qs)
 
 
 _CHUNK_DISTANCES = jax.jit(_chunk_distances)
 
 
-def sample_distances(segment: spatial_rollout.SpatialSegment, q) -> SampleDistances:
+def sample_distances(
+    segment: spatial_rollout.SpatialSegment, q, scene: sc.Scene
+) -> SampleDistances:
     """The body distances at the between-step samples of the motion through
-    ``segment.poses`` (K+1, 7) and joint angles ``q`` (K+1, n, L) rad (a rollout's),
+    ``segment.poses`` (K+1, 7) and joint vectors ``q`` (K+1, J) (a rollout's),
     evaluated in chunks of ``swept_motion.SAMPLE_CHUNK`` samples (one compilation per
     scene shape)."""
     poses = np.asarray(segment.poses, np.float64)
     q = np.asarray(q, np.float64)
-    arms = segment.arms
-    counts = sm.interval_counts(
+    counts = interval_counts(
         object_travel(poses, float(np.max(np.linalg.norm(segment.object_points, axis=1)))),
-        list(np.swapaxes(q, 0, 1)),
-        list(_link_lengths(arms.dh)),
-        np.asarray(arms.link_radius),
-        np.asarray(arms.tip_radius),
+        q,
+        scene_robots(scene),
     )
     interval, fraction = sm.schedule(counts)
     q_steps = jnp.asarray(q)
@@ -155,32 +160,14 @@ def sample_distances(segment: spatial_rollout.SpatialSegment, q) -> SampleDistan
     return SampleDistances(interval, fraction, distances)
 
 
-def body_labels(names, links: int, object_points: int) -> list[str]:
-    """The body pair of each entry of ``spatial_energy.body_distances`` (its layout:
-    links to obstacles, fingertips to obstacles, links to the object, object points to
-    obstacles, then per pair of agents their links and their fingertips); links are
-    numbered from 1 at the base."""
-    labels = [f"link {j + 1} of agent {a!r} and an obstacle" for a in names for j in range(links)]
-    labels += [f"the fingertip of agent {a!r} and an obstacle" for a in names]
-    labels += [f"link {j + 1} of agent {a!r} and the object" for a in names for j in range(links)]
-    labels += ["the object and an obstacle"] * object_points
-    for i, a in enumerate(names):
-        for b in names[i + 1 :]:
-            labels += [
-                f"link {j + 1} of agent {a!r} and link {m + 1} of agent {b!r}"
-                for j in range(links)
-                for m in range(links)
-            ]
-            labels.append(f"the fingertips of agents {a!r} and {b!r}")
-    return labels
-
-
-def swept_violation(segment: spatial_rollout.SpatialSegment, q, names, tolerance: float) -> str:
+def swept_violation(
+    segment: spatial_rollout.SpatialSegment, q, scene: sc.Scene, tolerance: float
+) -> str:
     """The closest approach below ``segment.clearance`` (by more than ``tolerance``, m)
-    between the steps of a rolled-out segment (``q`` (K+1, n, L)), as the judgement's
+    between the steps of a rolled-out segment (``q`` (K+1, J)), as the judgement's
     reason, or "" when there is none (:func:`sample_distances`)."""
     q = np.asarray(q, np.float64)
-    d = sample_distances(segment, q)
+    d = sample_distances(segment, q, scene)
     if d.distances.size == 0:
         return ""
     flat = np.where(np.isnan(d.distances), -np.inf, d.distances)  # NaN: a violation
@@ -188,7 +175,7 @@ def swept_violation(segment: spatial_rollout.SpatialSegment, q, names, tolerance
     worst, clearance = float(flat[s, body]), float(segment.clearance)
     if not worst < clearance - tolerance:
         return ""
-    labels = body_labels(list(names), q.shape[-1], int(segment.object_points.shape[0]))
+    labels = scene_robots(scene).distance_labels(int(segment.object_points.shape[0]))
     k, t = int(d.interval[s]), float(d.fraction[s])
     return (
         f"between steps {k} and {k + 1} (at {t:.2f} of the motion): {labels[body]} are "

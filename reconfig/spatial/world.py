@@ -13,6 +13,8 @@ from reconfig.errors import ReconfigError
 from reconfig.spatial.grasp_check import GraspReport, check_grasp
 from reconfig.spatial.lattice import SpatialLattice
 from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState
+from reconfig.spatial.robot_model import joint_mismatches as robot_joint_mismatches
+from reconfig.spatial.robot_model import scene_robots
 from reconfig.spatial.scene_view import save_scene_figure as draw_scene_figure
 
 
@@ -37,6 +39,13 @@ def initial_state(scene) -> SpatialState:
 
 def local_planner(scene, settings=None) -> SpatialLocalPlanner:
     return SpatialLocalPlanner(scene, settings)
+
+
+def joint_mismatches(plan: dict, scene) -> list[str]:
+    """DH arms' ``contacts[].q`` of the wrong length, ``robot_tip`` contacts with a ``q``,
+    steps whose ``robots`` do not match the scene's URDF robots
+    (``reconfig.spatial.robot_model.joint_mismatches``)."""
+    return robot_joint_mismatches(scene_robots(scene), scene, plan)
 
 
 def save_scene_figure(scene, output) -> GraspReport:

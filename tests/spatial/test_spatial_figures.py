@@ -125,9 +125,14 @@ def start_q(scene):
     return np.asarray(q)
 
 
+def per_agent(scene, q) -> np.ndarray:
+    """(n, L) the DH arms' joints of the robots' joint vector ``q`` (J,)."""
+    return np.asarray(q).reshape(len(scene.agents), -1)
+
+
 @pytest.fixture(scope="module")
 def plan(scene, start_q):
-    return synthetic_plan(scene, start_q)
+    return synthetic_plan(scene, per_agent(scene, start_q))
 
 
 def drawn(scene, q, **kw):
@@ -153,12 +158,18 @@ def by_gid(ax, gid: str) -> list:
 
 def test_arm_lines_follow_the_dh_kinematics(scene, start_q):
     figure, ax, _ = drawn(scene, start_q)
-    for agent, q in zip(scene.agents, start_q, strict=True):
+    for agent, q in zip(scene.agents, per_agent(scene, start_q), strict=True):
         links = by_gid(ax, f"arm-{agent.name}")
-        assert len(links) == len(agent.dh)
-        points = [np.stack(line.get_data_3d(), axis=1) for line in links]
-        drawn_origins = np.concatenate([points[0][:1]] + [p[1:] for p in points])
-        np.testing.assert_allclose(drawn_origins, numpy_origins(agent, q), atol=1e-9)
+        origins = numpy_origins(agent, q)
+        # One line per DH link of non-zero length, between consecutive frame origins.
+        expected = [
+            origins[i : i + 2]
+            for i in range(len(agent.dh))
+            if np.linalg.norm(origins[i + 1] - origins[i]) > 1e-12
+        ]
+        assert len(links) == len(expected) == 4
+        for line, ends in zip(links, expected, strict=True):
+            np.testing.assert_allclose(np.stack(line.get_data_3d(), axis=1), ends, atol=1e-9)
         # The fingertip sphere is centred at the last origin, its radius the tip radius.
         (tip,) = by_gid(ax, f"fingertip-{agent.name}")
         vertices = polygon_vertices(tip)
@@ -177,7 +188,12 @@ def test_object_surface_and_force_arrows_are_where_the_data_says(scene, start_q)
     (arrows,) = by_gid(ax, "force")
     shafts = np.asarray(arrows._segments3d)[: len(forces)]  # the shafts come first
     # Independent contact points: each fingertip's point nearest the sphere's centre.
-    tips = np.stack([numpy_origins(a, q)[-1] for a, q in zip(scene.agents, start_q, strict=True)])
+    tips = np.stack(
+        [
+            numpy_origins(a, q)[-1]
+            for a, q in zip(scene.agents, per_agent(scene, start_q), strict=True)
+        ]
+    )
     inward = (centre - tips) / np.linalg.norm(centre - tips, axis=1, keepdims=True)
     points = tips + np.array([[a.tip_radius] for a in scene.agents]) * inward
     labels = [t.get_text() for t in figure.legends[0].get_texts()]
@@ -232,8 +248,8 @@ def test_scene_png_into_a_missing_folder_is_a_clear_error(scene, start_q, tmp_pa
 def test_scene_figure_rejects_wrong_shapes(scene, start_q):
     with pytest.raises(ReconfigError, match=r"allowed: \(3, 3\)"):
         drawn(scene, start_q, forces=np.zeros((2, 3)))
-    with pytest.raises(ReconfigError, match="joint angles"):
-        drawn(scene, start_q[:, :4])
+    with pytest.raises(ReconfigError, match="joint values"):
+        drawn(scene, start_q[:4])
 
 
 # ---------------------------------------------------------------------- animation

@@ -49,6 +49,7 @@ def test_every_start_carries_the_object_to_its_goal_within_reach_and_limits(name
     # last joint's limit, 1.5 cm short of its fingertip pose.
     scene = loading.load_scene(EXAMPLES / name)
     contacts, q0 = placement.initial_state(scene)
+    q0 = np.asarray(q0).reshape(len(scene.agents), -1)  # the DH arms' joints in turn
     arms = sg.spatial_arms(scene)
     surface = sg.object_surface(scene.object.shape)
     poses = sg.segment_poses(scene.object.start, scene.object.goal, CARRY_POSES)

@@ -70,7 +70,7 @@ def world():
         spatial_arm.spatial_arm(a.base, a.dh, a.joint_limits, a.tip_radius, a.link_radius)
         for a in scene.agents
     ]
-    return scene, np.asarray(q0), arms
+    return scene, np.asarray(q0).reshape(len(scene.agents), -1), arms  # per DH arm
 
 
 def tip_pose(arm, q):

@@ -22,7 +22,8 @@ from reconfig.config import loading
 from reconfig.spatial import model as sg
 from reconfig.spatial import scene as sp
 from reconfig.spatial.placement import initial_state
-from reconfig.spatial.swept_collisions import body_labels, sample_distances, swept_violation
+from reconfig.spatial.robot_model import scene_robots
+from reconfig.spatial.swept_collisions import sample_distances, swept_violation
 from reconfig.verify import format_report, verify_plan
 from tests.paths import ROOT
 from tests.spatial.test_spatial_verify import make_plan, start_contacts
@@ -56,7 +57,7 @@ def flip(tmp_path_factory):
     path.write_text(text.replace(PILLAR, "").replace(BASE_A, STRETCHED))
     scene = loading.load_scene(path)
     _, q0 = initial_state(scene)
-    q0 = np.asarray(q0)
+    q0 = np.asarray(q0).reshape(len(scene.agents), -1)  # per DH arm
     agent = scene.agents[0]
     arm = spatial_arm.spatial_arm(
         agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
@@ -88,8 +89,10 @@ def _plate(centre) -> sp.BoxObstacle:
 
 
 def _steps(plan):
+    """Object poses (S, 7) and the robots' joint vectors (S, J): the three DH arms' joints
+    in agent order."""
     poses = np.array([s["object_pose"] for s in plan["steps"]])
-    q = np.array([[c["q"] for c in s["contacts"]] for s in plan["steps"]])
+    q = np.array([np.concatenate([c["q"] for c in s["contacts"]]) for s in plan["steps"]])
     return poses, q
 
 
@@ -113,7 +116,7 @@ def test_an_upper_arm_tunnelling_through_a_thin_plate_is_rejected(flip):
     )
     assert float(jnp.min(at_steps)) > float(segment.clearance)
     # The judgement rejects it, naming the interval and the bodies.
-    reason = swept_violation(segment, q, [a.name for a in walled.agents], 1e-6)
+    reason = swept_violation(segment, q, walled, 1e-6)
     assert reason.startswith("between steps 0 and 1 (at 0.")
     assert "link 2 of agent 'a' and an obstacle are -0.0" in reason
     # The verifier: every step check passes, the swept check fails.
@@ -121,7 +124,7 @@ def test_an_upper_arm_tunnelling_through_a_thin_plate_is_rejected(flip):
     assert failing(report) == {"swept collisions"}, format_report(report)
     check = report.check("swept collisions")
     assert "step 0 (to 1)" in check.where
-    assert "agent-obstacle: agent 'a', obstacle 0" in check.where
+    assert "agent-obstacle: link 2 of agent 'a', obstacle 0" in check.where
     # The axis crosses the plate's middle: link radius + half the plate deep (plus the
     # clearance), seen within half a sample gap (SWEEP_FRACTION / 2 link radii).
     r = scene.agents[0].link_radius
@@ -144,7 +147,7 @@ def test_a_motion_beside_the_plate_is_accepted(flip):
                                            + PLATE / 2) * away))  # fmt: skip
     poses, q = _steps(plan)
     segment = sg.segment(walled, poses)
-    assert swept_violation(segment, q, [a.name for a in walled.agents], 1e-6) == ""
+    assert swept_violation(segment, q, walled, 1e-6) == ""
     report = verify_plan(plan, walled)
     assert report.ok, format_report(report)
     margin = -report.check("swept collisions").worst  # distance minus the clearance
@@ -180,35 +183,39 @@ def test_sampled_distance_matches_numpy_and_the_sampling_bound(flip):
     poses, q = _steps(plan)
     q = q.copy()
     q[1:] = q[0]
-    q[1:, 0, 0] += 0.3  # agent 'a' swings about its base's vertical axis: 31 substeps
+    q[1:, 0] += 0.3  # agent 'a' swings about its base's vertical axis
     agent = scene.agents[0]
     base, dh = np.asarray(agent.base), np.asarray(agent.dh)
-    tip_mid = _numpy_tip_centres(base, dh, q[:1, 0] + np.array([[0.15, 0, 0, 0, 0, 0]]))[0]
+    L = len(dh)
+    tip_mid = _numpy_tip_centres(base, dh, q[:1, :L] + np.array([[0.15, 0, 0, 0, 0, 0]]))[0]
     radial = (tip_mid - base[:3]) * np.array([1.0, 1.0, 0.0])
     radial /= np.linalg.norm(radial)
     h = 1e-6  # a point obstacle: a tiny ball
     point = tip_mid + (agent.tip_radius + 0.004 + h) * radial  # 4 mm past the tip at mid
     segment = sg.segment(_with(scene, sp.SphereObstacle(tuple(point), h)), poses)
-    d = sample_distances(segment, q)
-    names = [a.name for a in scene.agents]
-    labels = body_labels(names, dh.shape[0], int(segment.object_points.shape[0]))
+    d = sample_distances(segment, q, scene)
+    labels = scene_robots(scene).distance_labels(int(segment.object_points.shape[0]))
     assert len(labels) == d.distances.shape[1]
     tip = labels.index("the fingertip of agent 'a' and an obstacle")
     first = d.interval == 0
     fraction, ours = d.fraction[first], d.distances[first, tip]
-    assert len(fraction) == 30 and not np.any(np.isclose(fraction, 0.5))
+    # The fingertip swings 0.3 rad at 0.51 m from the axis (the DH lengths): its travel
+    # per sample is at most SWEEP_FRACTION tip radii.
+    assert 0.3 * 0.51 / (len(fraction) + 1) <= sm.SWEEP_FRACTION * agent.tip_radius
+    assert not np.any(np.isclose(fraction, 0.5))
     # The same samples in NumPy: the interpolation and the distances agree.
-    tips = _numpy_tip_centres(base, dh, q[0, 0] + fraction[:, None] * (q[1, 0] - q[0, 0]))
+    qa0, qa1 = q[0, :L], q[1, :L]
+    tips = _numpy_tip_centres(base, dh, qa0 + fraction[:, None] * (qa1 - qa0))
     np.testing.assert_allclose(
         ours, np.linalg.norm(tips - point, axis=1) - agent.tip_radius - h, atol=1e-10
     )
     # Dense brute force: the sampled minimum is an actual distance along the motion and
-    # misses the true one by at most half a sample gap (SWEEP_FRACTION / 2 link radii).
+    # misses the true one by at most half a sample gap (SWEEP_FRACTION / 2 tip radii).
     t = np.linspace(0.0, 1.0, 100001)
     dense = np.linalg.norm(
-        _numpy_tip_centres(base, dh, q[0, 0] + t[:, None] * (q[1, 0] - q[0, 0])) - point, axis=1
+        _numpy_tip_centres(base, dh, qa0 + t[:, None] * (qa1 - qa0)) - point, axis=1
     ) - agent.tip_radius - h  # fmt: skip
     assert dense.min() == pytest.approx(0.004, abs=1e-7) and 0.1 < t[np.argmin(dense)] < 0.9
     sampled = float(ours.min())
-    assert dense.min() - 1e-10 <= sampled <= dense.min() + sm.SWEEP_FRACTION / 2 * agent.link_radius
+    assert dense.min() - 1e-10 <= sampled <= dense.min() + sm.SWEEP_FRACTION / 2 * agent.tip_radius
     assert sampled - dense.min() > 1e-6  # the bound is exercised, not trivially met
