@@ -1,9 +1,9 @@
 """What ``reconfig plan`` leaves in its output folder, each file written atomically.
 
 - ``scene.toml``: a byte copy of the scene (the plan's ``scene_file``), with the mesh
-  files it names at the same relative paths, so the folder is self-contained for
-  ``reconfig verify`` and ``reconfig animate`` (a scene whose meshes lie outside its
-  folder is named where it is instead);
+  and URDF files it names at the same relative paths, so the folder is self-contained
+  for ``reconfig verify`` and ``reconfig animate`` (a scene whose files lie outside its
+  folder, or whose URDF names mesh files of its own, is named where it is instead);
 - ``traces.npz``: every local-planner attempt's energy traces and temperatures;
 - ``convergence.png``, ``path.png``, ``forces.png``: the figures;
 - ``timings.json``: wall times (kept out of ``plan.json``, so the same seed gives the
@@ -72,18 +72,26 @@ def write_plan_outputs(result: PlanResult, scene: sc.Scene, folder: str | Path) 
 
 
 def _scene_files(scene: sc.Scene) -> list[tuple[Path, Path]] | None:
-    """The files a scene refers to (mesh obstacles) as ``(source, path relative to the
-    scene)``, to copy beside the scene's copy; None when one lies outside the scene's
-    folder (an absolute path or one through ``..``), so that a copy cannot hold it."""
+    """The files a scene refers to (mesh obstacles, robots' URDFs) as ``(source, path
+    relative to the scene)``, to copy beside the scene's copy; None when one lies outside
+    the scene's folder (an absolute path or one through ``..``) or a URDF names meshes
+    (files of its own, found relative to it), so that a copy cannot hold them."""
+    named = [
+        (getattr(obstacle, "path", None), getattr(obstacle, "resolved", None))
+        for obstacle in getattr(scene.environment, "obstacles", ())
+    ]
+    for robot in getattr(scene, "robots", ()):
+        if robot.tree.approximated:
+            return None
+        named.append((robot.urdf, robot.resolved))
     files = []
-    for obstacle in getattr(scene.environment, "obstacles", ()):
-        relative = getattr(obstacle, "path", None)
+    for relative, source in named:
         if not isinstance(relative, str):
             continue
         relative = Path(relative)
         if relative.is_absolute() or ".." in relative.parts:
             return None
-        files.append((obstacle.resolved, relative))
+        files.append((source, relative))
     return files
 
 

@@ -138,7 +138,8 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
 
 def _approximation_lines(scene: sc.Scene) -> list[str]:
     """What ``reconfig check`` says of URDF collision geometry the planner approximates:
-    meshes by their bounding capsules, boxes by the capsules that contain them."""
+    meshes by their bounding capsules, boxes by rows of capsules that contain them
+    (``reconfig.spatial.robot_model.box_capsules``)."""
     lines = []
     for robot in getattr(scene, "robots", ()):
         tree = robot.tree
@@ -150,8 +151,8 @@ def _approximation_lines(scene: sc.Scene) -> list[str]:
         boxes = sorted({tree.links[b.link] for b in tree.boxes})
         if boxes:
             lines.append(
-                f"  robot {robot.name!r}: collision boxes checked as the capsules that contain "
-                f"them on links {', '.join(boxes)}"
+                f"  robot {robot.name!r}: collision boxes checked as rows of capsules that "
+                f"contain them on links {', '.join(boxes)}"
             )
     return lines
 

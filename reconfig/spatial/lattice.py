@@ -112,6 +112,7 @@ from reconfig.search import (
     show,
 )
 from reconfig.spatial import model as sg
+from reconfig.spatial.robot_model import scene_robots
 
 __all__ = [
     "BLOCKED_SAMPLE",
@@ -125,7 +126,6 @@ __all__ = [
     "interpolate",
     "metric",
     "pose_validity",
-    "reach_radius",
 ]
 
 PoseValid = Callable[[np.ndarray], np.ndarray]
@@ -611,22 +611,20 @@ class _Anchored:
 POINT_STEP = 0.005  # m: how far any object point moves between A* validity samples
 
 
-def reach_radius(agent) -> float:
-    """m: an upper bound of the distance from an arm's base to its fingertip centre."""
-    return float(sum(math.hypot(a, d) for a, _, d, _ in agent.dh))
-
-
 def pose_validity(scene: sc.Scene):
     """``valid(poses (N, 7)) -> (N,) bool``: the object clears every obstacle by
     ``planner.clearance`` and every arm's base is within its reach (plus the object's
-    radius and the tip's) of the object's centre."""
+    radius and the tip's) of the object's centre (``SceneRobots.tip_reach``: a DH arm's
+    ``sum hypot(a, d)``, a URDF robot's joint origins along the path to the tip)."""
     obstacles = sg.obstacles(scene)
     points = jnp.asarray(sg.object_points(scene.object.shape))
-    bases = jnp.asarray([a.base[:3] for a in scene.agents])
+    robots = scene_robots(scene)
+    tips = [robots.tip_reach(i) for i in range(len(scene.agents))]
+    bases = jnp.asarray(np.stack([root for root, _ in tips]))
     reach = jnp.asarray(
         [
-            reach_radius(a) + a.tip_radius + sg.bounding_radius(scene.object.shape)
-            for a in scene.agents
+            r + a.tip_radius + sg.bounding_radius(scene.object.shape)
+            for (_, r), a in zip(tips, scene.agents, strict=True)
         ]
     )
     clearance = scene.planner.clearance

@@ -15,7 +15,7 @@ Bodies (capsules on links; ``kernels.spatial.robots``):
   ``i - 1`` and ``i`` (zero-length links have none), the last one stopping a tip radius
   short of the fingertip centre against the object; no self-collision pairs (as for
   ``spatial_arm`` agents always);
-- URDF robot: its ``<collision>`` capsules, spheres and boxes (a box as the capsule that
+- URDF robot: its ``<collision>`` capsules, spheres and boxes (a box as a row of capsules that
   contains it); pairs of its own bodies on links that are not adjacent (joined by one
   joint, fixed together, or joined through links without collision geometry);
 - every fingertip: a sphere of ``tip_radius`` at its tip link's origin, exempt against
@@ -95,16 +95,24 @@ def dh_tree(agent: sp.SpatialArmSpec) -> RobotTree:
     )
 
 
-def box_capsule(box) -> CollisionCapsule:
-    """The capsule containing a collision box: along its longest axis, radius the
-    half-diagonal of the other two (m, link frame)."""
+def box_capsules(box) -> list[CollisionCapsule]:
+    """Capsules that together contain a collision box (m, link frame): ``k`` parallel
+    strips along its longest axis, side by side along its second, ``k`` the second half
+    size over the smallest (rounded up), each of radius ``hypot(h3, h2 / k) <= sqrt(2) h3``
+    and as long as the box (its caps overhang the ends by the radius). A plate becomes
+    a row of thin capsules, not one capsule as thick as the plate is wide."""
     half = np.asarray(box.half_sizes, np.float64)
-    k = int(np.argmax(half))
-    others = np.delete(half, k)
-    radius = float(np.hypot(*others))
-    direction = box.origin[:3, k] * max(half[k] - radius, 0.0)
-    centre = box.origin[:3, 3]
-    return CollisionCapsule(box.link, centre - direction, centre + direction, radius, "box")
+    first, second, third = np.argsort(half)[::-1]
+    h1, h2, h3 = half[first], half[second], half[third]
+    k = max(1, math.ceil(h2 / max(h3, 1e-12) - 1e-9))
+    radius = float(np.hypot(h3, h2 / k))
+    R, centre = box.origin[:3, :3], box.origin[:3, 3]
+    along, across = R[:, first] * h1, R[:, second]
+    out = []
+    for j in range(k):
+        offset = centre + across * (-h2 + (2 * j + 1) * h2 / k)
+        out.append(CollisionCapsule(box.link, offset - along, offset + along, radius, "box"))
+    return out
 
 
 @dataclass(frozen=True)
@@ -158,6 +166,23 @@ class SceneRobots:
                 whose = "robot" if entry.from_urdf else "agent"
                 return f"{whose} {entry.name!r}", entry.tree.joint_names[j - entry.joints.start]
         raise IndexError(j)
+
+    def tip_reach(self, i: int) -> tuple[np.ndarray, float]:
+        """``(root (3,), reach m)``: agent ``i``'s robot root in the world and an upper
+        bound of the distance from it to the fingertip centre (the joint origins' lengths
+        along the path, plus every prismatic joint's largest extension)."""
+        k = self.kernel
+        s = k.layout.structure
+        origins = np.asarray(k.arrays.origins)
+        lower, upper = np.asarray(k.lower), np.asarray(k.upper)
+        link, reach = k.layout.tip_links[i], 0.0
+        while s.parents[s.parents[link]] >= 0:  # up to the robot's root (the world's child)
+            reach += float(np.linalg.norm(origins[link][:3, 3]))
+            j = s.joint_index[link]
+            if s.kinds[link] == KIND["prismatic"] and j >= 0:
+                reach += max(abs(lower[j]), abs(upper[j]))
+            link = s.parents[link]
+        return origins[link][:3, 3].copy(), reach
 
     def distance_labels(self, object_points: int) -> list[str]:
         """The bodies of each entry of ``kernels.spatial.energy.body_distances``."""
@@ -371,7 +396,7 @@ class _Bodies:
 def _bodies(scene, entries, link_of, agent_robot, tip_links) -> _Bodies:
     items: list[_Body] = []
     for r, e in enumerate(entries):
-        capsules = list(e.tree.capsules) + [box_capsule(b) for b in e.tree.boxes]
+        capsules = list(e.tree.capsules) + [c for b in e.tree.boxes for c in box_capsules(b)]
         last = max((c.link for c in capsules), default=-1)
         for c in capsules:
             a, b = np.asarray(c.a, np.float64), np.asarray(c.b, np.float64)

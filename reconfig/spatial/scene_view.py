@@ -126,12 +126,12 @@ class View:
 def choose_view(scene: sc.Scene, centre) -> View:
     """The camera at :data:`ELEVATION` whose azimuth looks at the arms most from the
     side: among azimuths :data:`AZIMUTH_STEP` apart it maximises the smallest
-    ``|sin|`` of the angle between the camera and any arm base's horizontal direction
+    ``|sin|`` of the angle between the camera and any robot root's horizontal direction
     from ``centre`` (an arm along the line of sight hides behind the object or covers
     it); ties go to the azimuth nearest :data:`AZIMUTH`."""
-    directions = [
-        np.asarray(agent.base[:2], float) - np.asarray(centre, float)[:2] for agent in scene.agents
-    ]
+    robots = scene_robots(scene)
+    roots = [robots.tip_reach(i)[0] for i in range(len(scene.agents))]
+    directions = [np.asarray(root[:2], float) - np.asarray(centre, float)[:2] for root in roots]
     angles = [np.arctan2(d[1], d[0]) for d in directions if np.linalg.norm(d) > 1e-9]
     best, best_score = AZIMUTH, -1.0
     for k in range(int(round(180.0 / AZIMUTH_STEP))):

@@ -322,3 +322,32 @@ def test_robot_tip_scene_plan_keys(y_scene):
                           robots=[])]}  # fmt: skip
     problems = joint_mismatches(robots, y_scene, bad)
     assert any("robot_tip" in p for p in problems) and any("robots list" in p for p in problems)
+
+
+def test_box_capsules_contain_the_box_and_stay_thin():
+    from reconfig.robots.urdf_tree import CollisionBox
+    from reconfig.spatial.robot_model import box_capsules
+
+    rng = np.random.default_rng(10)
+    for half in ([0.07, 0.07, 0.01], [0.02, 0.1, 0.03], [0.05, 0.05, 0.05]):
+        half = np.asarray(half)
+        origin = np.eye(4)
+        angle = rng.uniform(0, np.pi)
+        origin[:3, :3] = [[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0],
+                          [0, 0, 1]]  # fmt: skip
+        origin[:3, 3] = rng.normal(0, 0.1, 3)
+        capsules = box_capsules(CollisionBox(3, origin, half))
+        corners = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)])
+        inside = np.concatenate([rng.uniform(-1, 1, (2000, 3)), corners]) * half
+        points = inside @ origin[:3, :3].T + origin[:3, 3]
+
+        def distance(c, p):
+            d = c.b - c.a
+            t = np.clip((p - c.a) @ d / (d @ d), 0.0, 1.0)
+            return np.linalg.norm(p - (c.a + t[:, None] * d), axis=1) - c.radius
+
+        nearest = np.min([distance(c, points) for c in capsules], axis=0)
+        assert np.all(nearest <= 1e-12)  # every point of the box is in a capsule
+        # No thicker than the box's smallest size allows (a plate is not one fat capsule).
+        assert all(c.link == 3 for c in capsules)
+        assert max(c.radius for c in capsules) <= np.sqrt(2) * half.min() * (1 + 1e-9) + 1e-12
