@@ -27,7 +27,8 @@
   Collision: a cylinder of radius 0.01 m (the scene's link_radius) along each DH link,
   between the origins of frames i-1 and i, on link<i>; in frame i the origin of frame i-1
   is (-a_i, -d_i sin alpha_i, -d_i cos alpha_i). Rows 3 and 5 have zero length: no
-  cylinder. (The planner checks a cylinder as the capsule that contains it, which is the
+  cylinder; the last one stops 0.012 m (the scene's tip radius) short of the fingertip
+  centre. (The planner checks a cylinder as the capsule that contains it, which is the
   spatial_arm's link capsule.)
 
   effort and velocity are placeholders that yourdfpy wants; the planner uses neither.
@@ -57,8 +58,10 @@
   <link name="link5"/>  <!-- row 5: a = d = 0, no cylinder -->
   <link name="rotor6"/>
   <link name="link6">
-    <!-- frame 5 origin in frame 6: (0, 0, -0.05); length 0.05 -->
-    <collision><origin xyz="0 0 -0.025" rpy="0 0 0"/><geometry><cylinder radius="0.01" length="0.05"/></geometry></collision>
+    <!-- frame 5 origin in frame 6: (0, 0, -0.05); the cylinder stops the fingertip
+         radius (0.012) short of the fingertip centre, as the spatial_arm's last link
+         does against the object: only the fingertip sphere may touch it -->
+    <collision><origin xyz="0 0 -0.031" rpy="0 0 0"/><geometry><cylinder radius="0.01" length="0.038"/></geometry></collision>
   </link>
   <link name="tip"/>
 

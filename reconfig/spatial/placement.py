@@ -1,4 +1,4 @@
-"""Initial placement of spatial arms at their scene contacts.
+"""Initial placement of the spatial robots at their scene contacts.
 
 Each agent's fingertip centre must sit at ``p + r_tip n``: the object's contact point
 ``p`` (the scene's chart-0 ``contact = [u, v]``) pushed out along the outward normal
@@ -6,7 +6,9 @@ Each agent's fingertip centre must sit at ``p + r_tip n``: the object's contact 
 frame's z axis along ``-n``, or tilted from it by :data:`APPROACH_TILT` towards one of
 :data:`APPROACH_AZIMUTHS` sides: the sphere then touches off its axis), at one of
 :data:`APPROACH_ROLLS` roll angles about that axis, by
-damped least squares from several starts (``kernels.spatial.arm.inverse_kinematics``).
+damped least squares from several starts (``kernels.spatial.robots.inverse_kinematics``
+of the agent's robot alone; a robot carrying several fingertips, a hand, is placed as
+:func:`initial_state` says).
 Of the solutions within :data:`REACH_TOLERANCE` it keeps the one that can best carry
 the object to its goal: each is tracked along the straight carry from start to goal
 (:data:`CARRY_STEPS` object poses, position linear and rotation slerped, the fingertip
@@ -23,6 +25,7 @@ re-charted away from chart poles.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 
 import jax
@@ -30,7 +33,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from kernels.lie import se3
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import robot_tree_ik
 from kernels.spatial import robots as kr
@@ -55,42 +57,43 @@ TREE_IK_ITERATIONS = 100  # a URDF robot's fingertips placed together from q_ini
 
 
 @functools.partial(jax.jit, static_argnames=("iterations",))
-def _reach(arm, rotations, target, starts, iterations):
-    """IK from every start (S, L) to every fingertip rotation (A, 3, 3) at ``target``."""
+def _reach(robot, rotations, target, starts, iterations):
+    """IK of a one-fingertip ``robot`` (``kernels.spatial.robots.Robots``) from every
+    start (S, L) to every fingertip rotation (A, 3, 3) at ``target``."""
 
     def one(R, q0):
-        q, miss, turn = spatial_arm.inverse_kinematics(
-            arm, R, target, q0, iterations, orientation_weight=0.05
+        q, miss, turn = kr.inverse_kinematics(
+            robot, R[None], target[None], q0, iterations, orientation_weight=0.05
         )
-        return q, miss, turn
+        return q, miss[0], turn[0]
 
     per_start = jax.vmap(one, in_axes=(None, 0))
     return jax.vmap(per_start, in_axes=(0, None))(rotations, starts)
 
 
 @functools.partial(jax.jit, static_argnames=("iterations",))
-def _carry(arm, tip_radius, q_starts, poses, iterations):
-    """Track every start (C, L) with its fingertip fixed in the object frame along the
-    object ``poses`` (M, 7), world: per start the largest fingertip miss (m, position plus
-    ``tip_radius`` times rotation), the largest joint turn between poses (rad) and the
-    smallest joint-limit margin (rad) along the track."""
+def _carry(robot, tip_radius, q_starts, poses, iterations):
+    """Track every start (C, L) of a one-fingertip ``robot`` with its fingertip fixed in
+    the object frame along the object ``poses`` (M, 7), world: per start the largest
+    fingertip miss (m, position plus ``tip_radius`` times rotation), the largest joint
+    turn between poses (rad) and the smallest joint-limit margin (rad) along the track."""
     R_0, p_0 = se3.quat_to_matrix(poses[0, 3:]), poses[0, :3]
 
     def one(q_0):
-        R_tip, p_tip = spatial_arm.tip_pose(arm, q_0)
+        R_tip, p_tip = (x[0] for x in kr.tip_frames(robot, kr.link_poses(robot, q_0)))
         R_in_object, p_in_object = R_0.T @ R_tip, R_0.T @ (p_tip - p_0)
 
         def step(q, T):
             R_O = se3.quat_to_matrix(T[3:])
-            q_next, miss, turn = spatial_arm.inverse_kinematics(
-                arm, R_O @ R_in_object, T[:3] + R_O @ p_in_object, q, iterations,
-                orientation_weight=0.05,
+            q_next, miss, turn = kr.inverse_kinematics(
+                robot, (R_O @ R_in_object)[None], (T[:3] + R_O @ p_in_object)[None], q,
+                iterations, orientation_weight=0.05,
             )  # fmt: skip
-            margin = jnp.min(spatial_arm.joint_limit_margin(arm, q_next))
-            return q_next, (miss + tip_radius * turn, jnp.max(jnp.abs(q_next - q)), margin)
+            margin = jnp.min(kr.joint_limit_margin(robot, q_next))
+            return q_next, (miss[0] + tip_radius * turn[0], jnp.max(jnp.abs(q_next - q)), margin)
 
         _, (miss, jump, margin) = jax.lax.scan(step, q_0, poses[1:])
-        start_margin = jnp.min(spatial_arm.joint_limit_margin(arm, q_0))
+        start_margin = jnp.min(kr.joint_limit_margin(robot, q_0))
         return jnp.max(miss), jnp.max(jump), jnp.minimum(jnp.min(margin), start_margin)
 
     return jax.vmap(one)(q_starts)
@@ -168,11 +171,12 @@ def initial_state(scene: sc.Scene, seed: int = 0):
     and the joint vector (J,) of every robot (``reconfig.spatial.robot_model``). Raises
     :class:`KinematicsError` naming an agent that cannot reach its contact.
 
-    A DH arm (``spatial_arm``) is placed as the module docstring says. A URDF robot's
-    fingertips are placed together, positions only, by damped least squares over its
-    whole tree from the scene's ``q_init`` (``kernels.spatial.robot_tree_ik``): the
-    fingertip's orientation is what that grasp gives, and the contact's point on the
-    fingertip follows from it."""
+    A robot that carries one fingertip (a DH arm, or a URDF arm) is placed as the module
+    docstring says, its first start its ``q_init`` (zeros, clipped, for a DH arm). A
+    robot with several fingertips (a hand) places them together, positions only, by
+    damped least squares over its whole tree from the scene's ``q_init``
+    (``kernels.spatial.robot_tree_ik``): the fingertips' orientations are what that grasp
+    gives, and each contact's point on its fingertip follows from it."""
     surface = object_surface(scene.object.shape)
     robots = scene_robots(scene)
     T = jnp.asarray(scene.object.start, jnp.float64)
@@ -188,11 +192,13 @@ def initial_state(scene: sc.Scene, seed: int = 0):
     rng = np.random.default_rng(seed)  # one stream: the arms draw their starts in turn
     for r, entry in enumerate(robots.robots):
         agents = [i for i, ar in enumerate(robots.agent_robot) if ar == r]
-        if entry.from_urdf:
+        if len(agents) > 1:
             q[entry.joints] = _place_tree(scene, robots, entry, agents, np.stack(targets), q)
         else:
             (i,) = agents
-            q[entry.joints] = _place_arm(scene, i, targets[i], frames[i][2], R_O, rng)
+            q[entry.joints] = _place_single(
+                scene, i, q[entry.joints], targets[i], frames[i][2], R_O, rng
+            )
     poses = kr.link_poses(robots.kernel, jnp.asarray(q))
     R_tips, _ = kr.tip_frames(robots.kernel, poses)
     states = []
@@ -245,21 +251,31 @@ def _place_tree(scene, robots, entry, agents, targets, q) -> np.ndarray:
     return np.asarray(solved.q)[entry.joints]
 
 
-def _place_arm(scene, i, target, C_o, R_O, rng) -> np.ndarray:
-    """The joints of DH arm agent ``i`` at its start contact (module docstring)."""
+def _one_robot(scene: sc.Scene, i: int):
+    """Agent ``i``'s robot alone, as the kernels' :class:`~kernels.spatial.robots.Robots`
+    (its joints in the order of its slice of the scene's joint vector)."""
     agent = scene.agents[i]
-    arm = spatial_arm.spatial_arm(
-        agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
+    robots = tuple(
+        r for r in getattr(scene, "robots", ()) if r.name == getattr(agent, "robot", None)
     )
+    alone = dataclasses.replace(scene, agents=(agent,), robots=robots)
+    return scene_robots(alone).kernel
+
+
+def _place_single(scene, i, q_init, target, C_o, R_O, rng) -> np.ndarray:
+    """The joints of agent ``i``'s robot, which carries no other fingertip, at its start
+    contact (module docstring); ``q_init`` (L,) is the first start."""
+    agent = scene.agents[i]
+    robot = _one_robot(scene, i)
     goal_track = jnp.asarray(segment_poses(scene.object.start, scene.object.goal, CARRY_STEPS))
     target = jnp.asarray(target)
-    lo, hi = np.asarray(arm.lower), np.asarray(arm.upper)
-    starts = rng.uniform(lo, hi, (STARTS, lo.size))
-    starts[0] = np.clip(0.0, lo, hi)
+    lo, hi = np.asarray(robot.lower), np.asarray(robot.upper)
+    starts = rng.uniform(np.maximum(lo, -np.pi), np.minimum(hi, np.pi), (STARTS, lo.size))
+    starts[0] = q_init
     rotations = approach_rotations(np.asarray(R_O @ C_o[:, 2]))
     q, miss, turn = (
         np.asarray(x).reshape(-1, *np.shape(x)[2:])
-        for x in _reach(arm, jnp.asarray(rotations), target, jnp.asarray(starts), IK_ITERATIONS)
+        for x in _reach(robot, jnp.asarray(rotations), target, jnp.asarray(starts), IK_ITERATIONS)
     )
     ok = (miss <= REACH_TOLERANCE) & (turn <= REACH_TOLERANCE)
     if not ok.any():
@@ -272,7 +288,7 @@ def _place_arm(scene, i, target, C_o, R_O, rng) -> np.ndarray:
     tip_radius = jnp.float64(agent.tip_radius)
 
     def track(indices):
-        return _carry(arm, tip_radius, jnp.asarray(q[indices]), goal_track, CARRY_IK_ITERATIONS)
+        return _carry(robot, tip_radius, jnp.asarray(q[indices]), goal_track, CARRY_IK_ITERATIONS)
 
     start_margin = np.min(np.minimum(q - lo, hi - q), axis=1)
     return q[carry_choice(ok, start_margin, track)]

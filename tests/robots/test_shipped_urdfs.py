@@ -75,7 +75,8 @@ def test_six_dof_arm_joints_and_limits_are_the_scenes(sphere_scene):
 
 def test_six_dof_arm_collisions_are_its_link_capsules(sphere_scene):
     """One cylinder of link_radius along every DH link of non-zero length, from the
-    origin of frame i-1 to that of frame i; none on the tip."""
+    origin of frame i-1 to that of frame i (the last stops the tip radius short of the
+    fingertip centre, as the spatial_arm's does against the object); none on the tip."""
     tree = load_robot_tree(ROBOTS / "six-dof-arm.urdf")
     structure, arrays = kinematics(tree)
     agent = sphere_scene["agents"][0]
@@ -84,8 +85,10 @@ def test_six_dof_arm_collisions_are_its_link_capsules(sphere_scene):
         agent["link_radius"], jnp.float64,
     )  # fmt: skip
     q = jnp.asarray([0.3, -0.7, 1.1, 0.4, -0.9, 2.0])
-    segments = np.asarray(arm.link_capsules(dh_arm, q))
+    segments = np.array(arm.link_capsules(dh_arm, q))
     lengths = np.linalg.norm(segments[:, 1] - segments[:, 0], axis=1)
+    last = segments[-1, 1] - segments[-1, 0]
+    segments[-1, 1] = segments[-1, 0] + last * (1 - agent["tip_radius"] / np.linalg.norm(last))
     poses = np.asarray(robot_tree.link_poses(structure, arrays, jnp.asarray(agent["base"]), q))
     assert len(tree.capsules) == int(np.sum(lengths > 0)) == 4 and not tree.boxes
     for c in tree.capsules:
