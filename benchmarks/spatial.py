@@ -6,7 +6,8 @@
   Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
   on the sphere example's first segment. Compile time (ahead of time) is reported apart
   as ``spatial.kernel.<C>.compile_s``; the rate is ``C * BLOCK * K`` over the median of
-  warm calls.
+  warm calls. ``spatial.kernel.hand.<C>.*``: the same block on ``hand-sphere`` (a Panda
+  carrying a three-fingered hand: three fingertips sharing a 19-joint tree).
 - ``plan.<scene>.wall_s`` and ``warm_s`` of the spatial examples, as ``benchmarks.plan``
   measures the planar ones (a fresh process without a disk cache, then a second plan in
   the same process).
@@ -29,7 +30,12 @@ BLOCK = 20
 STEPS = 8
 
 
-def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
+HAND_CHAINS = (32, 128)
+
+
+def kernel_rows(
+    chain_counts=CHAINS, repeats: int = 3, scene_name: str = "spatial-sphere", prefix: str = ""
+) -> list[tuple]:
     import jax
     import jax.numpy as jnp
 
@@ -40,7 +46,7 @@ def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
     from reconfig.spatial import model as sg
     from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState, anneal_block
 
-    scene = load_scene(EXAMPLES / "spatial-sphere.toml")
+    scene = load_scene(EXAMPLES / f"{scene_name}.toml")
     state = SpatialState.initial(scene)
     planner = SpatialLocalPlanner(scene)
     target = np.asarray(scene.object.start, float)
@@ -71,10 +77,10 @@ def kernel_rows(chain_counts=CHAINS, repeats: int = 3) -> list[tuple]:
             times.append(time.perf_counter() - t0)
         seconds = float(np.median(times))
         rate = C * BLOCK * STEPS / seconds
-        notes = f"{C} chains x {BLOCK} iterations x {STEPS} steps, 3 arms, float64"
+        notes = f"{C} chains x {BLOCK} iterations x {STEPS} steps, {scene_name}, float64"
         rows += [
-            (f"spatial.kernel.{C}.step_evals_per_s", rate, "1/s", notes),
-            (f"spatial.kernel.{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
+            (f"spatial.kernel.{prefix}{C}.step_evals_per_s", rate, "1/s", notes),
+            (f"spatial.kernel.{prefix}{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
         ]
     return rows
 
@@ -83,6 +89,7 @@ def measure(scenes=SCENES, repeats: int = 1) -> list[tuple]:
     from benchmarks import plan
 
     rows = kernel_rows()
+    rows += kernel_rows(HAND_CHAINS, scene_name="hand-sphere", prefix="hand.")
     rows += [r for r in plan.measure(scenes, repeats=repeats, cached=()) if r[0] != "plan.import_s"]
     return rows
 

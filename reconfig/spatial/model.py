@@ -1,10 +1,10 @@
 """A spatial scene as the arrays of the spatial kernels (``kernels.spatial.rollout``).
 
-:func:`spatial_arms` stacks the agents' DH arms, :func:`obstacles` packs boxes, spheres
-and meshes (a signed-distance grid each, ``reconfig.spatial.mesh``), :func:`segment`
-builds one segment's :class:`~kernels.spatial.rollout.SpatialSegment` between two object
-poses, and :func:`external_wrenches` is gravity at the COM (world frame, N and N m).
-Mesh grids are built once per scene and kept.
+:func:`obstacles` packs boxes, spheres and meshes (a signed-distance grid each,
+``reconfig.spatial.mesh``), :func:`segment` builds one segment's
+:class:`~kernels.spatial.rollout.SpatialSegment` between two object poses (the robots
+from ``reconfig.spatial.robot_model``), and :func:`external_wrenches` is gravity at the
+COM (world frame, N and N m). Mesh grids are built once per scene and kept.
 """
 
 from __future__ import annotations
@@ -16,7 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from kernels.lie import se3
-from kernels.spatial import arm as spatial_arm
 from kernels.spatial import rollout as spatial_rollout
 from kernels.spatial import surfaces as ss
 from reconfig.config import scene as sc
@@ -64,15 +63,6 @@ def object_points(shape: sp.SpatialShape, count: int = OBJECT_SAMPLES) -> np.nda
     """(count, 3) points on the object's surface, object frame, m."""
     name, dims = shape_dims(shape)
     return surface_samples(name, dims, count)
-
-
-def spatial_arms(scene: sc.Scene, dtype=jnp.float64) -> spatial_arm.SpatialArm:
-    """The agents' arms stacked along a leading axis (they must share a joint count)."""
-    arms = [
-        spatial_arm.spatial_arm(a.base, a.dh, a.joint_limits, a.tip_radius, a.link_radius, dtype)
-        for a in scene.agents
-    ]
-    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *arms)
 
 
 @functools.lru_cache(maxsize=8)

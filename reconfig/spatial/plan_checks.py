@@ -2,20 +2,22 @@
 the plan and its scene alone, after "scene identity" (``reconfig.verify`` builds the
 report, :func:`reconfig.verify.format_report` prints it).
 
-It uses the scene loader, the geometric
-kernels (``kernels.spatial.arm`` for frames and Jacobians, ``kernels.spatial.distance``
-for segment distances, ``reconfig.spatial.mesh`` for meshes and object surface samples)
-and NumPy, never the planner (``reconfig.spatial.local_planner``,
-``reconfig.spatial.document``, ``kernels.spatial.rollout``,
-``kernels.spatial.energy``).
+It uses the scene loader, the scene's robots
+(``reconfig.spatial.robot_model``: every agent's robot as one tree, its bodies),
+the geometric kernels (``kernels.spatial.robots`` for forward kinematics and contact
+Jacobians, ``kernels.spatial.distance`` for segment distances, ``reconfig.spatial.mesh``
+for meshes and object surface samples) and NumPy, never the planner
+(``reconfig.spatial.local_planner``, ``reconfig.spatial.document``,
+``kernels.spatial.rollout``, ``kernels.spatial.energy``).
 
 Every check runs over every step and contact and reports its worst residual and where.
 Equality checks report ``|error|``; inequalities the signed excess over their limit
 (negative: the tightest margin); a check passes when ``worst <= tolerance``.
 
 Notation per step ``k`` and contact: the object pose ``(R_O, p_O)``; the fingertip frame
-``(R_F, p_F)`` = the last DH frame by forward kinematics of ``q`` (``p_F`` the fingertip
-sphere's centre); ``R_rel = R_O^T R_F``; the contact point in the object frame
+``(R_F, p_F)`` = the fingertip's tip link by forward kinematics of the robots' joint
+vector (a DH arm's ``contacts[].q``, a URDF robot's ``steps[].robots``; ``p_F`` the
+fingertip sphere's centre); ``R_rel = R_O^T R_F``; the contact point in the object frame
 ``p_o = R_O^T (point - p_O)`` and in the fingertip frame ``p_f = -r R_F^T normal``;
 ``n_o`` the true outward normal at ``p_o`` (object frame); ``r`` the tip radius. The
 rotation of a motion is ``w``, the rotation vector of ``R_rel,k+1 R_rel,k^T`` (object
@@ -31,14 +33,17 @@ REACH_TOLERANCE (two steps' misses), and ``p_F`` itself to REACH_TOLERANCE.
 Checks, with residual and tolerance constant:
 
 - scene identity: mismatches of sha256, name, dimension, agents in order, joint counts
-  (0; :func:`reconfig.verify.scene_identity`).
+  (DH arms' ``q``; ``robot_tip`` contacts without one; each step's ``robots`` listing the
+  scene's URDF robots in order with their joint names) (0;
+  :func:`reconfig.verify.scene_identity`).
 - start pose: position (max |d|, m) and rotation angle (rad, quaternion sign ignored) of
   ``steps[0].object_pose`` vs the scene's start (POSE_TOLERANCE); start contacts: step-0
   points vs the chart points of the agents' scene ``contact = [u, v]`` at the start pose,
   m (START_CONTACT_TOLERANCE); goal pose: a solved plan's last pose (POSE_TOLERANCE).
 - step translation ``|dp_O|`` (m), step rotation (angle of ``R_O,k^T R_O,k+1``, rad),
-  against the planner limits times ``1 + STEP_RELATIVE_TOLERANCE``; joint step: largest
-  ``|dq|`` against ``planner.max_joint_step``, rad.
+  against the planner limits times ``1 + STEP_RELATIVE_TOLERANCE``; joint step: per
+  robot the largest ``|dq|`` against ``planner.max_joint_step`` (a prismatic joint's
+  against ``max_prismatic_step``, its excess reported as the revolute limit's), rad.
 - contact on object: ``|signed distance|`` of ``p_o`` from the surface (sphere and
   cylinder's lateral surface exact, ellipsoid by a converged closest-point solve), m
   (ON_OBJECT_TOLERANCE); contact normal: ``|normal - R_O n_o|`` (NORMAL_TOLERANCE);
@@ -66,21 +71,25 @@ Checks, with residual and tolerance constant:
   within about ``a`` of the Coulomb ray along the slip passes; a slip no longer than
   MIN_SLIP reports ``|f_t|`` (:func:`slip_direction_excess`); ``f_n = f . normal``,
   ``f_t = f - f_n normal`` with the plan's normal; all N (FORCE_TOLERANCE).
-- joint limits: excess of ``q`` over ``joint_limits``, rad (JOINT_LIMIT_TOLERANCE);
-  torque limits: with ``forces.torque_limits``, ``|J_c^T f| - max_torque``, N m
-  (TORQUE_TOLERANCE), with ``J_c = J_lin - hat(-r normal) J_ang`` the velocity Jacobian of
-  the contact point as a material point of the last link (the plan's normal; the moment
-  of the contact force about the fingertip centre included, MODEL.md §4).
-- collisions, ``planner.clearance - distance``, m (PENETRATION_TOLERANCE). Bodies: link
-  capsules (``link_radius`` about consecutive frame origins) and the fingertip sphere.
-  agent-agent: every body of one agent against every body of another (exact segment
-  distances); agent-obstacle: every body against every obstacle (spheres exact; boxes and
-  meshes by minimising the obstacle's signed distance along the capsule's axis, see
-  :func:`segment_field_minimum`; meshes by exact point-triangle distances, inside by
-  winding number); agent-object: the links against the object, the last one shortened
-  by the tip radius at the fingertip (as ``planar_arm.clearance_segments``; the
-  fingertip touches by design); object-obstacle: a sphere object exactly against sphere
-  and box obstacles, otherwise OBJECT_SAMPLES surface points
+- joint limits: excess of ``q`` over the limits (the agent's, or a URDF's tightened by
+  the scene), per robot, rad (JOINT_LIMIT_TOLERANCE); torque limits: with
+  ``forces.torque_limits``, ``|tau_j| - max_torque_j`` with ``tau = sum_t J_c,t^T f_t``
+  over the fingertips on the joint's robot, N m (TORQUE_TOLERANCE), ``J_c`` the velocity
+  Jacobian of the contact point ``-r normal`` from the fingertip centre as a material
+  point of the tip link (the plan's normal; the moment of the contact force about the
+  fingertip centre included, MODEL.md §4).
+- collisions, ``planner.clearance - distance``, m (PENETRATION_TOLERANCE). Bodies
+  (``reconfig.spatial.robot_model``): a DH arm's link capsules (``link_radius`` about
+  consecutive frame origins), a URDF robot's collision capsules, and the fingertip
+  spheres. agent-agent: every pair of bodies on different robots, and on one URDF robot
+  every pair of links that are not adjacent (exact segment distances); agent-obstacle:
+  every body against every obstacle (spheres exact; boxes and meshes by minimising the
+  obstacle's signed distance along the capsule's axis, see :func:`segment_field_minimum`;
+  meshes by exact point-triangle distances, inside by winding number); agent-object:
+  every body but the fingertips against the object, a DH arm's last link shortened by
+  the tip radius at the fingertip (as ``planar_arm.clearance_segments``; the fingertip
+  touches by design); object-obstacle: a sphere object exactly against sphere and box
+  obstacles, otherwise OBJECT_SAMPLES surface points
   (``reconfig.spatial.mesh.surface_samples``) against each obstacle.
 - swept collisions: the same four checks at samples between consecutive steps (joints
   linear in q, the object along its screw; no body point moves more than half its

@@ -608,11 +608,20 @@ def draw_contacts(ax: Axes3D, points, forces=None, modes=None, metres_per_newton
 
 
 def legend_handles(scene: sc.Scene, force_label: str | None, modes: bool = False) -> list:
-    """Proxy handles: agents, object, goal, obstacles, contact modes, force scale."""
+    """Proxy handles: robots (a DH arm by its agent's name), the fingertips on URDF
+    robots, object, goal, obstacles, contact modes, force scale."""
+    robots = scene_robots(scene)
+    colours = robot_colours(scene)
     handles = [
-        Line2D([], [], color=arm_colour(k), linewidth=4.0, label=a.name)
-        for k, a in enumerate(scene.agents)
+        Line2D([], [], color=colours[r], linewidth=4.0, label=entry.name)
+        for r, entry in enumerate(robots.robots)
     ]
+    shared = [k for k, r in enumerate(robots.agent_robot) if robots.robots[r].from_urdf]
+    handles += [
+        Line2D([], [], linestyle="none", marker="o", markersize=8.0, color=arm_colour(k),
+               markeredgecolor="black", label=f"fingertip {scene.agents[k].name}")
+        for k in shared
+    ]  # fmt: skip
     handles.append(Patch(facecolor=OBJECT_FACE, edgecolor=OBJECT_SHADE, label="object"))
     handles.append(Line2D([], [], color=OBJECT_EDGE, alpha=0.6, linewidth=0.8, label="goal"))
     if scene.environment.obstacles:

@@ -22,6 +22,7 @@ from reconfig.spatial.document import plan_document
 from reconfig.spatial.placement import initial_state
 from reconfig.verify import verify_plan
 from tests.paths import ROOT
+from tests.short_scenes import short_scene as short_scene_file
 
 # End to end through the CLI, compiling the spatial kernels: run by .ci/run's slow pass.
 pytestmark = pytest.mark.slow
@@ -35,18 +36,7 @@ SHORT_GOAL = "goal = [-0.04, 0.0, 0.30, 0.9950041652780258, 0.09983341664682815,
 def short_scene(tmp_path_factory) -> Path:
     """The sphere example with a goal one segment away (0.01 m and 0.2 rad)."""
     folder = tmp_path_factory.mktemp("scene")
-    (folder / "meshes").mkdir()
-    (folder / "meshes" / "pillar.stl").write_bytes(
-        (EXAMPLES / "meshes" / "pillar.stl").read_bytes()
-    )
-    text = SPHERE.read_text()
-    goal = next(line for line in text.splitlines() if line.startswith("goal = "))
-    text = text.replace(goal, SHORT_GOAL).replace("chains = 32", "chains = 8")
-    text = text.replace("iterations = 200", "iterations = 40")
-    text = text.replace("block_iterations = 50", "block_iterations = 20")
-    path = folder / "short.toml"
-    path.write_text(text.replace('name = "spatial-sphere"', 'name = "short"'))
-    return path
+    return short_scene_file("spatial-sphere", SHORT_GOAL, folder, "short", ["meshes/pillar.stl"])
 
 
 def test_plan_verify_animate_check_and_show_a_spatial_scene(short_scene, tmp_path, capsys):

@@ -50,12 +50,15 @@ def test_every_start_carries_the_object_to_its_goal_within_reach_and_limits(name
     scene = loading.load_scene(EXAMPLES / name)
     contacts, q0 = placement.initial_state(scene)
     q0 = np.asarray(q0).reshape(len(scene.agents), -1)  # the DH arms' joints in turn
-    arms = sg.spatial_arms(scene)
+    arms = [
+        spatial_arm.spatial_arm(a.base, a.dh, a.joint_limits, a.tip_radius, a.link_radius)
+        for a in scene.agents
+    ]
     surface = sg.object_surface(scene.object.shape)
     poses = sg.segment_poses(scene.object.start, scene.object.goal, CARRY_POSES)
     R_0, p_0 = _rotation(poses[0]), poses[0, :3]
     for i, agent in enumerate(scene.agents):
-        arm = jax.tree_util.tree_map(lambda x, i=i: x[i], arms)
+        arm = arms[i]
         # The start touches the contact: the fingertip pose of the contact state.
         state = jax.tree_util.tree_map(lambda x, i=i: x[i], contacts)
         finger = ss.Sphere(jnp.float64(agent.tip_radius))
