@@ -118,7 +118,7 @@ class Robots:
 
     @property
     def robot_count(self) -> int:
-        return max(self.layout.joint_robot, default=-1) + 1
+        return max(*self.layout.joint_robot, *self.layout.tip_robot, -1) + 1
 
 
 # --------------------------------------------------------------------------- kinematics

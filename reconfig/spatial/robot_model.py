@@ -25,6 +25,7 @@ Bodies (capsules on links; ``kernels.spatial.robots``):
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import jax.numpy as jnp
@@ -203,74 +204,93 @@ class SceneRobots:
         return [np.asarray(q)[..., r.joints] for r in self.robots]
 
 
-_CACHE: dict[int, tuple[sc.Scene, SceneRobots]] = {}
+_CACHE: OrderedDict[int, tuple[sc.Scene, SceneRobots]] = OrderedDict()
+CACHED_SCENES = 16
+"""Scenes whose robots are kept built (the most recently asked)."""
 
 
 def scene_robots(scene: sc.Scene) -> SceneRobots:
-    """The scene's robots joined (module docstring); built once per scene object."""
+    """The scene's robots joined (module docstring); built once per scene object (the
+    last :data:`CACHED_SCENES` kept)."""
     hit = _CACHE.get(id(scene))
     if hit is not None and hit[0] is scene:
+        _CACHE.move_to_end(id(scene))
         return hit[1]
     built = _build(scene)
     _CACHE[id(scene)] = (scene, built)
+    while len(_CACHE) > CACHED_SCENES:
+        _CACHE.popitem(last=False)
     return built
 
 
-def _robot_of(agent, specs) -> tuple[str, RobotTree, bool, tuple, np.ndarray, np.ndarray | None]:
+@dataclass(frozen=True)
+class _Robot:
+    """One robot as :func:`_build` joins it: a DH arm's tree and the agent's limits and
+    torques, or a ``[[robots]]`` entry's tree with the scene's tightened limits."""
+
+    name: str
+    tree: RobotTree
+    from_urdf: bool
+    base: tuple
+    q_init: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    max_torque: np.ndarray | None
+
+
+def _robot_of(agent, specs) -> _Robot:
     if agent.kind == "spatial_arm":
         tree = dh_tree(agent)
         torque = None if agent.max_torque is None else np.asarray(agent.max_torque, np.float64)
-        return agent.name, tree, False, agent.base, np.zeros(len(agent.dh)), torque
+        zeros = np.zeros(len(agent.dh))
+        return _Robot(agent.name, tree, False, agent.base, zeros, tree.lower, tree.upper, torque)
     spec = specs[agent.robot]
     torque = None if spec.max_torque is None else np.asarray(spec.max_torque, np.float64)
-    return spec.name, spec.tree, True, spec.base, np.asarray(spec.q_init, np.float64), torque
+    limits = np.asarray(spec.joint_limits, np.float64).reshape(-1, 2)
+    return _Robot(
+        spec.name,
+        spec.tree,
+        True,
+        spec.base,
+        np.asarray(spec.q_init, np.float64),
+        limits[:, 0],
+        limits[:, 1],
+        torque,
+    )
 
 
 def _build(scene: sc.Scene) -> SceneRobots:
     specs = {r.name: r for r in getattr(scene, "robots", ())}
-    order: list[str] = []
-    found: dict[str, tuple] = {}
+    found: dict[str, _Robot] = {}  # by the agent's name (DH arm) or its robot's
     agent_robot = []
     for agent in scene.agents:
-        key = agent.name if agent.kind == "spatial_arm" else f"robot:{agent.robot}"
+        key = agent.name if agent.kind == "spatial_arm" else f"robots.{agent.robot}"
         if key not in found:
             found[key] = _robot_of(agent, specs)
-            order.append(key)
-        agent_robot.append(order.index(key))
-    limits_of = {
-        key: (
-            np.asarray([lo for lo, _ in specs[key[6:]].joint_limits], np.float64),
-            np.asarray([hi for _, hi in specs[key[6:]].joint_limits], np.float64),
-        )
-        if key.startswith("robot:")
-        else (found[key][1].lower, found[key][1].upper)
-        for key in order
-    }
+        agent_robot.append(list(found).index(key))
 
     parents, kinds, index = [-1], [0], [-1]
     origins, axes, multipliers, offsets = [np.eye(4)], [np.zeros(3)], [1.0], [0.0]
     lower, upper, q_init, torque = [], [], [], []
-    entries, robot_of_link, robot_of_joint = [], [-1], []
+    entries, robot_of_joint = [], []
     link_of: list[dict[str, int]] = []
-    for r, key in enumerate(order):
-        name, tree, from_urdf, base, init, max_torque = found[key]
+    for r, robot in enumerate(found.values()):
+        tree = robot.tree
         offset, J0 = len(parents), len(lower)
         for i, parent in enumerate(tree.parents):
             parents.append(0 if parent < 0 else parent + offset)
             kinds.append(KIND[tree.joint_types[i]])
             index.append(-1 if tree.joint_index[i] < 0 else tree.joint_index[i] + J0)
-            origins.append(_pose_matrix(base) if parent < 0 else tree.origins[i])
+            origins.append(_pose_matrix(robot.base) if parent < 0 else tree.origins[i])
             axes.append(tree.axes[i])
             multipliers.append(float(tree.multipliers[i]))
             offsets.append(float(tree.offsets[i]))
-            robot_of_link.append(r)
-        lo, hi = limits_of[key]
-        lower += list(lo)
-        upper += list(hi)
-        q_init += list(np.clip(init, lo, hi))
-        torque.append(max_torque)
+        lower += list(robot.lower)
+        upper += list(robot.upper)
+        q_init += list(np.clip(robot.q_init, robot.lower, robot.upper))
+        torque.append(robot.max_torque)
         robot_of_joint += [r] * len(tree.joint_names)
-        entries.append(RobotEntry(name, tree, from_urdf, slice(J0, len(lower)), offset))
+        entries.append(RobotEntry(robot.name, tree, robot.from_urdf, slice(J0, len(lower)), offset))
         link_of.append({link: i + offset for i, link in enumerate(tree.links)})
 
     tip_links = []
