@@ -25,7 +25,7 @@ from reconfig.config.settings import (
 )
 from reconfig.errors import SceneError
 from reconfig.planar.scene import Disc, Ellipse, PlanarArmSpec, RoundedPolygon, max_corner_radius
-from tests.paths import ROOT
+from tests.paths import example_scenes
 from tests.scenes import (
     PENTAGON,
     SCENES,
@@ -40,11 +40,7 @@ from tests.scenes import (
     without_key,
 )
 
-EXAMPLES = sorted(
-    p
-    for p in (ROOT / "examples").glob("*.toml")
-    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
-)
+EXAMPLES = example_scenes(2)  # the planar scenes
 
 
 def problems_of(scene: dict) -> list[str]:

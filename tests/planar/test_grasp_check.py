@@ -8,14 +8,10 @@ from reconfig.config.loading import load_scene, parse_scene
 from reconfig.errors import SceneError
 from reconfig.planar import model as geometry
 from reconfig.planar.grasp_check import check_grasp, format_report, validate_grasp
-from tests.paths import ROOT
+from tests.paths import example_scenes
 from tests.scenes import disc_scene, ellipse_scene, with_key
 
-EXAMPLES = sorted(
-    p
-    for p in ROOT.joinpath("examples").glob("*.toml")
-    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
-)
+EXAMPLES = example_scenes(2)  # the planar scenes
 
 
 @pytest.fixture(scope="module")

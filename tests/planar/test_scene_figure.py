@@ -23,13 +23,9 @@ from reconfig.errors import ReconfigError
 from reconfig.planar import model as geometry
 from reconfig.planar.placement import place_agents
 from reconfig.planar.scene_view import draw_scene, save_scene_figure
-from tests.paths import ROOT
+from tests.paths import example_scenes
 
-EXAMPLES = sorted(
-    p
-    for p in (ROOT / "examples").glob("*.toml")
-    if not p.name.startswith(("sweep-", "spatial-"))  # planar scenes only
-)
+EXAMPLES = example_scenes(2)  # the planar scenes
 
 
 @cache

@@ -17,6 +17,7 @@ from reconfig.spatial.placement import initial_state
 from tests.paths import EXAMPLES
 
 
+@pytest.mark.slow  # about 30 s: compiles the spatial energy
 def test_the_margin_term_alone_sees_the_shrunken_pyramids():
     scene = loading.load_scene(EXAMPLES / "spatial-sphere.toml")
     contacts, q0 = initial_state(scene)

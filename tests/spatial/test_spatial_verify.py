@@ -382,6 +382,7 @@ def test_lower_friction_in_the_scene_fails_friction_only(world, rigid_plan):
     assert "agent 'b'" in report.check("friction (roll/fixed)").where
 
 
+@pytest.mark.slow  # about 40 s: the swept check samples the flip densely
 def test_joint_jump_of_a_wrist_flip_fails_joint_step_only(world, rigid_plan):
     scene, _, arms = world
     plan = copy.deepcopy(rigid_plan)
