@@ -21,16 +21,14 @@ differ only in their forces.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
+from experiments import scene_rows
 from reconfig.config.loading import load_scene
-from reconfig.io.atomic_files import atomic_write_text
 from reconfig.pipeline import plan, plan_stats
 from reconfig.replay.replay import replay_plan
 from reconfig.replay.replay_report import verdict
@@ -156,31 +154,9 @@ def report(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.06_executable_plans")
-    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
-    parser.add_argument("-o", "--output", type=Path, default=OUT)
-    parser.add_argument(
-        "--keep",
-        action="store_true",
-        help="keep the rows of other scenes already in DIR/results.json (measure a few "
-        "scenes at a time)",
+    return scene_rows.main(
+        "python -m experiments.06_executable_plans", SCENES, OUT, run, report, argv
     )
-    args = parser.parse_args(argv)
-    args.output.mkdir(parents=True, exist_ok=True)
-    kept = []
-    if args.keep and (args.output / "results.json").exists():
-        earlier = json.loads((args.output / "results.json").read_text())
-        kept = [r for r in earlier if r["scene"] not in args.scenes]
-    measured = []
-    order = {name: i for i, name in enumerate(SCENES)}
-    for name in args.scenes:  # each scene's row is written as soon as it is measured
-        measured.append(run(name))
-        print(json.dumps(measured[-1], indent=1), flush=True)
-        rows = sorted(kept + measured, key=lambda r: order[r["scene"]])
-        atomic_write_text(args.output / "results.json", json.dumps(rows, indent=2) + "\n")
-        atomic_write_text(args.output / "report.md", report(rows))
-    print(report(rows))
-    return 0
 
 
 if __name__ == "__main__":

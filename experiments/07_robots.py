@@ -16,19 +16,17 @@ the plan, rad), the share of it that the fingers' contacts account for.
 
 from __future__ import annotations
 
-import argparse
 import importlib
-import json
 import time
 from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
+from experiments import scene_rows
 from kernels.lie import se3
 from kernels.spatial import robots as kr
 from reconfig.config.loading import load_scene
-from reconfig.io.atomic_files import atomic_write_text
 from reconfig.pipeline import plan
 from reconfig.spatial.robot_model import joint_vectors, scene_robots
 from reconfig.verify import verify_plan
@@ -164,28 +162,7 @@ def report(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m experiments.07_robots")
-    parser.add_argument("--scenes", nargs="+", default=list(SCENES), choices=SCENES)
-    parser.add_argument("-o", "--output", type=Path, default=OUT)
-    parser.add_argument(
-        "--keep", action="store_true", help="keep the other scenes' rows in DIR/results.json"
-    )
-    args = parser.parse_args(argv)
-    args.output.mkdir(parents=True, exist_ok=True)
-    kept = []
-    if args.keep and (args.output / "results.json").exists():
-        earlier = json.loads((args.output / "results.json").read_text())
-        kept = [r for r in earlier if r["scene"] not in args.scenes]
-    measured, rows = [], kept
-    order = {name: i for i, name in enumerate(SCENES)}
-    for name in args.scenes:  # each row is written as soon as it is measured
-        measured.append(run(name))
-        print(json.dumps(measured[-1], indent=1), flush=True)
-        rows = sorted(kept + measured, key=lambda r: order[r["scene"]])
-        atomic_write_text(args.output / "results.json", json.dumps(rows, indent=2) + "\n")
-        atomic_write_text(args.output / "report.md", report(rows))
-    print(report(rows))
-    return 0
+    return scene_rows.main("python -m experiments.07_robots", SCENES, OUT, run, report, argv)
 
 
 if __name__ == "__main__":
