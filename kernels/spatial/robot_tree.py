@@ -1,4 +1,5 @@
-"""Forward kinematics and point Jacobians of a robot's kinematic tree (URDF joints).
+"""Forward kinematics of a robot's kinematic tree (URDF joints); its Jacobians are
+``kernels.spatial.robots``' (analytic, per fingertip).
 
 A tree of ``L`` links in tree order (every parent before its children, link 0 the root)
 is split in two:
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
-import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -108,65 +108,3 @@ def link_points(
     return jnp.stack(
         [poses[link, :3, :3] @ points[t] + poses[link, :3, 3] for t, link in enumerate(links)]
     )
-
-
-def point_jacobian(
-    structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int, point: Array
-) -> Array:
-    """(3, n) ``d p / d q`` of the world position of ``point`` on link ``link``: m per
-    rad (revolute) or m per m (prismatic). Joints not on the link's path give zeros."""
-    return jax.jacfwd(lambda x: link_point(structure, arrays, base, x, link, point))(q)
-
-
-def link_rotation_jacobian(
-    structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array, link: int
-) -> Array:
-    """(3, n) world angular velocity of link ``link`` per unit joint rate: the world axis
-    of every revolute joint on its path (times its mimic multiplier), zeros elsewhere."""
-    poses = link_poses(structure, arrays, base, q)
-    n = q.shape[0]
-    columns = jnp.zeros((3, n), q.dtype)
-    i = link
-    while structure.parents[i] >= 0:
-        k = structure.joint_index[i]
-        if structure.kinds[i] == REVOLUTE:
-            joint_frame = poses[structure.parents[i]] @ arrays.origins[i]
-            world_axis = joint_frame[:3, :3] @ arrays.axes[i]
-            columns = columns.at[:, k].add(arrays.multipliers[i] * world_axis)
-        i = structure.parents[i]
-    return columns
-
-
-def joint_torques(
-    structure: TreeStructure,
-    arrays: TreeArrays,
-    base: Array,
-    q: Array,
-    links: tuple[int, ...],
-    centres: Array,
-    tip_radii: Array,
-    forces: Array,
-    normals: Array,
-) -> Array:
-    """(n,) joint torques (N m, or N on prismatic joints) ``tau = sum_t J_c,t^T f_t`` for
-    fingertips ``t`` on links ``links``: sphere centres ``centres`` (T, 3) in their link
-    frames, radii ``tip_radii`` (T,) m, each applying ``forces[t]`` (3,) N on the object
-    at the contact where its outward unit normal is ``normals[t]`` (3,), world.
-
-    ``J_c,t`` is the velocity Jacobian of the contact point ``centre - r n`` as a point
-    of the tip's link, so a tangential force's moment about the centre is included.
-    Sign as in :func:`kernels.spatial.arm.joint_torques`: the actuator torques that hold
-    the object's push-back ``-f`` (virtual work). Fingertips sharing joints add up."""
-    poses = link_poses(structure, arrays, base, q)
-    # Each contact point in its link's frame, held there while q moves.
-    local = jnp.stack(
-        [
-            centres[t] - tip_radii[t] * (poses[link, :3, :3].T @ normals[t])
-            for t, link in enumerate(links)
-        ]
-    )
-
-    def contact_points(x):
-        return link_points(structure, arrays, base, x, links, local).reshape(-1)
-
-    return jax.jacfwd(contact_points)(q).T @ forces.reshape(-1)

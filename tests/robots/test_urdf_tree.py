@@ -15,9 +15,12 @@ import trimesh
 import yourdfpy
 
 from kernels.spatial import robot_tree
+from kernels.spatial import robots as kr
+from reconfig.config.loading import load_scene
 from reconfig.errors import SceneError
 from reconfig.robots.tree_arrays import tree_arrays, tree_structure
 from reconfig.robots.urdf_tree import bounding_capsule, load_robot_tree
+from reconfig.spatial.robot_model import scene_robots
 
 jax.config.update("jax_enable_x64", True)
 
@@ -164,29 +167,116 @@ def test_forward_kinematics_match_numpy_product_and_yourdfpy(tree, tmp_path):
             )
 
 
-def test_point_and_rotation_jacobians_match_finite_differences(tree):
-    structure, arrays = tree_structure(tree), tree_arrays(tree, jnp.float64)
-    base = jnp.asarray(BASE_POSE)
+TREE_SCENE = """
+name = "mimic-tree"
+dimension = 3
+
+[object]
+shape = "sphere"
+radius = 0.03
+mass = 0.1
+start = [0.3, -0.1, 0.6, 1.0, 0.0, 0.0, 0.0]
+goal = [0.3, -0.1, 0.6, 1.0, 0.0, 0.0, 0.0]
+
+[environment]
+gravity = [0.0, 0.0, -9.81]
+
+[[robots]]
+name = "tree"
+urdf = "robot.urdf"
+base = BASE
+
+[[agents]]
+name = "one"
+kind = "robot_tip"
+robot = "tree"
+tip_link = "f1_tip"
+tip_radius = 0.01
+friction = 0.8
+contact = [0.0, 1.5]
+
+[[agents]]
+name = "two"
+kind = "robot_tip"
+robot = "tree"
+tip_link = "f2_tip"
+tip_radius = 0.008
+friction = 0.8
+contact = [0.0, -1.5]
+"""
+
+
+@pytest.fixture(scope="module")
+def tree_robots(tmp_path_factory):
+    """``kernels.spatial.robots.Robots`` of this tree alone, its fingertips at f1_tip and
+    f2_tip, from a scene (the path every planner and verifier takes)."""
+    folder = tmp_path_factory.mktemp("tree-scene")
+    write(folder, urdf_text())
+    base = "[" + ", ".join(repr(float(x)) for x in BASE_POSE) + "]"
+    (folder / "scene.toml").write_text(TREE_SCENE.replace("BASE", base))
+    return scene_robots(load_scene(folder / "scene.toml")).kernel
+
+
+def numpy_tip_poses(q) -> list[np.ndarray]:
+    """The two tip links' world poses by the NumPy product of this file's joints."""
+    poses = numpy_link_poses(dict(zip(MOVABLE, q, strict=True)), base_matrix())
+    return [poses["f1_tip"], poses["f2_tip"]]
+
+
+def test_tree_jacobians_match_finite_differences_with_mimic_and_prismatic(tree_robots):
+    """``point_jacobians`` of points held on the tip links and ``tip_jacobians``' angular
+    rows against central differences of the NumPy product (a prismatic slide, a
+    continuous joint and a mimic joint on the paths)."""
     rng = np.random.default_rng(1)
-    point = jnp.array([0.01, -0.02, 0.005])
+    offsets = np.array([[0.01, -0.02, 0.005], [-0.004, 0.0, 0.012]])  # tip-link frames
     h = 1e-6
-    for link_name in ("f1_tip", "f2_tip"):
-        link = tree.link_index(link_name)
-        q = jnp.asarray(random_q(rng))
-        J = np.asarray(robot_tree.point_jacobian(structure, arrays, base, q, link, point))
-        Jr = np.asarray(robot_tree.link_rotation_jacobian(structure, arrays, base, q, link))
+    for _ in range(2):
+        q = random_q(rng)
+        poses = kr.link_poses(tree_robots, jnp.asarray(q))
+        tips = numpy_tip_poses(q)
+        points = np.stack([T[:3, :3] @ o + T[:3, 3] for T, o in zip(tips, offsets, strict=True)])
+        J = np.asarray(kr.point_jacobians(tree_robots, poses, jnp.asarray(points)))
+        J_tip = np.asarray(kr.tip_jacobians(tree_robots, poses))
         for k in range(len(q)):
-            dq = jnp.zeros_like(q).at[k].set(h)
-            plus = robot_tree.link_poses(structure, arrays, base, q + dq)[link]
-            minus = robot_tree.link_poses(structure, arrays, base, q - dq)[link]
-            p_plus = np.asarray(plus[:3, :3] @ point + plus[:3, 3])
-            p_minus = np.asarray(minus[:3, :3] @ point + minus[:3, 3])
-            np.testing.assert_allclose(J[:, k], (p_plus - p_minus) / (2 * h), atol=1e-8)
-            dR = np.asarray(plus[:3, :3] @ minus[:3, :3].T)  # exp(hat(w) 2h)
-            w = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / 2
-            np.testing.assert_allclose(Jr[:, k], w / (2 * h), atol=1e-8)
+            dq = np.zeros(len(q))
+            dq[k] = h
+            plus, minus = numpy_tip_poses(q + dq), numpy_tip_poses(q - dq)
+            for t in range(2):
+                p_plus = plus[t][:3, :3] @ offsets[t] + plus[t][:3, 3]
+                p_minus = minus[t][:3, :3] @ offsets[t] + minus[t][:3, 3]
+                np.testing.assert_allclose(J[t, :, k], (p_plus - p_minus) / (2 * h), atol=1e-8)
+                dR = plus[t][:3, :3] @ minus[t][:3, :3].T  # exp(hat(w) 2h)
+                w = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]]) / 2
+                np.testing.assert_allclose(J_tip[t, 3:, k], w / (2 * h), atol=1e-8)
     # The mimic joint f2_follow moves f2_tip with f1_pitch: a nonzero column.
-    assert np.linalg.norm(Jr[:, MOVABLE.index("f1_pitch")]) > 0.4
+    assert np.linalg.norm(J_tip[1, 3:, MOVABLE.index("f1_pitch")]) > 0.4
+
+
+def test_tree_torques_do_the_virtual_work_of_the_contact_forces(tree_robots):
+    """``tau . dq`` equals ``sum_t f_t .`` (displacement of the contact point, held on its
+    tip link ``r`` from the centre against the normal), by the NumPy product."""
+    rng = np.random.default_rng(6)
+    q = np.array([0.05, 0.3, -0.4, 0.7])
+    radii = np.asarray(tree_robots.tip_radius)
+    normals = rng.normal(size=(2, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    forces = rng.normal(size=(2, 3))
+    tau = np.asarray(
+        kr.joint_torques(tree_robots, jnp.asarray(q), jnp.asarray(forces), jnp.asarray(normals))
+    )
+    tips = numpy_tip_poses(q)
+    local = [T[:3, :3].T @ (-r * n) for T, r, n in zip(tips, radii, normals, strict=True)]
+
+    def contact_points(x):
+        tips_x = numpy_tip_poses(x)
+        return np.stack([T[:3, :3] @ c + T[:3, 3] for T, c in zip(tips_x, local, strict=True)])
+
+    h = 1e-6
+    for _ in range(4):
+        dq = rng.normal(size=4)
+        moved = contact_points(q + h * dq) - contact_points(q - h * dq)
+        work = float(np.sum(forces * moved) / (2 * h))
+        assert float(tau @ dq) == pytest.approx(work, rel=1e-7, abs=1e-10)
 
 
 def modified_dh(a, d, alpha, theta):
