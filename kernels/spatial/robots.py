@@ -26,6 +26,10 @@ joints, so the normal equations are block diagonal and robots never slow each ot
 down. A robot with one fingertip (a DH arm) takes exactly the steps of
 ``kernels.spatial.arm.inverse_kinematics``.
 
+A hand's fingertips (``RobotsLayout.spin_free``: a robot carrying several) differ: the
+spin about the contact normal is left free, and :func:`solve_tips` can solve a
+fingertip's target parameters (its rolling) together with the joints.
+
 SI units, radians, world frame; dtype-preserving.
 """
 
@@ -38,6 +42,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from kernels.lie import se3
 from kernels.spatial import robot_tree
 from kernels.spatial.arm import rotation_error
 from kernels.spatial.robot_tree import PRISMATIC, REVOLUTE, TreeArrays, TreeStructure
@@ -54,6 +59,15 @@ class RobotsLayout(NamedTuple):
     tip_bodies: tuple[int, ...]  # (n,) body index of each fingertip sphere
     body_pairs: tuple[tuple[int, int], ...]  # bodies checked against each other
     object_bodies: tuple[int, ...]  # bodies checked against the object (no fingertip)
+
+    @property
+    def spin_free(self) -> tuple[bool, ...]:
+        """(n,) whether each fingertip's spin about its contact normal is left free: the
+        fingertips of a hand (a robot carrying several), whose few joints per finger
+        cannot also hold the spin; a point contact has no torsional friction (MODEL.md
+        §10), so the spin costs nothing but bookkeeping (``psi`` is read back)."""
+        counts = [self.tip_robot.count(r) for r in self.tip_robot]
+        return tuple(count > 1 for count in counts)
 
 
 @jax.tree_util.register_pytree_node_class
@@ -240,6 +254,197 @@ def rotation_errors(R_target: Array, R: Array) -> Array:
     return jax.vmap(rotation_error)(R_target, R)
 
 
+class _Tables(NamedTuple):
+    """Static index tables of the per-robot damped least squares."""
+
+    tips_of: Array  # (R, n) fingertip t on robot r
+    joints_of: Array  # (R, J) joint j on robot r
+    tip_robot: Array  # (n,)
+    joint_robot: Array  # (J,)
+    row_robot: Array  # (6n,) robot of each error row
+    row_weights: Array  # (6n,) 1 on position rows, the orientation weight on the others
+
+
+def _tables(robots: Robots, weight: Array, dtype) -> _Tables:
+    layout = robots.layout
+    n, R = len(layout.tip_links), robots.robot_count
+    tip_robot = jnp.asarray(layout.tip_robot)
+    return _Tables(
+        tips_of=jnp.asarray(np.eye(R)[list(layout.tip_robot)].T, dtype),
+        joints_of=jnp.asarray(np.eye(R)[list(layout.joint_robot)].T, dtype),
+        tip_robot=tip_robot,
+        joint_robot=jnp.asarray(layout.joint_robot),
+        row_robot=jnp.repeat(tip_robot, 6),
+        row_weights=jnp.tile(jnp.concatenate([jnp.ones(3, dtype), jnp.full(3, weight)]), n),
+    )
+
+
+def _next_damping(accept: Array, lam: Array) -> Array:
+    """Levenberg-Marquardt's damping per robot after a step: shrunk by 0.3 where the
+    step was kept, else grown tenfold from at least 1 mm."""
+    grown = jnp.minimum(10.0 * jnp.maximum(lam, _REJECTED_DAMPING_FLOOR), _MAX_DAMPING)
+    return jnp.where(accept, jnp.maximum(_ACCEPTED_DAMPING_FACTOR * lam, _MIN_DAMPING), grown)
+
+
+class TipSolution(NamedTuple):
+    """The result of :func:`solve_tips`."""
+
+    q: Array  # (J,) rad (m on prismatic joints)
+    z: Array  # (n, 2) each fingertip's target parameters at the solution
+    position_error: Array  # (n,) m
+    orientation_error: Array  # (n,) rad (about the tangent plane only on spin-free tips)
+    R_tip: Array  # (n, 3, 3) world rotation of each tip link at ``q``
+    aux: object  # the targets' ``aux`` at ``z``
+
+
+def _spin_projections(robots: Robots, normals: Array | None, dtype) -> Array:
+    """(n, 3, 3): ``I - n n^T`` on a spin-free fingertip (its rotation about the contact
+    normal ``n`` is left free), ``I`` on the others or where ``normals`` is None."""
+    n = len(robots.layout.tip_links)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=dtype), (n, 3, 3))
+    if normals is None:
+        return eye
+    free = jnp.asarray(robots.layout.spin_free, dtype)[:, None, None]
+    return eye - free * jnp.einsum("ni,nj->nij", normals, normals)
+
+
+class TipTargets(NamedTuple):
+    """What :func:`solve_tips` places the fingertips on, for parameters ``z`` (n, 2)."""
+
+    R: Array  # (n, 3, 3) wanted world rotation of each tip link
+    p: Array  # (n, 3) wanted fingertip centres, m
+    normals: Array | None  # (n, 3) contact normals (world): spin-free tips ignore spin
+    rows: Array | None  # (n, 6, 2) each target's first-order motion per unit of its z
+    aux: object = None  # what the caller wants back at the solution (contact states)
+
+
+def solve_tips(
+    robots: Robots,
+    targets,
+    z_start: Array,
+    z_free: Array,
+    q_start: Array,
+    iterations: int = 10,
+    damping=1e-3,
+    orientation_weight=0.1,
+    max_step=0.5,
+    hold_limits: bool = False,
+) -> TipSolution:
+    """Every fingertip at a pose that may move with parameters of its own, by damped
+    least squares per robot (module docstring) over the joints and those parameters.
+
+    ``targets(z) -> TipTargets`` gives each fingertip's wanted pose for parameters ``z``
+    (n, 2); fingertip ``t``'s target depends on ``z[t]`` alone, to first order by
+    ``rows[t]`` (position rows, then the world angular velocity). Where ``z_free[t]`` is
+    1, ``z[t]`` is solved for together with ``q`` (the rollout's rolling fingertips of a
+    hand: their rolling is what the fingers can do); where 0 it stays ``z_start[t]``.
+    Where ``normals`` is given, a spin-free fingertip's rotation error and Jacobian rows
+    are projected on the tangent plane (``I - n n^T``): its spin about the contact
+    normal is free. The iterations use the targets to first order from ``z_start``; the
+    errors returned are against ``targets`` at the solved ``z`` (with ``rows`` None the
+    targets are fixed).
+
+    Each of ``iterations`` (static) steps solves ``d = J_w^T (J_w J_w^T + lambda_r^2
+    I)^-1 e`` with ``J_w = [J_tip, -d target / dz]`` on the weighted errors ``e_t =
+    [p_t,target - p_t, w rotation_error_t]`` of the robot's fingertips, scales ``d`` so
+    the largest joint entry on the robot is at most ``max_step``, clips ``q`` to the
+    limits, and keeps the step only when the robot's summed squared error falls (then
+    lambda shrinks by 0.3, else grows tenfold from at least 1 mm). ``hold_limits``
+    (static): a joint at a limit that the descent direction ``J_w^T e`` pushes on is
+    left out of that step (its column zeroed), so that the other joints' step is not
+    spent on it and then clipped away (the rollout's hands, whose arm a scene may hold
+    within narrow limits)."""
+    layout = robots.layout
+    dtype = robots.arrays.axes.dtype
+    n, R = len(layout.tip_links), robots.robot_count
+    weight = jnp.asarray(orientation_weight, dtype)
+    max_step = jnp.asarray(max_step, dtype)
+    tips_of, joints_of, tip_robot, joint_robot, row_robot, row_weights = _tables(
+        robots, weight, dtype
+    )
+    z_free = jnp.asarray(z_free, dtype)
+
+    z0 = jnp.asarray(z_start, dtype)
+    start = targets(z0)
+    R_0, p_0 = start.R, start.p
+    moving = start.rows is not None
+    rows = start.rows * z_free[:, None, None] if moving else jnp.zeros((n, 6, 2), dtype)
+    P = _spin_projections(robots, start.normals, dtype)
+
+    def model(z):
+        """The targets at ``z``, to first order from ``z0`` (rotations by exp)."""
+        dz = z - z0
+        p_t = p_0 + jnp.einsum("nrc,nc->nr", rows[:, :3], dz)
+        turn = jnp.einsum("nrc,nc->nr", rows[:, 3:], dz)
+        R_t = jnp.einsum(
+            "nij,njk->nik", jax.vmap(lambda w: se3.quat_to_matrix(se3.exp_quat(w)))(turn), R_0
+        )
+        return R_t, p_t
+
+    # -d target / dz, block diagonal over the fingertips: (6n, 2n); rotation rows projected
+    projected = jnp.concatenate([rows[:, :3], jnp.einsum("nij,njc->nic", P, rows[:, 3:])], 1)
+    J_z = -jnp.einsum("nrc,nm->nrmc", projected, jnp.eye(n, dtype=dtype)).reshape(6 * n, 2 * n)
+
+    def evaluate(q, z, exact=None):
+        R_t, p_t = (exact.R, exact.p) if exact is not None else model(z)
+        poses = link_poses(robots, q)
+        R_tip, p_tip = tip_frames(robots, poses)
+        turn = jnp.einsum("nij,nj->ni", P, rotation_errors(R_t, R_tip))
+        raw = jnp.concatenate([p_t - p_tip, turn], axis=1)  # (n, 6) m, rad
+        error = jnp.concatenate([p_t - p_tip, weight * turn], axis=1)
+        J_tip = tip_jacobians(robots, poses)
+        J_tip = jnp.concatenate([J_tip[:, :3], jnp.einsum("nij,njk->nik", P, J_tip[:, 3:])], 1)
+        columns = [J_tip.reshape(6 * n, -1), J_z] if moving else [J_tip.reshape(6 * n, -1)]
+        J_w = row_weights[:, None] * jnp.concatenate(columns, axis=1)
+        cost = tips_of @ jnp.sum(error * error, axis=1)
+        return error.reshape(-1), cost, J_w, R_tip, raw
+
+    J = robots.joints
+
+    def step(_, carry):
+        q, z, error, cost, J_w, R_tip, raw, lam = carry
+        lam_rows = lam[row_robot]
+        J_free = J_w
+        if hold_limits:  # joints at a limit that the descent pushes on sit the step out
+            gradient = J_w[:, :J].T @ error
+            held = ((q <= robots.lower) & (gradient < 0)) | ((q >= robots.upper) & (gradient > 0))
+            free = jnp.concatenate([~held, jnp.ones(J_w.shape[1] - J, bool)])
+            J_free = J_w * free.astype(dtype)
+        d = J_free.T @ jnp.linalg.solve(J_free @ J_free.T + jnp.diag(lam_rows * lam_rows), error)
+        dq = d[:J]
+        dz = d[J:].reshape(n, 2) if moving else jnp.zeros((n, 2), dtype)
+        largest = jnp.max(jnp.abs(dq)[None] * joints_of, axis=1)  # (R,)
+        scale = jnp.minimum(1.0, max_step / jnp.maximum(largest, 1e-30))
+        q_trial = jnp.clip(q + dq * scale[joint_robot], robots.lower, robots.upper)
+        z_trial = z + dz * scale[tip_robot][:, None]
+        error_trial, cost_trial, J_trial, R_trial, raw_trial = evaluate(q_trial, z_trial)
+        accept = cost_trial < cost  # (R,)
+        q = jnp.where(accept[joint_robot], q_trial, q)
+        z = jnp.where(accept[tip_robot][:, None], z_trial, z)
+        error = jnp.where(accept[row_robot], error_trial, error)
+        cost = jnp.where(accept, cost_trial, cost)
+        J_w = jnp.where(accept[row_robot][:, None], J_trial, J_w)
+        R_tip = jnp.where(accept[tip_robot][:, None, None], R_trial, R_tip)
+        raw = jnp.where(accept[tip_robot][:, None], raw_trial, raw)
+        lam = _next_damping(accept, lam)
+        return q, z, error, cost, J_w, R_tip, raw, lam
+
+    q0 = jnp.clip(q_start.astype(dtype), robots.lower, robots.upper)
+    lam0 = jnp.full((R,), damping, dtype)
+    carry = (q0, z0, *evaluate(q0, z0), lam0)
+    q, z, _, _, _, R_tip, raw, _ = jax.lax.fori_loop(0, iterations, step, carry)
+    reached = targets(z) if moving else start
+    *_, R_tip, raw = evaluate(q, z, exact=reached)  # errors at the solution, afresh
+    return TipSolution(
+        q=q,
+        z=z,
+        position_error=jnp.linalg.norm(raw[:, :3], axis=1),
+        orientation_error=jnp.linalg.norm(raw[:, 3:], axis=1),
+        R_tip=R_tip,
+        aux=reached.aux,
+    )
+
+
 def inverse_kinematics(
     robots: Robots,
     R_target: Array,
@@ -265,12 +470,9 @@ def inverse_kinematics(
     n, R = len(layout.tip_links), robots.robot_count
     weight = jnp.asarray(orientation_weight, dtype)
     max_step = jnp.asarray(max_step, dtype)
-    tips_of = jnp.asarray(np.eye(R)[list(layout.tip_robot)].T, dtype)  # (R, n)
-    joints_of = jnp.asarray(np.eye(R)[list(layout.joint_robot)].T, dtype)  # (R, J)
-    tip_robot = jnp.asarray(layout.tip_robot)
-    joint_robot = jnp.asarray(layout.joint_robot)
-    row_robot = jnp.repeat(tip_robot, 6)
-    row_weights = jnp.tile(jnp.concatenate([jnp.ones(3, dtype), jnp.full(3, weight)]), n)
+    tips_of, joints_of, tip_robot, joint_robot, row_robot, row_weights = _tables(
+        robots, weight, dtype
+    )
 
     def evaluate(q):
         poses = link_poses(robots, q)
@@ -294,8 +496,7 @@ def inverse_kinematics(
         error = jnp.where(accept[row_robot], error_trial, error)
         cost = jnp.where(accept, cost_trial, cost)
         J_w = jnp.where(accept[row_robot][:, None], J_trial, J_w)
-        grown = jnp.minimum(10.0 * jnp.maximum(lam, _REJECTED_DAMPING_FLOOR), _MAX_DAMPING)
-        lam = jnp.where(accept, jnp.maximum(_ACCEPTED_DAMPING_FACTOR * lam, _MIN_DAMPING), grown)
+        lam = _next_damping(accept, lam)
         return q, error, cost, J_w, lam
 
     q0 = jnp.clip(q_start.astype(dtype), robots.lower, robots.upper)

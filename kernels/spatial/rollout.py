@@ -68,7 +68,8 @@ class SpatialRollout(NamedTuple):
     contacts: spatial_contact.ContactState  # fields (K+1, n, ...)
     q: Array  # (K+1, J) rad (m on prismatic joints)
     position_error: Array  # (K+1, n) m: fingertip miss of the IK
-    orientation_error: Array  # (K+1, n) rad
+    orientation_error: Array  # (K+1, n) rad (about the tangent plane on spin-free tips)
+    rolling: Array  # (n, K, 2) the RVM as done: a hand's rolling fingertips as solved
 
 
 def relative_motion(x: Array, mode: Array) -> tuple[Array, Array]:
@@ -99,6 +100,30 @@ def slip_in_object_frame(psi: Array, v: Array) -> Array:
     return jnp.stack([c * v[0] - s * v[1], -s * v[0] - c * v[1]])
 
 
+def rolling_rows(finger, states, R_F: Array, p_F: Array, point: Array) -> Array:
+    """(n, 6, 2): a fingertip's motion per unit of its rolling ``(w_x, w_y)`` (rad, in its
+    contact frame ``C_f``), to first order: a turn about the contact point ``point``
+    (n, 3), world, by ``C_f e_j`` (no slip): the centre ``p_F`` moves by ``C_f e_j x
+    (p_F - point)``, the tip link turns by ``C_f e_j`` (world)."""
+    _, C_f = jax.vmap(lambda f, state: spatial_contact.contact_frame(f, state.u_f, state.chart_f))(
+        finger, states
+    )
+    axes = jnp.einsum("nij,njk->nik", R_F, C_f)[:, :, :2]  # (n, 3, 2) world
+    lever = (p_F - point)[:, :, None]
+    moves = jnp.cross(axes, jnp.broadcast_to(lever, axes.shape), axisa=1, axisb=1, axisc=1)
+    return jnp.concatenate([moves, axes], axis=1)
+
+
+def read_back_spin(finger, surface, state, R_tip: Array, T: Array):
+    """``state`` with ``psi`` read from the fingertip's actual world rotation ``R_tip``:
+    the angle with ``C_f = C_o Q(psi)`` of its Gauss frame at ``u_f`` (a spin-free
+    fingertip turns about the contact normal as its joints let it)."""
+    _, C_o = contact_in_world(surface, state, T)
+    _, C_f = spatial_contact.contact_frame(finger, state.u_f, state.chart_f)
+    M = C_o.T @ R_tip @ C_f
+    return state._replace(psi=jnp.arctan2(-M[0, 1], M[0, 0]))
+
+
 def rollout(
     segment: SpatialSegment,
     contacts: spatial_contact.ContactState,
@@ -109,45 +134,99 @@ def rollout(
     substeps: int = 1,
 ) -> SpatialRollout:
     """Integrate ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` (fields (n, ...)) and
-    joint angles ``q`` (J,) along ``segment.poses``."""
+    joint angles ``q`` (J,) along ``segment.poses``.
 
-    def place(states, q_previous, T):
-        R_O, p_O = object_frame(T)
-        R_F, p_F = jax.vmap(
-            lambda finger, state: spatial_contact.finger_pose(
-                finger, segment.surface, state, R_O, p_O
-            )
-        )(segment.finger, states)
-        return kr.inverse_kinematics(
-            segment.robots,
-            R_F,
-            p_F,
-            q_previous,
-            ik_iterations,
-            orientation_weight=IK_ORIENTATION_WEIGHT,
-        )
+    A hand's fingertips (``Robots.layout.spin_free``) differ in two ways: their spin
+    about the contact normal is free (the inverse kinematics leaves it, and ``psi`` is
+    read back from the tip's rotation), and a rolling one's ``X`` entry is only where
+    its rolling starts: the inverse kinematics solves the rolling ``(w_x, w_y)`` together
+    with the joints (``kernels.spatial.robots.solve_tips``), since a finger of three or
+    four joints can roll only as its joints allow. ``rolling`` returns what was done."""
+    robots = segment.robots
+    spin_free = jnp.asarray(robots.layout.spin_free)
+    any_spin_free = any(robots.layout.spin_free)
 
     def advance(state, x, mode, finger):
         omega, v = relative_motion(x, mode)
         return spatial_contact.step(finger, segment.surface, state, omega, v, 1.0, substeps)
 
+    def place(states_of, x, free, q_previous, T):
+        """``(states, q, position_error, orientation_error, z)``: the contact states
+        ``states_of(z)`` with each free fingertip's ``z`` solved (``x`` where none is),
+        and the joints placing every fingertip on them."""
+        R_O, p_O = object_frame(T)
+
+        def finger_poses(states):
+            return jax.vmap(
+                lambda finger, state: spatial_contact.finger_pose(
+                    finger, segment.surface, state, R_O, p_O
+                )
+            )(segment.finger, states)
+
+        def targets(z):
+            states = states_of(z)
+            R_F, p_F = finger_poses(states)
+            point, C_o = jax.vmap(lambda state: contact_in_world(segment.surface, state, T))(states)
+            return kr.TipTargets(
+                R_F,
+                p_F,
+                C_o[:, :, 2],
+                rolling_rows(segment.finger, states, R_F, p_F, point),
+                states,
+            )
+
+        if not any_spin_free:  # every fingertip's pose fixed by its contact state
+            states = states_of(x)
+            R_F, p_F = finger_poses(states)
+            q, miss, turn = kr.inverse_kinematics(
+                robots, R_F, p_F, q_previous, ik_iterations,
+                orientation_weight=IK_ORIENTATION_WEIGHT,
+            )  # fmt: skip
+            return states, q, miss, turn, x
+        solution = kr.solve_tips(
+            robots,
+            targets,
+            x,
+            free,
+            q_previous,
+            ik_iterations,
+            orientation_weight=IK_ORIENTATION_WEIGHT,
+            hold_limits=True,
+        )
+        read = jax.vmap(
+            lambda finger, state, R_tip: read_back_spin(finger, segment.surface, state, R_tip, T)
+        )(segment.finger, solution.aux, solution.R_tip)
+        states = jax.tree_util.tree_map(
+            lambda a, b: jnp.where(spin_free.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
+            read,
+            solution.aux,
+        )
+        return states, solution.q, solution.position_error, solution.orientation_error, solution.z
+
     def step(carry, inputs):
-        state, q_previous = carry
+        before, q_previous = carry
         x, mode, T = inputs
-        state = jax.vmap(advance)(state, x, mode, segment.finger)
-        q_new, miss, turn = place(state, q_previous, T)
-        return (state, q_new), (state, q_new, miss, turn)
+        free = (spin_free & (mode == ROLL)).astype(x.dtype)
+        placed = place(
+            lambda z: jax.vmap(advance)(before, z, mode, segment.finger), x, free, q_previous, T
+        )
+        return placed[:2], placed
 
-    q0, miss0, turn0 = place(contacts, q, segment.poses[0])
+    n = X.shape[0]
+    zero = jnp.zeros((n, 2), X.dtype)
+    start, q0, miss0, turn0, _ = place(
+        lambda z: contacts, zero, jnp.zeros((n,), X.dtype), q, segment.poses[0]
+    )
     inputs = (jnp.swapaxes(X, 0, 1), modes.T, segment.poses[1:])
-    _, (states, qs, misses, turns) = jax.lax.scan(step, (contacts, q0), inputs)
+    _, (states, qs, misses, turns, done) = jax.lax.scan(step, (start, q0), inputs)
 
-    def stacked(first, rest):
-        return jnp.concatenate([first[None], rest], axis=0)
+    def stacked(first_value, rest):
+        return jnp.concatenate([first_value[None], rest], axis=0)
 
     return SpatialRollout(
-        contacts=jax.tree_util.tree_map(stacked, contacts, states),
+        contacts=jax.tree_util.tree_map(stacked, start, states),
         q=stacked(q0, qs),
         position_error=stacked(miss0, misses),
         orientation_error=stacked(turn0, turns),
+        rolling=jnp.swapaxes(done, 0, 1),
     )

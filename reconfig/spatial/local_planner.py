@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from kernels import annealer
-from kernels.modes import FIXED, SLIDE
+from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import energy as spatial_energy
 from kernels.spatial import robots as kr
@@ -195,19 +195,26 @@ class SpatialLocalPlanner:
         traces = np.concatenate(trace_list, axis=0)
         best = int(jnp.argmin(chains.best_energy))
         X = np.asarray(chains.best_X[best])
-        # Rolling or sliding without moving is no relative motion: call it fixed.
-        modes = np.where(np.all(X == 0.0, axis=-1), FIXED, np.asarray(chains.best_modes[best]))
+        # Rolling or sliding without moving is no relative motion: call it fixed (not on a
+        # hand's fingertips, whose rolling the inverse kinematics solves from X).
+        spin_free = np.array(run.segment.robots.layout.spin_free, bool)
+        still = np.all(X == 0.0, axis=-1) & ~spin_free[:, None]
+        modes = np.where(still, FIXED, np.asarray(chains.best_modes[best]))
         judged = self._judged(run, X, modes, traces, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
     def _start_candidates(self) -> tuple[np.ndarray, np.ndarray]:
         """(C, n, K, 2) X and (C, n, K) modes the chains start from: chain 0 still,
-        the others Gaussian of ``START_SCALE * proposal_scale`` (seeded), all fixed."""
+        the others Gaussian of ``START_SCALE * proposal_scale`` (seeded); fixed, but a
+        hand's fingertips rolling."""
         s = self.settings
         K, n, C = s.steps_per_segment, self.n, s.chains
         rng = np.random.default_rng(s.seed)
         X0 = np.zeros((C, n, K, 2))
         modes0 = np.full((C, n, K), FIXED, np.int32)
+        # A hand's fingertips start rolling: their rolling is solved with the joints, so
+        # rolling by zero (fixed) is among the motions it can reach.
+        modes0[:, np.array(scene_robots(self.scene).kernel.layout.spin_free, bool)] = ROLL
         X0[1:] = rng.normal(0.0, START_SCALE * s.proposal_scale, X0[1:].shape)
         return X0, modes0
 
@@ -331,6 +338,7 @@ class SpatialLocalPlanner:
             lam = terms.lam
         terms = jax.tree_util.tree_map(lambda x: x[0], terms)
         rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
+        X = rollout.rolling  # the RVM as done (a hand's rolling fingertips: as solved)
         reason = self._geometric_violation(segment, rollout, X, modes)
         if not reason:  # between the steps: links, fingertips and object along the motion
             reason = swept_violation(segment, rollout.q, self.scene, PENETRATION_TOLERANCE)

@@ -56,6 +56,11 @@ Checks, with residual and tolerance constant:
   the contact moves on the object (``p_o``) and on the fingertip (``p_f``), each its
   chord times ``(theta / 2) / sin(theta / 2)`` with ``theta`` the angle between the
   normals at its ends; rolling spin: ``r |w . n_mid|`` (all m, KINEMATICS_TOLERANCE).
+  A hand's fingertips (``robot_tip`` agents sharing a robot with another fingertip)
+  may spin about the contact normal (a point contact has no torsional friction; three
+  or four finger joints cannot also hold the spin): for them "fixed rotation" and
+  "sliding kinematics" take the tangential part of ``w``, ``r |w - (w . n_mid) n_mid|``,
+  and "rolling spin" does not apply.
 - last step at rest: last-step contacts whose mode is not "fixed" (0).
 - external wrench: ``|plan's - recomputed|`` (gravity ``(m g, 0)`` at the COM, the object
   frame's origin), N or N m (WRENCH_TOLERANCE); equilibrium: ``|sum f + F_ext|`` (N) and
@@ -701,10 +706,15 @@ def _kinematics(
         p_f = -r[None, :, None] * np.einsum("knji,knj->kni", R_rel, n_plan)
         dp_f = np.linalg.norm(np.diff(p_f, axis=0), axis=-1)
         leaving = steps.modes[:-1]
+        n_mid = _unit(n_o[:-1] + n_o[1:])
+        # A hand's fingertip may spin about the normal: its turn is the tangential part.
+        spin_free = np.array(scene_robots(scene).kernel.layout.spin_free, bool)
+        w_spin = np.sum(w * n_mid, -1)
+        tangential = np.linalg.norm(w - w_spin[..., None] * n_mid, axis=-1)
+        turn = np.where(spin_free[None], r[None] * tangential, turn)
         fixed = np.where(leaving == "fixed", dp_o, np.nan)
         rotation = np.where(leaving == "fixed", turn, np.nan)
         sliding = np.where(leaving == "slide", turn, np.nan)
-        n_mid = _unit(n_o[:-1] + n_o[1:])
         slip = np.diff(c_o, axis=0) - r[None, :, None] * np.cross(w, n_mid)
         arc_o = _arc(dp_o, n_o[:-1], n_o[1:])
         arc_f = _arc(dp_f, _unit(p_f[:-1]), _unit(p_f[1:]))
@@ -713,7 +723,7 @@ def _kinematics(
             np.maximum(np.linalg.norm(slip, axis=-1), np.abs(arc_o - arc_f)),
             np.nan,
         )
-        spin = np.where(leaving == "roll", r[None] * np.abs(np.sum(w * n_mid, -1)), np.nan)
+        spin = np.where((leaving == "roll") & ~spin_free[None], r[None] * np.abs(w_spin), np.nan)
     return {
         "fixed kinematics": Residual(fixed, in_motion),
         "fixed rotation": Residual(rotation, in_motion),
