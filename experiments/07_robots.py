@@ -35,6 +35,7 @@ executable = importlib.import_module("experiments.06_executable_plans")
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCENES = (
+    "hand-sphere-roll",
     "hand-sphere",
     "hand-ellipsoid",
     "hand-cylinder",

@@ -373,8 +373,9 @@ def test_long_lists_of_allowed_names_are_abbreviated():
 
 def test_the_robot_examples_load_with_their_robots():
     """examples/hand-*.toml: one Panda carrying three fingertips, the object turned at
-    least 60 degrees and carried 0.1 m; examples/urdf-arms-*.toml: three URDF arms of
-    one fingertip each."""
+    least 60 degrees and carried 0.1 m (hand-sphere-roll: turned 50 degrees in place, the
+    arm's joints held within 0.01 rad of the grasp); examples/urdf-arms-*.toml: three
+    URDF arms of one fingertip each."""
     import math
 
     from reconfig.config.loading import load_scene
@@ -382,18 +383,22 @@ def test_the_robot_examples_load_with_their_robots():
 
     hands = sorted(EXAMPLES.glob("hand-*.toml"))
     arms = sorted(EXAMPLES.glob("urdf-arms-*.toml"))
-    assert len(hands) == 3 and len(arms) == 3
+    assert len(hands) == 4 and len(arms) == 3
     for path in hands + arms:
         scene = load_scene(path)
         assert scene.name == path.stem and all(a.kind == "robot_tip" for a in scene.agents)
         start, goal = scene.object.start, scene.object.goal
-        assert math.dist(start[:3], goal[:3]) == pytest.approx(0.1)
+        in_hand = path.stem == "hand-sphere-roll"
+        assert math.dist(start[:3], goal[:3]) == pytest.approx(0.0 if in_hand else 0.1)
         qw = abs(sum(a * b for a, b in zip(start[3:], goal[3:], strict=True)))
         turn = 2 * math.acos(min(1.0, qw))
         if path in hands:
             (robot,) = scene.robots
             assert robot.tree.joint_names[:7] == tuple(f"panda_joint{i}" for i in range(1, 8))
             assert len(robot.tree.joint_names) == 19 and len(scene.agents) == 3
-            assert turn >= math.radians(60) - 1e-9
+            assert turn >= math.radians(50 if in_hand else 60) - 1e-9
+            if in_hand:
+                widths = [upper - lower for lower, upper in robot.joint_limits[:7]]
+                assert max(widths) <= 0.02 + 1e-9
         else:
             assert len(scene.robots) == 3 and turn >= math.pi / 2 - 1e-9
