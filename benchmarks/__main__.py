@@ -76,6 +76,9 @@ GROUPS = {
     "scaling": lambda: scaling.measure(),
     "sweep": lambda: sweep_throughput.measure(),
     "spatial": lambda: spatial.measure(),
+    "spatial-hand": lambda: spatial.kernel_rows(
+        spatial.HAND_CHAINS, scene_name="hand-sphere", prefix="hand."
+    ),
 }
 """What ``--only`` can measure alone."""
 

@@ -40,7 +40,7 @@ def kernel_rows(
     import jax.numpy as jnp
 
     from kernels import annealer
-    from kernels.modes import FIXED
+    from kernels.modes import FIXED, ROLL
     from reconfig.annealing import EXECUTABLES
     from reconfig.config.loading import load_scene
     from reconfig.spatial import model as sg
@@ -59,7 +59,11 @@ def kernel_rows(
     for C in chain_counts:
         rng = np.random.default_rng(0)
         X = jnp.asarray(rng.normal(0.0, 1e-3, (C, n, STEPS, 2)))
-        modes = jnp.full((C, n, STEPS), FIXED, jnp.int32)
+        # As the planner's chains start: fixed, a hand's fingertips rolling.
+        spin_free = np.array(segment.robots.layout.spin_free, bool)[None, :, None]
+        modes = jnp.asarray(
+            np.broadcast_to(np.where(spin_free, ROLL, FIXED), (C, n, STEPS)), jnp.int32
+        )
         energy = jnp.ones(C)
         lam = jnp.zeros((C, STEPS + 1, 4 * n))
         chains = annealer.Chain(X, modes, energy, lam, X, modes, energy, jnp.zeros(C, jnp.int32))
