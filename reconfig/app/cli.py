@@ -126,6 +126,22 @@ def _animate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _view(args: argparse.Namespace) -> int:
+    from reconfig.io.plan_file import read_plan
+    from reconfig.verify import scene_for_plan
+    from reconfig.viewer import write_plan_page
+
+    output = _output_file(args.output, ".html")
+    if args.max_frames < 1:
+        raise ReconfigError(f"--max-frames: {args.max_frames}; allowed: an integer >= 1")
+    plan = read_plan(args.plan)
+    scene = scene_for_plan(args.plan, plan, args.scene)
+    write_plan_page(output, scene, plan, max_frames=args.max_frames)
+    size = output.stat().st_size
+    print(f"wrote {output} ({len(plan['steps'])} plan steps, {size / 1e6:.1f} MB)")
+    return EXIT_OK
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from reconfig.replay.replay_settings import ReplaySettings
     from reconfig.replay.simulate_command import simulate
@@ -263,6 +279,22 @@ def build_parser() -> argparse.ArgumentParser:
     animate.add_argument("--fps", type=int, default=15, help="frames per second (15)")
     animate.add_argument("--max-frames", type=int, default=120, help="most frames (120)")
     animate.set_defaults(run=_animate)
+
+    view = commands.add_parser(
+        "view",
+        help="view a plan in 3D in the browser: one self-contained HTML file",
+        description="Write PLAN as one self-contained HTML page (plotly.js embedded: it opens "
+        "offline by double-click): the object, obstacles, arms or robots, the object's "
+        "path, contact points coloured by mode, contact forces as arrows, friction cones "
+        "(shown from the legend) and the goal as a ghost, with orbit, pan and zoom, a "
+        "timeline slider, play/pause and step keys (left and right arrows). Planar plans "
+        "lie on the floor. The frames are the steps `reconfig animate` shows.",
+    )
+    view.add_argument("plan", help="plan file (JSON)")
+    view.add_argument("-o", "--output", default="plan.html", help="HTML to write (plan.html)")
+    view.add_argument("--scene", help="scene file (default: the plan's scene_file)")
+    view.add_argument("--max-frames", type=int, default=120, help="most frames (120)")
+    view.set_defaults(run=_view)
 
     simulate = commands.add_parser(
         "simulate",
