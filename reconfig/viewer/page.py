@@ -11,6 +11,7 @@ reconfigViewer`` has ``show(j)`` (go to frame ``j``), ``frame()`` and ``frames``
 
 from __future__ import annotations
 
+import html as markup
 import json
 import os
 from collections.abc import Mapping
@@ -197,7 +198,7 @@ def page_html(view: PlanView) -> str:
     )
     data = json.dumps(view.data, separators=(",", ":")).replace("</", "<\\/")
     script = f'<script id="{DATA_ID}" type="application/json">{data}</script>'
-    head = f"<title>{view.data.get('scene', 'plan')}: reconfig viewer</title>"
+    head = f"<title>{markup.escape(str(view.data.get('scene', 'plan')))}: reconfig viewer</title>"
     style = "<style>html, body {margin: 0; height: 100%; overflow: hidden;}</style>"
     html = html.replace("<head>", f'<head><meta charset="utf-8">{head}{style}', 1)
     return html.replace("</body>", f"{script}\n</body>", 1)
