@@ -41,20 +41,27 @@ gd.on('plotly_animatingframe', function (e) { current = Number(e.name); });
 gd.on('plotly_sliderchange', function (e) { current = e.slider.active; });
 gd.on('plotly_animated', function () { playing = false; });
 gd.on('plotly_animationinterrupted', function () { playing = false; });
+function animate(names, options) {
+  // An animation stopped by the next one (a pause, a step) rejects its promise: expected.
+  return Plotly.animate(gd, names, options).catch(function () {});
+}
 function show(j) {
   current = Math.max(0, Math.min(count - 1, j));
   playing = false;
-  return Plotly.animate(gd, [String(current)], still);
+  return animate([String(current)], still);
 }
 function play() {
   if (current >= count - 1) { current = 0; }
   var names = [];
   for (var j = current; j < count; j++) { names.push(String(j)); }
   playing = true;
-  return Plotly.animate(gd, names, {mode: 'immediate', transition: {duration: 0},
+  return animate(names, {mode: 'immediate', transition: {duration: 0},
     frame: {duration: %(frame_ms)d, redraw: true}});
 }
-function pause() { playing = false; return Plotly.animate(gd, [null], still); }
+function pause() { playing = false; return animate([null], still); }
+gd.on('plotly_buttonclicked', function (e) {
+  if (e.button.label === 'Play') { play(); } else if (e.button.label === 'Pause') { pause(); }
+});
 document.addEventListener('keydown', function (e) {
   var t = e.target && e.target.tagName;
   if (t === 'INPUT' || t === 'TEXTAREA') { return; }
@@ -129,21 +136,11 @@ def page_figure(view: PlanView) -> dict:
         "yanchor": "top",
         "pad": {"t": 40, "r": 10},
         "showactive": False,
+        # "skip": the page's script plays and pauses (plotly's own animate buttons leave
+        # the promise of a paused animation rejected and unhandled, a console error).
         "buttons": [
-            {
-                "label": "Play",
-                "method": "animate",
-                "args": [
-                    None,
-                    {
-                        "mode": "immediate",
-                        "fromcurrent": True,
-                        "frame": {"duration": FRAME_MS, "redraw": True},
-                        "transition": {"duration": 0},
-                    },
-                ],
-            },
-            {"label": "Pause", "method": "animate", "args": [[None], still]},
+            {"label": "Play", "method": "skip", "args": [None]},
+            {"label": "Pause", "method": "skip", "args": [None]},
         ],
     }
     layout = {

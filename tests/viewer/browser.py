@@ -139,6 +139,13 @@ def click_slider(chrome, fraction: float) -> int:
     return active_frame(chrome)
 
 
+def buttons(chrome) -> list:
+    """The page's Play and Pause buttons."""
+    from selenium.webdriver.common.by import By
+
+    return chrome.find_elements(By.CSS_SELECTOR, ".updatemenu-button")
+
+
 def press(chrome, key: str) -> None:
     """Press ``key`` (a Selenium ``Keys`` value) on the page."""
     from selenium.webdriver.common.action_chains import ActionChains

@@ -15,6 +15,7 @@ from __future__ import annotations
 import io
 import json
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -267,3 +268,30 @@ def _animation(scene, plan):
     else:
         from reconfig.planar.animation import render_plan_frames
     return render_plan_frames(scene, plan, max_frames=5)
+
+
+def test_space_plays_the_plan_and_pauses_it(made, chrome):
+    from selenium.webdriver.common.keys import Keys
+
+    _, _, page = made("planar")
+    browser.open_page(chrome, page)
+    browser.press(chrome, Keys.SPACE)
+    deadline = time.monotonic() + 30.0
+    while browser.active_frame(chrome) < 3:
+        assert time.monotonic() < deadline, "space did not play the plan"
+        time.sleep(0.1)
+    browser.press(chrome, Keys.SPACE)
+    time.sleep(1.0)
+    paused = browser.active_frame(chrome)
+    time.sleep(1.5)
+    assert browser.active_frame(chrome) == paused < browser.page_data(chrome)["plan_steps"] - 1
+    play, pause = browser.buttons(chrome)  # plotly's own buttons do the same
+    play.click()
+    time.sleep(1.5)
+    pause.click()
+    time.sleep(1.0)
+    stopped = browser.active_frame(chrome)
+    assert stopped > paused
+    time.sleep(1.0)
+    assert browser.active_frame(chrome) == stopped
+    assert browser.errors(chrome) == []
