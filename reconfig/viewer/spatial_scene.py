@@ -12,6 +12,9 @@ animate`` draws (:mod:`reconfig.spatial.animation`), as plotly traces.
   coloured by mode; the contact forces as arrows at one scale (``1 cm = X N``, from
   the plan's largest force, as the GIF's); optional friction cones (hidden until
   switched on in the legend); the path so far.
+
+The figure's private geometry helpers (``_rotation``, ``_box_corners``, ``_mesh_triangles``,
+...) are used as they are, so the page and the GIF agree by construction.
 """
 
 from __future__ import annotations
@@ -49,6 +52,7 @@ from reconfig.spatial.scene_view import (
     _link_robots,
     _mesh_triangles,
     _rotation,
+    _to_world,
     choose_view,
     object_grids,
     robot_colours,
@@ -64,6 +68,7 @@ __all__ = ["object_mesh_local", "spatial_plan_view"]
 CONE_FRACTION = 0.6  # friction cone length, of the object's bounding radius
 HEAD_FRACTION = 0.25  # arrow head length, of the object's bounding radius
 OBSTACLE_OPACITY, GOAL_OPACITY, OBJECT_OPACITY, CONE_OPACITY = 0.35, 0.18, 1.0, 0.3
+TIP_OPACITY = 0.6  # the contact point inside the fingertip shows through
 
 
 def _coarse(grid: np.ndarray) -> np.ndarray:
@@ -86,11 +91,6 @@ def object_mesh_local(shape: sp.SpatialShape) -> tuple[meshes.Mesh, np.ndarray]:
     centres = mesh.vertices[mesh.faces].mean(axis=1)
     octant = np.prod(np.where(centres >= 0.0, 1.0, -1.0), axis=1) > 0
     return mesh, octant
-
-
-def _to_world(pose, points: np.ndarray) -> np.ndarray:
-    pose = np.asarray(pose, float)
-    return points @ _rotation(pose[3:]).T + pose[:3]
 
 
 def _quads_mesh(quads: np.ndarray) -> meshes.Mesh:
@@ -231,7 +231,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
         add(
             traces.mesh(
                 meshes.Mesh(tip.vertices[0], tip.faces), arm_colour(i), "fingertip",
-                f"fingertip {agent.name}",
+                f"fingertip {agent.name}", TIP_OPACITY,
             ),
             lambda j, v=tip.vertices: traces.mesh_vertices(v[j]),
         )  # fmt: skip
@@ -241,7 +241,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
         text = [f"{n}: {m}" for n, m in zip(names, data.modes[shown[j]], strict=True)]
         return {**traces.mesh_vertices(points[j]), "marker.color": colours_j, "text": text}
 
-    contacts = traces.markers(points[0], "white", 5, "contacts", "contact points")
+    contacts = traces.markers(points[0], "white", 6, "contacts", "contact points")
     contacts.update(contact_data(0))
     contacts["marker"]["color"] = contacts.pop("marker.color")
     add(contacts, lambda j: _frame_markers(contact_data(j)))
