@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import shutil
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -38,11 +39,13 @@ def start_browser():
     """A headless Chromium (software WebGL), or a skip that says what is missing."""
     found = executables()
     if found is None:
-        pytest.skip(
+        reason = (
             "no headless browser: install Debian's chromium and chromium-driver "
             "(apt-get install chromium chromium-driver; .ci/run does) to run the viewer's "
             "browser tests"
         )
+        warnings.warn(reason, stacklevel=2)  # in the warnings summary as well as -rs
+        pytest.skip(reason)
     try:
         from selenium import webdriver
         from selenium.webdriver.chrome.service import Service
