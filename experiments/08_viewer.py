@@ -57,6 +57,8 @@ def measure(name: str, plans: Path) -> dict:
     row: dict = {"scene": name}
     if (folder / "plan.json").exists():
         row["plan"] = "reused"
+        if (folder / "timings.json").exists():  # the planner's own time, when it made it
+            row["plan_s"] = round(json.loads((folder / "timings.json").read_text())["total_s"], 1)
     else:
         code, text, seconds = _reconfig(
             "plan", str(EXAMPLES / f"{name}.toml"), "-o", str(folder), "-q"
@@ -85,6 +87,9 @@ def report(rows: list[dict], pending: list[str]) -> str:
         "`python -m experiments.08_viewer`: each example planned with `reconfig plan`, then",
         "`reconfig view PLAN -o plan.html` (120 frames at most, plotly.js embedded: about",
         "4.8 MB of each page). Limit: 10 MB (10,000,000 bytes).",
+        "",
+        "plan s: the wall time of `reconfig plan`, or the planner's `total_s` of a reused",
+        "plan (its `timings.json`); view s: the wall time of `reconfig view`, start-up included.",
         "",
         "| scene | dim | status | steps | plan s | view s | page bytes | MB | < 10 MB |",
         "|---|---|---|---|---|---|---|---|---|",
