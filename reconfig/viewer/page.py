@@ -35,10 +35,10 @@ FILL = 1.0  # of the view's half height the focus sphere's radius takes at first
 
 _KEYS = """
 var gd = document.getElementById('{plot_id}');
-var count = %(count)d, current = 0, playing = false;
+var count = %(count)d, playing = false;
 var still = {mode: 'immediate', frame: {duration: 0, redraw: true}, transition: {duration: 0}};
-gd.on('plotly_animatingframe', function (e) { current = Number(e.name); });
-gd.on('plotly_sliderchange', function (e) { current = e.slider.active; });
+// The slider follows every frame shown (plotly binds it to the frames): the frame shown.
+function now() { return gd._fullLayout.sliders[0].active || 0; }
 gd.on('plotly_animated', function () { playing = false; });
 gd.on('plotly_animationinterrupted', function () { playing = false; });
 function animate(names, options) {
@@ -46,14 +46,13 @@ function animate(names, options) {
   return Plotly.animate(gd, names, options).catch(function () {});
 }
 function show(j) {
-  current = Math.max(0, Math.min(count - 1, j));
   playing = false;
-  return animate([String(current)], still);
+  return animate([String(Math.max(0, Math.min(count - 1, j)))], still);
 }
 function play() {
-  if (current >= count - 1) { current = 0; }
+  var first = now() >= count - 1 ? 0 : now();
   var names = [];
-  for (var j = current; j < count; j++) { names.push(String(j)); }
+  for (var j = first; j < count; j++) { names.push(String(j)); }
   playing = true;
   return animate(names, {mode: 'immediate', transition: {duration: 0},
     frame: {duration: %(frame_ms)d, redraw: true}});
@@ -65,8 +64,8 @@ gd.on('plotly_buttonclicked', function (e) {
 document.addEventListener('keydown', function (e) {
   var t = e.target && e.target.tagName;
   if (t === 'INPUT' || t === 'TEXTAREA') { return; }
-  if (e.key === 'ArrowRight') { show(current + 1); }
-  else if (e.key === 'ArrowLeft') { show(current - 1); }
+  if (e.key === 'ArrowRight') { show(now() + 1); }
+  else if (e.key === 'ArrowLeft') { show(now() - 1); }
   else if (e.key === 'Home') { show(0); }
   else if (e.key === 'End') { show(count - 1); }
   else if (e.key === ' ') { if (playing) { pause(); } else { play(); } }
@@ -74,7 +73,7 @@ document.addEventListener('keydown', function (e) {
   e.preventDefault();
 });
 window.reconfigViewer = {show: show, play: play, pause: pause,
-  frame: function () { return current; }, frames: count};
+  frame: now, frames: count};
 """
 
 

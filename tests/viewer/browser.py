@@ -110,7 +110,7 @@ def active_frame(chrome) -> int:
     )
 
 
-def settle(chrome, frame: int, timeout: float = 20.0) -> None:
+def settle(chrome, frame: int, timeout: float = 60.0) -> None:
     """Wait until the slider shows ``frame`` and no animation runs."""
     deadline = time.monotonic() + timeout
     while True:

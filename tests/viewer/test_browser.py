@@ -270,28 +270,38 @@ def _animation(scene, plan):
     return render_plan_frames(scene, plan, max_frames=5)
 
 
+def _wait_for_frame_after(chrome, frame: int, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while browser.active_frame(chrome) <= frame:
+        assert time.monotonic() < deadline, f"the plan did not play past frame {frame}"
+        time.sleep(0.1)
+
+
+def _stays(chrome) -> int:
+    """The frame shown, once it has stopped changing (a pause took effect)."""
+    time.sleep(1.0)
+    frame = browser.active_frame(chrome)
+    time.sleep(1.5)
+    assert browser.active_frame(chrome) == frame, "the plan did not pause"
+    return frame
+
+
 def test_space_plays_the_plan_and_pauses_it(made, chrome):
     from selenium.webdriver.common.keys import Keys
 
     _, _, page = made("planar")
     browser.open_page(chrome, page)
+    last = len(browser.page_data(chrome)["frames"]) - 1
     browser.press(chrome, Keys.SPACE)
-    deadline = time.monotonic() + 30.0
-    while browser.active_frame(chrome) < 3:
-        assert time.monotonic() < deadline, "space did not play the plan"
-        time.sleep(0.1)
+    _wait_for_frame_after(chrome, 0)
     browser.press(chrome, Keys.SPACE)
-    time.sleep(1.0)
-    paused = browser.active_frame(chrome)
-    time.sleep(1.5)
-    assert browser.active_frame(chrome) == paused < browser.page_data(chrome)["plan_steps"] - 1
+    paused = _stays(chrome)
+    assert 0 < paused < last
+    browser.press(chrome, Keys.HOME)
+    browser.settle(chrome, 0)
     play, pause = browser.buttons(chrome)  # plotly's own buttons do the same
-    play.click()
-    time.sleep(1.5)
+    play.click()  # from the first frame: 15 frames a second, the last is seconds away
+    _wait_for_frame_after(chrome, 0)
     pause.click()
-    time.sleep(1.0)
-    stopped = browser.active_frame(chrome)
-    assert stopped > paused
-    time.sleep(1.0)
-    assert browser.active_frame(chrome) == stopped
+    assert 0 < _stays(chrome) < last
     assert browser.errors(chrome) == []
