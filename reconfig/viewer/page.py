@@ -35,11 +35,19 @@ FILL = 1.0  # of the view's half height the focus sphere's radius takes at first
 
 _KEYS = """
 var gd = document.getElementById('{plot_id}');
-var count = %(count)d, playing = false;
+var count = %(count)d, playing = false, current = 0;
 var still = {mode: 'immediate', frame: {duration: 0, redraw: true}, transition: {duration: 0}};
-// The slider follows every frame shown (plotly binds it to the frames): the frame shown.
-function now() { return gd._fullLayout.sliders[0].active || 0; }
-gd.on('plotly_animated', function () { playing = false; });
+// The frame shown: every frame drawn is named by its index.
+gd.on('plotly_animatingframe', function (e) { current = +e.name; });
+function now() { return current; }
+// Plotly binds the slider to the frames, but now and then (a step just after a click on
+// the slider) leaves it one frame behind: once an animation ends, move it to the frame.
+function follow() {
+  if (gd._fullLayout.sliders[0].active !== current) {
+    Plotly.relayout(gd, {'sliders[0].active': current});
+  }
+}
+gd.on('plotly_animated', function () { playing = false; follow(); });
 gd.on('plotly_animationinterrupted', function () { playing = false; });
 function animate(names, options) {
   // An animation stopped by the next one (a pause, a step) rejects its promise: expected.

@@ -128,17 +128,27 @@ def settle(chrome, frame: int, timeout: float = 60.0) -> None:
         time.sleep(0.1)
 
 
-def click_slider(chrome, fraction: float) -> int:
+def click_slider(chrome, fraction: float, timeout: float = 60.0) -> int:
     """Click the slider's rail at ``fraction`` of its length; returns the frame chosen."""
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
 
     rail = chrome.find_element(By.CSS_SELECTOR, ".slider-container .slider-rail-touch-rect")
     width = rail.size["width"]
+    # Plotly runs the slider's step (an animation to the frame clicked) on a later
+    # animation frame, after the slider already shows it: wait for that animation to end,
+    # or a key pressed meanwhile is undone by it.
+    chrome.execute_script(
+        "var gd = document.getElementById('reconfig-viewer'); window.__animated = 0;"
+        "gd.on('plotly_animated', function () { window.__animated += 1; });"
+    )
     ActionChains(chrome).move_to_element_with_offset(
         rail, int((fraction - 0.5) * width), 0
     ).click().perform()
-    time.sleep(0.5)
+    deadline = time.monotonic() + timeout
+    while not chrome.execute_script("return window.__animated > 0"):
+        assert time.monotonic() < deadline, "the slider's click drew no frame"
+        time.sleep(0.1)
     return active_frame(chrome)
 
 

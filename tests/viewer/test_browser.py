@@ -1,7 +1,9 @@
 """``reconfig view`` end to end in a real headless browser (Debian's Chromium): a planar
 plan (the committed three-arms-ellipse-obstacle plan), a short spatial plan of three DH
-arms past a mesh pillar above a table, and a short hand plan (a URDF robot), each
-written by the command line and loaded from its file.
+arms past a mesh pillar above a table, and a short hand plan (a URDF robot): the two
+short ones committed in ``tests/viewer/plans`` (``python -m tests.viewer.make_plans``;
+checked here to still pass ``reconfig verify``), each page written by the command line
+and loaded from its file.
 
 Each page must load without JavaScript errors and hold the scene's bodies; moving the
 slider (a click on its rail) and the step keys must draw the object at the plan's pose
@@ -28,17 +30,15 @@ from reconfig.config.loading import load_scene
 from reconfig.figures.plan_path import plan_arrays
 from reconfig.spatial.scene_view import MODE_COLOURS
 from tests.paths import ROOT
-from tests.short_scenes import short_scene
 from tests.viewer import browser
 
-# Plans two short spatial scenes and drives a browser: run by .ci/run's slow pass.
+# Drives a browser (software WebGL): run by .ci/run's slow pass.
 pytestmark = pytest.mark.slow
 
-# The goals of tests/spatial/test_spatial_pipeline.py and test_hand_pipeline.py: scenes
-# of the same shapes, so the session's compilation cache serves both.
-SPHERE_GOAL = "goal = [-0.04, 0.0, 0.30, 0.9950041652780258, 0.09983341664682815, 0.0, 0.0]"
-HAND_GOAL = "goal = [0.46, 0.0, 0.3, 0.9950041652780258, 0.09983341664682815, 0.0, 0.0]"
 PLANAR = ROOT / "experiments/results/01_application/three-arms-ellipse-obstacle"
+# Short plans of spatial-sphere (DH arms, a mesh pillar) and hand-sphere (the Panda's
+# hand), written by ``python -m tests.viewer.make_plans``: drawn, not planned, here.
+PLANS = Path(__file__).resolve().parent / "plans"
 EXAMPLES = ("planar", "spatial", "hand")
 LIMIT = 10_000_000  # bytes
 BODY_KINDS = ("object", "goal", "obstacle", "robot", "fingertip")
@@ -53,27 +53,14 @@ def chrome():
 
 @pytest.fixture(scope="module")
 def made(tmp_path_factory):
-    """``make(example)``: (plan path, scene path, page path), planned and viewed once."""
+    """``make(example)``: (plan path, scene path, page path), viewed once."""
     folder = tmp_path_factory.mktemp("viewer")
     done: dict[str, tuple[Path, Path, Path]] = {}
 
     def make(example: str):
         if example not in done:
-            if example == "planar":
-                plan, scene = PLANAR / "plan.json", PLANAR / "scene.toml"
-            else:
-                scene = (
-                    short_scene(
-                        "spatial-sphere", SPHERE_GOAL, folder, "short", ["meshes/pillar.stl"]
-                    )
-                    if example == "spatial"
-                    else short_scene(
-                        "hand-sphere", HAND_GOAL, folder, "short-hand", ["robots/panda-hand.urdf"]
-                    )
-                )
-                out = folder / example
-                assert main(["plan", str(scene), "-o", str(out), "-q"]) == 0
-                plan = out / "plan.json"
+            plans = PLANAR if example == "planar" else PLANS / example
+            plan, scene = plans / "plan.json", plans / "scene.toml"
             page = folder / f"{example}.html"
             assert main(["view", str(plan), "-o", str(page)]) == 0
             done[example] = (plan, scene, page)
@@ -305,3 +292,10 @@ def test_space_plays_the_plan_and_pauses_it(made, chrome):
     pause.click()
     assert 0 < _stays(chrome) < last
     assert browser.errors(chrome) == []
+
+
+@pytest.mark.parametrize("example", ["spatial", "hand"])
+def test_the_committed_plans_still_verify(example, capsys):
+    """The plans the pages are drawn from meet the model and format as the code has them
+    (else: ``python -m tests.viewer.make_plans``)."""
+    assert main(["verify", str(PLANS / example / "plan.json")]) == 0, capsys.readouterr().out
