@@ -79,6 +79,8 @@ class World(Protocol):
     def plan_checks(self, plan: dict, scene, **options) -> list: ...
     def save_plan_path_figure(self, path, scene, plan: Mapping): ...
     def save_plan_animation(self, output, scene, plan: Mapping, fps: float, max_frames: int): ...
+    def plan_view(self, scene, plan: Mapping, max_frames: int):
+        """The browser viewer's ``PlanView`` of ``plan`` (``reconfig.viewer``)."""
 
 
 WORLD_PACKAGES = {2: "reconfig.planar", 3: "reconfig.spatial"}
@@ -149,6 +151,9 @@ class ModuleWorld:
         return self._module("animation").save_plan_animation(
             output, scene, plan, fps=fps, max_frames=max_frames
         )
+
+    def plan_view(self, scene, plan, max_frames: int):
+        return self._module("plan_view").plan_view(scene, plan, max_frames)
 
 
 _WORLDS = {d: ModuleWorld(d, package) for d, package in WORLD_PACKAGES.items()}

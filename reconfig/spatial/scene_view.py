@@ -146,7 +146,7 @@ def choose_view(scene: sc.Scene, centre) -> View:
 # --------------------------------------------------------------------------- geometry
 
 
-def _rotation(quat) -> np.ndarray:
+def rotation_of_quaternion(quat) -> np.ndarray:
     """(3, 3) rotation of a unit quaternion ``(w, x, y, z)``."""
     w, x, y, z = np.asarray(quat, float)
     return np.array(
@@ -158,13 +158,13 @@ def _rotation(quat) -> np.ndarray:
     )
 
 
-def _to_world(pose, points_local: np.ndarray) -> np.ndarray:
+def to_world(pose, points_local: np.ndarray) -> np.ndarray:
     """Points (..., 3) of a frame at ``pose`` (7,), in the world."""
     pose = np.asarray(pose, float)
-    return points_local @ _rotation(pose[3:]).T + pose[:3]
+    return points_local @ rotation_of_quaternion(pose[3:]).T + pose[:3]
 
 
-def _ellipsoid_grid(semi_axes, rows: int = 17, cols: int = 33) -> np.ndarray:
+def ellipsoid_grid(semi_axes, rows: int = 17, cols: int = 33) -> np.ndarray:
     """(rows, cols, 3) local points of an ellipsoid: colatitude by longitude."""
     v = np.linspace(0.0, np.pi, rows)[:, None]
     u = np.linspace(0.0, 2.0 * np.pi, cols)[None, :]
@@ -195,33 +195,33 @@ def _quads(grid: np.ndarray) -> np.ndarray:
 def object_grids(shape: sp.SpatialShape) -> list[np.ndarray]:
     """The object's surface as (R, C, 3) grids in its own frame, m."""
     if isinstance(shape, sp.Sphere):
-        return [_ellipsoid_grid((shape.radius,) * 3)]
+        return [ellipsoid_grid((shape.radius,) * 3)]
     if isinstance(shape, sp.Ellipsoid):
-        return [_ellipsoid_grid(shape.semi_axes)]
+        return [ellipsoid_grid(shape.semi_axes)]
     if isinstance(shape, sp.Cylinder):
         return _cylinder_grids(shape.radius, shape.length)
     raise ReconfigError(f"cannot draw object shape {type(shape).__name__}")
 
 
-def _box_corners(center, half_extents, R) -> np.ndarray:
+def box_corners(center, half_extents, R) -> np.ndarray:
     signs = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1)], float)
     return (signs * np.asarray(half_extents, float)) @ np.asarray(R).T + np.asarray(center)
 
 
-def _box_faces(corners: np.ndarray) -> np.ndarray:
-    """(6, 4, 3) faces of the box with corners ordered as :func:`_box_corners`."""
+def box_faces(corners: np.ndarray) -> np.ndarray:
+    """(6, 4, 3) faces of the box with corners ordered as :func:`box_corners`."""
     faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
     return corners[np.array(faces)]
 
 
-def _axis_aligned(R: np.ndarray) -> bool:
+def axis_aligned(R: np.ndarray) -> bool:
     """Whether a rotation only permutes (and flips) the world axes."""
     return bool(np.allclose(np.abs(R), np.round(np.abs(R)), atol=1e-9))
 
 
-def _mesh_triangles(obstacle: sp.MeshObstacle) -> np.ndarray:
+def mesh_triangles(obstacle: sp.MeshObstacle) -> np.ndarray:
     mesh = load_mesh(obstacle.resolved.name, obstacle.resolved.parent)
-    vertices = _to_world(obstacle.pose, np.asarray(mesh.vertices, float))
+    vertices = to_world(obstacle.pose, np.asarray(mesh.vertices, float))
     return vertices[np.asarray(mesh.faces)]
 
 
@@ -317,14 +317,14 @@ def scene_extent(scene: sc.Scene, points: Sequence[np.ndarray], margin: float = 
             c, r = np.asarray(obstacle.center, float), obstacle.radius
             focus.append(np.stack([c - r, c + r]))
         elif isinstance(obstacle, sp.MeshObstacle):
-            focus.append(_mesh_triangles(obstacle).reshape(-1, 3))
-        elif _axis_aligned(_rotation(obstacle.quat)):
-            R = _rotation(obstacle.quat)
+            focus.append(mesh_triangles(obstacle).reshape(-1, 3))
+        elif axis_aligned(rotation_of_quaternion(obstacle.quat)):
+            R = rotation_of_quaternion(obstacle.quat)
             half = np.abs(R) @ np.asarray(obstacle.half_extents, float)
             boxes.append((np.asarray(obstacle.center) - half, np.asarray(obstacle.center) + half))
         else:
-            R = _rotation(obstacle.quat)
-            focus.append(_box_corners(obstacle.center, obstacle.half_extents, R))
+            R = rotation_of_quaternion(obstacle.quat)
+            focus.append(box_corners(obstacle.center, obstacle.half_extents, R))
     stacked = np.concatenate(focus)
     low, high = stacked.min(axis=0), stacked.max(axis=0)
     span = np.maximum(high - low, 1e-3)
@@ -394,28 +394,28 @@ def draw_obstacles(ax: Axes3D, view: View, scene: sc.Scene, extent: Extent) -> l
     artists = []
     for obstacle in scene.environment.obstacles:
         if isinstance(obstacle, sp.BoxObstacle):
-            R = _rotation(obstacle.quat)
-            if _axis_aligned(R):
+            R = rotation_of_quaternion(obstacle.quat)
+            if axis_aligned(R):
                 half = np.abs(R) @ np.asarray(obstacle.half_extents, float)
                 low = np.maximum(np.asarray(obstacle.center) - half, extent.low)
                 high = np.minimum(np.asarray(obstacle.center) + half, extent.high)
                 if np.any(high <= low):
                     continue  # wholly outside the view
-                corners = _box_corners(0.5 * (low + high), 0.5 * (high - low), np.eye(3))
+                corners = box_corners(0.5 * (low + high), 0.5 * (high - low), np.eye(3))
                 floor = high[2] <= extent.low[2] + 0.25 * extent.span[2]
             else:
-                corners = _box_corners(obstacle.center, obstacle.half_extents, R)
+                corners = box_corners(obstacle.center, obstacle.half_extents, R)
                 floor = False
             alpha = FLOOR_ALPHA if floor else OBSTACLE_ALPHA
             zorder = Z_FLOOR if floor else view.depth_order(corners.mean(axis=0))
-            quads = _box_faces(corners)
+            quads = box_faces(corners)
             artists.append(
                 _surface(
                     ax, view, quads, OBSTACLE_FACE, zorder, "obstacle", alpha, OBSTACLE_EDGE, 0.6
                 )
             )
         elif isinstance(obstacle, sp.SphereObstacle):
-            grid = _ellipsoid_grid((obstacle.radius,) * 3) + np.asarray(obstacle.center)
+            grid = ellipsoid_grid((obstacle.radius,) * 3) + np.asarray(obstacle.center)
             artists.append(
                 _surface(
                     ax,
@@ -428,7 +428,7 @@ def draw_obstacles(ax: Axes3D, view: View, scene: sc.Scene, extent: Extent) -> l
                 )
             )
         else:
-            triangles = _mesh_triangles(obstacle)
+            triangles = mesh_triangles(obstacle)
             artists.append(
                 _surface(
                     ax,
@@ -449,7 +449,7 @@ def draw_goal(ax: Axes3D, view: View, scene: sc.Scene) -> Line3DCollection:
     """The object at its goal as a faint wireframe."""
     segments = []
     for grid in object_grids(scene.object.shape):
-        world = _to_world(scene.object.goal, grid[:, ::2] if grid.shape[1] > 8 else grid)
+        world = to_world(scene.object.goal, grid[:, ::2] if grid.shape[1] > 8 else grid)
         segments += list(world)  # rows
         segments += list(world.transpose(1, 0, 2))  # columns
     goal = Line3DCollection(
@@ -475,9 +475,9 @@ def draw_object(ax: Axes3D, view: View, scene: sc.Scene, pose) -> list:
         centres = local.mean(axis=1)
         octant = np.prod(np.where(centres >= 0.0, 1.0, -1.0), axis=1) > 0
         colours = np.where(octant, OBJECT_FACE, OBJECT_SHADE)
-        world = _to_world(pose, local)
+        world = to_world(pose, local)
         artists.append(_surface(ax, view, world, colours, zorder, "object", OBJECT_ALPHA))
-    R = _rotation(pose[3:])
+    R = rotation_of_quaternion(pose[3:])
     length = AXIS_LENGTH * bounding_radius(scene.object.shape)
     for k, colour in enumerate(BODY_AXIS_COLOURS):
         (line,) = ax.plot(
@@ -506,7 +506,7 @@ def draw_robots(ax: Axes3D, view: View, scene: sc.Scene, at: RobotPoses) -> list
     layout = robots.kernel.layout
     colours = robot_colours(scene)
     radii = np.asarray(robots.kernel.body_radius)
-    link_robot = _link_robots(robots)
+    link_robot = link_robots(robots)
     tips = set(layout.tip_bodies)
     artists = []
     for b, axis in enumerate(at.bodies):
@@ -550,7 +550,7 @@ def draw_robots(ax: Axes3D, view: View, scene: sc.Scene, at: RobotPoses) -> list
         )
         artists.append(marker)
     for i, agent in enumerate(scene.agents):
-        tip = _ellipsoid_grid((agent.tip_radius,) * 3, rows=7, cols=13) + at.tips[i]
+        tip = ellipsoid_grid((agent.tip_radius,) * 3, rows=7, cols=13) + at.tips[i]
         zorder = view.depth_order(at.tips[i]) + 2e-3
         artists.append(
             _surface(ax, view, _quads(tip), arm_colour(i), zorder, f"fingertip-{agent.name}")
@@ -558,7 +558,7 @@ def draw_robots(ax: Axes3D, view: View, scene: sc.Scene, at: RobotPoses) -> list
     return artists
 
 
-def _link_robots(robots) -> list[int]:
+def link_robots(robots) -> list[int]:
     """The robot of each link of the joined tree (-1: the world root)."""
     owner = [-1] * len(robots.kernel.layout.structure.parents)
     for r, e in enumerate(robots.robots):

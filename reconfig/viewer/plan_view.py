@@ -1,58 +1,17 @@
-"""What the viewer shows of a plan, in either world: plotly traces at the first shown
-step, what each frame changes, the camera's focus and the data the page embeds for
-checks (:class:`PlanView`); :func:`plan_view` picks the world from the scene.
-
-Frames are the steps ``reconfig animate`` shows (:func:`reconfig.figures.plan_path.
-evenly_spaced` with the same ``max_frames``), so frame ``j`` of the viewer and frame
-``j`` of the GIF are the same plan step.
-"""
+"""The viewer's :class:`~reconfig.viewer.view_data.PlanView` of a plan: each world builds
+its own (``reconfig.planar.plan_view``, ``reconfig.spatial.plan_view``), chosen by the
+world table."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
-
-import numpy as np
 
 from reconfig.config import scene as sc
 from reconfig.errors import ReconfigError
+from reconfig.viewer.view_data import PlanView
+from reconfig.world import world_for
 
-__all__ = ["PlanView", "mode_line", "plan_view"]
-
-
-@dataclass(frozen=True)
-class PlanView:
-    """A plan ready for the page (world frame, metres)."""
-
-    title: str
-    """The plan's title (scene, status, steps; a failed plan's message)."""
-    traces: list[dict]
-    """plotly trace dictionaries at frame 0, each with ``meta = {"kind", "name"}``."""
-    frames: list[dict[int, dict]]
-    """Per frame, the changed data of each moving trace (by index into ``traces``)."""
-    captions: list[str]
-    """Per frame, the step heading and each contact's mode."""
-    steps: np.ndarray
-    """(F,) the plan step each frame shows."""
-    low: np.ndarray
-    """(3,) the low corner of the box shown, m."""
-    high: np.ndarray
-    """(3,) the high corner, m."""
-    focus: np.ndarray
-    """(3,) where the camera looks at first: the object and its contacts, m."""
-    focus_radius: float
-    """m, the radius about ``focus`` the first view should hold."""
-    eye_direction: np.ndarray
-    """(3,) unit world vector from ``focus`` towards the first camera."""
-    data: dict = field(default_factory=dict)
-    """What the page embeds for checks (``<script id="reconfig-plan-data">``): per frame
-    the step, the plan's object pose, the contact points and modes and the fingertip
-    centres drawn; the trace indices by kind; the force scale."""
-
-
-def mode_line(names, modes) -> str:
-    """``"a: fixed, b: roll"``: each agent's contact mode."""
-    return ", ".join(f"{n}: {m}" for n, m in zip(names, modes, strict=True))
+__all__ = ["PlanView", "plan_view"]
 
 
 def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView:
@@ -61,10 +20,4 @@ def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView
     that does not match the scene."""
     if max_frames < 1:
         raise ReconfigError(f"max_frames: {max_frames}; allowed: an integer >= 1")
-    if scene.dimension == 3:
-        from reconfig.viewer.spatial_scene import spatial_plan_view
-
-        return spatial_plan_view(scene, plan, max_frames)
-    from reconfig.viewer.planar_scene import planar_plan_view
-
-    return planar_plan_view(scene, plan, max_frames)
+    return world_for(scene).plan_view(scene, plan, max_frames)

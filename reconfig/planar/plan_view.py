@@ -37,9 +37,9 @@ from reconfig.planar.plan_path import arm_joints, object_outlines, object_size
 from reconfig.planar.scene_view import FORCE_LENGTH, FRAME_LENGTH, FRAME_X, FRAME_Y, capsule_outline
 from reconfig.spatial.scene_view import MODE_COLOURS
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.plan_view import PlanView, mode_line
+from reconfig.viewer.view_data import PlanView, mode_line
 
-__all__ = ["OUTLINE_POINTS", "planar_plan_view"]
+__all__ = ["OUTLINE_POINTS", "plan_view"]
 
 OUTLINE_POINTS = 120  # boundary samples of the object's outline
 CAPSULE_ARC = 6  # points on each half circle of a link
@@ -98,7 +98,7 @@ def _cones(points, normals, friction, length):
     return mesh
 
 
-def planar_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView:
+def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView:
     """The :class:`PlanView` of a planar plan (see the module docstring)."""
     data = plan_arrays(scene, plan)
     shown = evenly_spaced(data.steps, max_frames)

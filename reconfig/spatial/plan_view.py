@@ -13,8 +13,9 @@ animate`` draws (:mod:`reconfig.spatial.animation`), as plotly traces.
   the plan's largest force, as the GIF's); optional friction cones (hidden until
   switched on in the legend); the path so far.
 
-The figure's private geometry helpers (``_rotation``, ``_box_corners``, ``_mesh_triangles``,
-...) are used as they are, so the page and the GIF agree by construction.
+The figure's geometry helpers (``rotation_of_quaternion``, ``box_corners``,
+``mesh_triangles``, ...) are used as they are, so the page and the GIF agree by
+construction.
 """
 
 from __future__ import annotations
@@ -45,25 +46,25 @@ from reconfig.spatial.scene_view import (
     FORCE_LENGTH,
     MODE_COLOURS,
     OBJECT_SHADE,
-    _axis_aligned,
-    _box_corners,
-    _box_faces,
-    _ellipsoid_grid,
-    _link_robots,
-    _mesh_triangles,
-    _rotation,
-    _to_world,
+    axis_aligned,
+    box_corners,
+    box_faces,
     choose_view,
+    ellipsoid_grid,
+    link_robots,
+    mesh_triangles,
     object_grids,
     robot_colours,
     robot_poses,
     robot_reach,
+    rotation_of_quaternion,
     scene_extent,
+    to_world,
 )
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.plan_view import PlanView, mode_line
+from reconfig.viewer.view_data import PlanView, mode_line
 
-__all__ = ["object_mesh_local", "spatial_plan_view"]
+__all__ = ["object_mesh_local", "plan_view"]
 
 CONE_FRACTION = 0.6  # friction cone length, of the object's bounding radius
 HEAD_FRACTION = 0.25  # arrow head length, of the object's bounding radius
@@ -105,25 +106,25 @@ def _obstacle_traces(scene: sc.Scene, low: np.ndarray, high: np.ndarray) -> list
     for k, obstacle in enumerate(scene.environment.obstacles):
         name = f"obstacle {k}"
         if isinstance(obstacle, sp.BoxObstacle):
-            R = _rotation(obstacle.quat)
-            if _axis_aligned(R):
+            R = rotation_of_quaternion(obstacle.quat)
+            if axis_aligned(R):
                 half = np.abs(R) @ np.asarray(obstacle.half_extents, float)
                 box_low = np.maximum(np.asarray(obstacle.center) - half, low)
                 box_high = np.minimum(np.asarray(obstacle.center) + half, high)
                 box_high = np.maximum(box_high, box_low + 1e-4)  # wholly outside: a sliver
-                corners = _box_corners(
+                corners = box_corners(
                     0.5 * (box_low + box_high), 0.5 * (box_high - box_low), np.eye(3)
                 )
             else:
-                corners = _box_corners(obstacle.center, obstacle.half_extents, R)
-            shape = _quads_mesh(_box_faces(corners))
+                corners = box_corners(obstacle.center, obstacle.half_extents, R)
+            shape = _quads_mesh(box_faces(corners))
             name = f"obstacle {k} (box)"
         elif isinstance(obstacle, sp.SphereObstacle):
-            grid = _ellipsoid_grid((obstacle.radius,) * 3, rows=9, cols=17)
+            grid = ellipsoid_grid((obstacle.radius,) * 3, rows=9, cols=17)
             shape = meshes.grid_mesh(grid + np.asarray(obstacle.center))
             name = f"obstacle {k} (sphere)"
         else:
-            shape = meshes.triangles_mesh(_mesh_triangles(obstacle))
+            shape = meshes.triangles_mesh(mesh_triangles(obstacle))
             name = f"obstacle {k} ({obstacle.resolved.name})"
         out.append(
             traces.mesh(shape, OBSTACLE_FACE, "obstacle", name, OBSTACLE_OPACITY, group="obstacles")
@@ -149,7 +150,7 @@ def _friction_cones(scene: sc.Scene, points: np.ndarray, normals: np.ndarray, le
     return meshes.join(meshes.cones(points, -normals, length, np.arctan(mu)))
 
 
-def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView:
+def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView:
     """The :class:`PlanView` of a spatial plan (see the module docstring)."""
     data = spatial_plan_arrays(scene, plan)
     shown = evenly_spaced(data.steps, max_frames)
@@ -171,7 +172,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
     robots = scene_robots(scene)
     layout = robots.kernel.layout
     radii = np.asarray(robots.kernel.body_radius)
-    link_robot = _link_robots(robots)
+    link_robot = link_robots(robots)
     tips = set(layout.tip_bodies)
     bodies_of = [
         [b for b in range(len(radii)) if b not in tips and link_robot[layout.body_links[b]] == r]
@@ -187,7 +188,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
     axis_colours = [c for c in BODY_AXIS_COLOURS for _ in range(3)]
 
     def object_axes(pose) -> np.ndarray:
-        R = _rotation(np.asarray(pose, float)[3:])
+        R = rotation_of_quaternion(np.asarray(pose, float)[3:])
         ends = [np.stack([pose[:3], pose[:3] + axis_length * R[:, k]]) for k in range(3)]
         return traces.segments(ends)
 
@@ -198,7 +199,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
         moving.append((trace, change))
 
     def object_vertices(j):
-        return _to_world(poses[j], local.vertices)
+        return to_world(poses[j], local.vertices)
 
     add(
         traces.mesh(
@@ -275,7 +276,7 @@ def spatial_plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> 
         lambda j: traces.mesh_vertices(data.poses[: shown[j] + 1, :3]),
     )
 
-    goal_mesh = meshes.Mesh(_to_world(goal, local.vertices), local.faces)
+    goal_mesh = meshes.Mesh(to_world(goal, local.vertices), local.faces)
     still = [
         *_obstacle_traces(scene, extent.low, extent.high),
         traces.mesh(goal_mesh, OBJECT_EDGE, "goal", "goal", GOAL_OPACITY),

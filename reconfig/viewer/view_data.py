@@ -1,0 +1,50 @@
+"""What the viewer shows of a plan, in either world (:class:`PlanView`): the data each
+world's ``plan_view`` module builds and the page draws.
+
+Frames are the steps ``reconfig animate`` shows (:func:`reconfig.figures.plan_path.
+evenly_spaced` with the same ``max_frames``), so frame ``j`` of the viewer and frame
+``j`` of the GIF are the same plan step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["PlanView", "mode_line"]
+
+
+@dataclass(frozen=True)
+class PlanView:
+    """A plan ready for the page (world frame, metres)."""
+
+    title: str
+    """The plan's title (scene, status, steps; a failed plan's message)."""
+    traces: list[dict]
+    """plotly trace dictionaries at frame 0, each with ``meta = {"kind", "name"}``."""
+    frames: list[dict[int, dict]]
+    """Per frame, the changed data of each moving trace (by index into ``traces``)."""
+    captions: list[str]
+    """Per frame, the step heading and each contact's mode."""
+    steps: np.ndarray
+    """(F,) the plan step each frame shows."""
+    low: np.ndarray
+    """(3,) the low corner of the box shown, m."""
+    high: np.ndarray
+    """(3,) the high corner, m."""
+    focus: np.ndarray
+    """(3,) where the camera looks at first: the object and its contacts, m."""
+    focus_radius: float
+    """m, the radius about ``focus`` the first view should hold."""
+    eye_direction: np.ndarray
+    """(3,) unit world vector from ``focus`` towards the first camera."""
+    data: dict = field(default_factory=dict)
+    """What the page embeds for checks (``<script id="reconfig-plan-data">``): per frame
+    the step, the plan's object pose, the contact points and modes and the fingertip
+    centres drawn; the trace indices by kind; the force scale."""
+
+
+def mode_line(names, modes) -> str:
+    """``"a: fixed, b: roll"``: each agent's contact mode."""
+    return ", ".join(f"{n}: {m}" for n, m in zip(names, modes, strict=True))
