@@ -50,9 +50,22 @@ def benchmark_problem(steps: int = STEPS):
 
 
 def anneal_block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
-    """One call of the chain kernel: ``BLOCK`` Metropolis iterations (block width 2)."""
+    """One call of the chain kernel: ``BLOCK`` Metropolis iterations (block width 2, at
+    least two contacts holding per step: the planner's defaults)."""
+    min_holding = jnp.int32(2)
     return chain_annealer.anneal_block(
-        problem, weights, state, seed, first, temperatures, ladder, scales, flip, 2, OPTIONS
+        problem,
+        weights,
+        state,
+        seed,
+        first,
+        temperatures,
+        ladder,
+        scales,
+        flip,
+        min_holding,
+        2,
+        OPTIONS,
     )
 
 

@@ -71,7 +71,7 @@ def kernel_rows(
         temperatures = jnp.full(BLOCK, 1e-2)
         scales = jnp.full(BLOCK, 1e-3)
         args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
-        args.append(jnp.float64(0.05))
+        args += [jnp.float64(0.05), jnp.int32(2)]  # flip probability, min holding
         compiled, compile_s = EXECUTABLES.get(f"bench{C}", anneal_block, None, *args)
         jax.block_until_ready(compiled(*args))
         times = []

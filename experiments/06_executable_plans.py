@@ -8,7 +8,8 @@ Each example is planned with its own settings (``forces.target_margin`` 0.3 unle
 scene says otherwise) and checked by ``reconfig verify``. Reported per plan: the
 friction usage ``|f_t| / (mu |f_n|)`` of its holding (fixed and rolling) contacts over
 every contact-step (median, worst, the share above 0.95), the smallest step margin, and
-the steps where the grasp allowed less than the target. Then the plan is replayed in
+the steps where the grasp allowed less than the target, the fewest contacts holding in
+any motion (``planner.min_holding_contacts``). Then the plan is replayed in
 MuJoCo (``reconfig.replay``, default settings: squeeze 1x, 5 mm and 0.05 rad
 thresholds): worst and final position and rotation errors, whether the object was
 dropped, the verdict.
@@ -69,7 +70,14 @@ def usage_row(document: dict) -> dict:
         "worst_usage": float(np.max(usage)),
         "share_above_0.95": float(np.mean(usage > 0.95)),
         "smallest_step_margin": float(min(s["min_margin"] for s in document["steps"])),
+        "fewest_holding": fewest_holding(document),
     }
+
+
+def fewest_holding(document: dict) -> int:
+    """The fewest contacts fixed or rolling in any motion of the plan (a step's modes
+    are those of the motion from it; the last step is at rest)."""
+    return min(sum(c["mode"] != "slide" for c in s["contacts"]) for s in document["steps"][:-1])
 
 
 def replay_row(document: dict, scene) -> dict:
@@ -130,9 +138,9 @@ def report(rows: list[dict]) -> str:
         "Holding contacts: fixed and rolling contact-steps. Edge: the same plan's forces "
         "refined at target_margin 0 (minimum norm, on the cones' edges).",
         "",
-        "| scene | forces | median usage | worst usage | >0.95 | smallest margin | verify "
-        "| replay worst (mm, rad) | final (mm, rad) | replay |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| scene | forces | median usage | worst usage | >0.95 | smallest margin "
+        "| fewest holding | verify | replay worst (mm, rad) | final (mm, rad) | replay |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         if row["status"] != "solved":
@@ -145,7 +153,7 @@ def report(rows: list[dict]) -> str:
             lines.append(
                 f"| {row['scene']} | {kind} | {r['median_usage']:.3f} | {r['worst_usage']:.3f} "
                 f"| {100 * r['share_above_0.95']:.0f}% | {r['smallest_step_margin']:.3f} "
-                f"| {'ok' if r['verify_ok'] else 'FAIL'} "
+                f"| {r.get('fewest_holding', '-')} | {'ok' if r['verify_ok'] else 'FAIL'} "
                 f"| {1e3 * p['worst_position_error_m']:.2f}, {p['worst_rotation_error_rad']:.3f} "
                 f"| {1e3 * p['final_position_error_m']:.2f}, {p['final_rotation_error_rad']:.3f} "
                 f"| {'pass' if p['passed'] else 'FAIL'} {dropped} |"

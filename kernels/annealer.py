@@ -3,9 +3,11 @@
 A chain holds a candidate ``X`` (n, K), its modes (n, K), its energy and the NNLS
 weights that warm-start its force checks. A proposal perturbs one agent's block of
 ``width`` consecutive steps with Gaussian noise and, with probability
-``flip_probability`` per entry of the block, redraws the mode; Metropolis accepts it
-with probability ``min(1, exp(-dE / T))``. ``anneal`` runs a fixed number of iterations
-(one ``lax.scan``) at the given temperatures and records the energy after each.
+``flip_probability`` per entry of the block, redraws the mode (keeping at least
+``min_holding`` contacts holding in every step: :func:`kernels.modes.keep_holding`);
+Metropolis accepts it with probability ``min(1, exp(-dE / T))``. ``anneal`` runs a fixed
+number of iterations (one ``lax.scan``) at the given temperatures and records the energy
+after each.
 
 The energy is any function ``energy(X, modes, lambda_start) -> (energy, lambda)``; the
 driver closes it over the segment and batches chains with ``vmap``. Shapes and loop
@@ -21,7 +23,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from kernels.modes import MODE_COUNT
+from kernels.modes import MODE_COUNT, ROLL, keep_holding
 
 
 class Chain(NamedTuple):
@@ -47,10 +49,18 @@ def start_chain(energy: Energy, X: Array, modes: Array, lam: Array) -> Chain:
 
 
 def propose(
-    key: Array, X: Array, modes: Array, scale: Array, flip_probability: Array, width: int
+    key: Array,
+    X: Array,
+    modes: Array,
+    scale: Array,
+    flip_probability: Array,
+    width: int,
+    min_holding: Array | int = 0,
 ) -> tuple[Array, Array]:
     """Perturb one random agent's block of ``width`` consecutive steps. ``X`` is (n, K)
-    (planar: one advance per step) or (n, K, d) (spatial: a d-vector per step)."""
+    (planar: one advance per step) or (n, K, d) (spatial: a d-vector per step); a
+    redrawn mode that would leave a step fewer than ``min_holding`` holding contacts is
+    not taken."""
     n, K = modes.shape
     k_agent, k_start, k_noise, k_flip, k_mode = jax.random.split(key, 5)
     agent = jax.random.randint(k_agent, (), 0, n)
@@ -65,7 +75,7 @@ def propose(
     flip = block & (jax.random.uniform(k_flip, modes.shape) < flip_probability)
     redrawn = jax.random.randint(k_mode, modes.shape, 0, MODE_COUNT, dtype=modes.dtype)
     new_modes = jnp.where(flip, redrawn, modes)
-    return X_new, new_modes
+    return X_new, keep_holding(new_modes, modes, min_holding, agent_axis=0)
 
 
 def anneal(
@@ -76,6 +86,7 @@ def anneal(
     scales: Array,
     flip_probability: Array,
     width: int = 2,
+    min_holding: Array | int = 0,
 ) -> tuple[Chain, Array]:
     """Run ``len(temperatures)`` Metropolis iterations; returns the chain and its energy
     after each iteration (the trace)."""
@@ -83,7 +94,9 @@ def anneal(
     def step(chain: Chain, inputs):
         key, T, scale = inputs
         k_propose, k_accept = jax.random.split(key)
-        X_new, modes_new = propose(k_propose, chain.X, chain.modes, scale, flip_probability, width)
+        X_new, modes_new = propose(
+            k_propose, chain.X, chain.modes, scale, flip_probability, width, min_holding
+        )
         e_new, lam_new = energy(X_new, modes_new, chain.lam)
         # A NaN or infinite energy is never accepted.
         finite = jnp.isfinite(e_new)
@@ -125,12 +138,13 @@ def initial_temperature(
     samples: int = 32,
     acceptance: float = 0.8,
     width: int = 2,
+    min_holding: Array | int = 0,
 ) -> Array:
     """``T_0`` that accepts ``acceptance`` of the uphill moves seen from the start:
     ``-mean(uphill dE) / ln(acceptance)`` over ``samples`` proposals."""
 
     def delta(k):
-        X, modes = propose(k, chain.X, chain.modes, scale, flip_probability, width)
+        X, modes = propose(k, chain.X, chain.modes, scale, flip_probability, width, min_holding)
         e, _ = energy(X, modes, chain.lam)
         return e - chain.energy
 
@@ -179,12 +193,15 @@ def random_selection(
     draws: int,
     scale: Array,
     lam: Array,
+    min_holding: Array | int = 0,
 ) -> tuple[Array, Array, Array, Array]:
     """The prior art's baseline: the best of ``draws`` random candidates (``X`` Gaussian of
-    standard deviation ``scale``, modes uniform). Returns ``(X, modes, energy, energies)``."""
+    standard deviation ``scale``, modes uniform; a step left fewer than ``min_holding``
+    holding contacts rolls everywhere). Returns ``(X, modes, energy, energies)``."""
     k_x, k_m = jax.random.split(key)
     X = scale * jax.random.normal(k_x, (draws, *shape), jnp.result_type(scale, float))
     modes = jax.random.randint(k_m, (draws, *shape[:2]), 0, MODE_COUNT)
+    modes = keep_holding(modes, jnp.full_like(modes, ROLL), min_holding, agent_axis=1)
 
     def one(_, inputs):
         x, m = inputs

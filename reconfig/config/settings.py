@@ -351,6 +351,12 @@ class PlannerSettings:
     max_joint_step: float = _setting(0.5, Number(gt=0, unit="rad"))
     """rad. Largest change of any joint angle between consecutive plan steps (more would
     be a jump, such as an elbow flipping, not a motion); > 0. Default 0.5."""
+    min_holding_contacts: int = _setting(2, Integer(ge=0))
+    """Count. Contacts that must hold (fixed or rolling) in every step of a motion, at
+    most every contact; the others may slide. With fewer than two, nothing but an exact
+    balance of forces stops the object turning about the one that holds, and a physics
+    engine's replay loses it there (README "Model and assumptions"); integer >= 0, and 0
+    allows any modes. Default 2."""
     max_prismatic_step: float = _setting(0.05, Number(gt=0, unit="m"))
     """m. Largest change of any prismatic joint (robots from URDF) between consecutive
     plan steps, as ``max_joint_step`` bounds revolute joints in radians; > 0.

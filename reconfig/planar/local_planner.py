@@ -42,6 +42,7 @@ from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
 from reconfig.forces.qp_backends import backend_names
 from reconfig.forces.segment_forces import SegmentForces
+from reconfig.holding_contacts import holding_violation
 from reconfig.planar import model as geometry
 from reconfig.planar.forces import refine_segment_forces, torque_maps_from
 from reconfig.planar.placement import initial_state
@@ -145,7 +146,8 @@ class LocalPlanResult(AnnealingResult):
 @dataclass(frozen=True)
 class _Run:
     """One :meth:`LocalPlanner.plan` call: its segment, the chain problem and weights in
-    the kernel dtype (replicated), seed, mode-flip probability, the converged start
+    the kernel dtype (replicated), seed, mode-flip probability, the holding contacts every
+    step keeps (``planner.min_holding_contacts``), the converged start
     chains, the timings it fills, and when annealing started (and the compile seconds
     spent before, which annealing's time leaves out)."""
 
@@ -156,6 +158,7 @@ class _Run:
     weights: object
     seed: jax.Array
     flip: jax.Array
+    min_holding: jax.Array
     start: chain_annealer.ChainState
     timings: dict
     t_anneal: float
@@ -286,6 +289,7 @@ class LocalPlanner:
             chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
         seed = jnp.uint32(s.seed)
         flip = jnp.asarray(s.mode_flip_probability, self.dtype)
+        min_holding = jnp.int32(self.scene.planner.min_holding_contacts)
         return _Run(
             state,
             target,
@@ -294,6 +298,7 @@ class LocalPlanner:
             weights,
             seed,
             flip,
+            min_holding,
             chains,
             timings,
             t_anneal,
@@ -414,7 +419,7 @@ class LocalPlanner:
             self._by_chain(chains),
             *self._replicated((seed, jnp.int32(first), jnp.asarray(temperatures, self.dtype))),
             ladder,
-            *self._replicated((jnp.asarray(scales, self.dtype), run.flip)),
+            *self._replicated((jnp.asarray(scales, self.dtype), run.flip, run.min_holding)),
         )
         block, compile_s = EXECUTABLES.get(
             "block", _block_function(self.options), self.options, *args
@@ -532,6 +537,8 @@ class LocalPlanner:
             np.asarray(modes),
             np.asarray(segment.arms.tip_radius, np.float64),
         )
+        if not reason:
+            reason = holding_violation(modes, self.scene.planner.min_holding_contacts)
         if not reason:  # between the steps: links, fingertips and object along the motion
             reason = swept_violation(
                 segment, rollout.poses, rollout.q, names, PENETRATION_TOLERANCE
@@ -672,7 +679,7 @@ class LocalPlanner:
             args = (
                 run.problem,
                 run.weights,
-                *self._replicated((seed, jnp.int32(draw), scale)),
+                *self._replicated((seed, jnp.int32(draw), scale, run.min_holding)),
                 lam0,
             )
             random_energies, compile_s = EXECUTABLES.get(
@@ -685,7 +692,7 @@ class LocalPlanner:
         energies = np.where(finite, energies, np.inf)
         index = int(np.argmin(energies))
         draw, chain = divmod(index, C)
-        args = (seed, jnp.int32(draw), scale)
+        args = (seed, jnp.int32(draw), scale, run.min_holding)
         regenerate, compile_s = EXECUTABLES.get(
             "random_candidates", _random_candidates_function((K, n, C)), (K, n, C), *args
         )
@@ -733,7 +740,7 @@ def _start_function(options):
 
 
 def _block_function(options):
-    def block(problem, weights, state, seed, first, temperatures, ladder, scales, flip):
+    def block(problem, weights, state, seed, first, temperatures, ladder, scales, flip, holding):
         return chain_annealer.anneal_block(
             problem,
             weights,
@@ -744,6 +751,7 @@ def _block_function(options):
             ladder,
             scales,
             flip,
+            holding,
             width=2,
             options=options,
         )
@@ -752,16 +760,16 @@ def _block_function(options):
 
 
 def _random_function(options, shape):
-    def random_energies(problem, weights, seed, draw, scale, lam):
-        X, modes = chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+    def random_energies(problem, weights, seed, draw, scale, holding, lam):
+        X, modes = chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype, holding)
         return chain_annealer.evaluate(problem, weights, X, modes, lam, options).energy
 
     return random_energies
 
 
 def _random_candidates_function(shape):
-    def candidates(seed, draw, scale):
-        return chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype)
+    def candidates(seed, draw, scale, holding):
+        return chain_annealer.random_candidates(seed, draw, shape, scale, scale.dtype, holding)
 
     return candidates
 

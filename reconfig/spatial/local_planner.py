@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from kernels import annealer
-from kernels.modes import FIXED, ROLL, SLIDE
+from kernels.modes import FIXED, ROLL, SLIDE, keep_holding
 from kernels.spatial import contact as spatial_contact
 from kernels.spatial import energy as spatial_energy
 from kernels.spatial import robots as kr
@@ -38,6 +38,7 @@ from reconfig.annealing import EXECUTABLES, INITIAL_ACCEPTANCE, AnnealingResult
 from reconfig.config import scene as sc
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
+from reconfig.holding_contacts import holding_violation
 from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_segment
 from reconfig.spatial.placement import initial_state
@@ -93,26 +94,33 @@ class SpatialPlanResult(AnnealingResult):
 @dataclass(frozen=True)
 class _Run:
     """One :meth:`SpatialLocalPlanner.plan` call: the segment (jax arrays), its start
-    contacts and joint angles, the random key, the mode-flip probability, the batch
-    evaluation (compiled) and the timings it fills."""
+    contacts and joint angles, the random key, the mode-flip probability, the holding
+    contacts every step keeps (``planner.min_holding_contacts``), the batch evaluation
+    (compiled) and the timings it fills."""
 
     segment: object
     contacts: spatial_contact.ContactState
     q: jax.Array
     key: jax.Array
     flip: jax.Array
+    min_holding: jax.Array
     evaluate: object
     timings: dict
 
 
-def anneal_block(segment, contacts, q, weights, chains, keys, temperatures, scales, flip):
+def anneal_block(
+    segment, contacts, q, weights, chains, keys, temperatures, scales, flip, min_holding
+):
     """One block of Metropolis iterations of every chain (``kernels.annealer.anneal``
     vmapped over ``chains`` and their ``keys``) at ``temperatures`` (B,) and proposal
-    ``scales`` (B,): (chains, traces (C, B)). The spatial planner's compiled unit."""
+    ``scales`` (B,), every step keeping ``min_holding`` contacts holding: (chains, traces
+    (C, B)). The spatial planner's compiled unit."""
     energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
 
     def one(chain, key):
-        return annealer.anneal(energy, chain, key, temperatures, scales, flip)
+        return annealer.anneal(
+            energy, chain, key, temperatures, scales, flip, min_holding=min_holding
+        )
 
     return jax.vmap(one)(chains, keys)
 
@@ -128,9 +136,9 @@ def _evaluate_batch(segment, contacts, q, weights, X, modes, lam):
     return jax.vmap(one)(X, modes, lam)
 
 
-def _propose_batch(keys, X, modes, scale, flip):
+def _propose_batch(keys, X, modes, scale, flip, min_holding):
     """A proposal from one candidate per key (``kernels.annealer.propose``)."""
-    return jax.vmap(lambda k: annealer.propose(k, X, modes, scale, flip, 2))(keys)
+    return jax.vmap(lambda k: annealer.propose(k, X, modes, scale, flip, 2, min_holding))(keys)
 
 
 def _step_distances(segment, q, contacts):
@@ -179,6 +187,7 @@ class SpatialLocalPlanner:
             jnp.asarray(state.q),
             jax.random.PRNGKey(s.seed),
             jnp.float64(s.mode_flip_probability),
+            jnp.int32(self.scene.planner.min_holding_contacts),
             EXECUTABLES.caller(_evaluate_batch, timings),
             timings,
         )
@@ -272,6 +281,7 @@ class SpatialLocalPlanner:
                 jnp.asarray(temperatures[window]),
                 jnp.asarray(scales[window]),
                 run.flip,
+                run.min_holding,
             )
             return chains, np.asarray(trace).T
 
@@ -289,7 +299,7 @@ class SpatialLocalPlanner:
         keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
         X, modes = EXECUTABLES.caller(_propose_batch, run.timings)(
-            keys, chains.X[0], chains.modes[0], scale, run.flip
+            keys, chains.X[0], chains.modes[0], scale, run.flip, run.min_holding
         )
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
         terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
@@ -299,8 +309,8 @@ class SpatialLocalPlanner:
 
     def _random(self, run: _Run, chains, iterations: int):
         """Random selection: every chain draws ``iterations`` independent candidates
-        (X Gaussian of standard deviation ``proposal_scale``, modes uniform), keeping its
-        best."""
+        (X Gaussian of standard deviation ``proposal_scale``, modes uniform; a step left
+        fewer holding contacts than the rule allows rolls everywhere), keeping its best."""
         C = chains.X.shape[0]
         shape = chains.X.shape[1:]
         scale = self.settings.proposal_scale
@@ -311,6 +321,7 @@ class SpatialLocalPlanner:
             k_x, k_m = jax.random.split(draws[it])
             X = scale * jax.random.normal(k_x, (C, *shape))
             m = jax.random.randint(k_m, (C, *shape[:2]), 0, 3, jnp.int32)
+            m = keep_holding(m, jnp.full_like(m, ROLL), run.min_holding, agent_axis=1)
             drawn, _ = run.evaluate(
                 run.segment, run.contacts, run.q, self.weights, X, m, chains.lam
             )
@@ -340,6 +351,8 @@ class SpatialLocalPlanner:
         rollout = jax.tree_util.tree_map(lambda x: np.asarray(x[0]), rollout)
         X = rollout.rolling  # the RVM as done (a hand's rolling fingertips: as solved)
         reason = self._geometric_violation(segment, rollout, X, modes)
+        if not reason:
+            reason = holding_violation(modes, self.scene.planner.min_holding_contacts)
         if not reason:  # between the steps: links, fingertips and object along the motion
             reason = swept_violation(segment, rollout.q, self.scene, PENETRATION_TOLERANCE)
         timings["judge_s"] = time.perf_counter() - t0

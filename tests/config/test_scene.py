@@ -283,6 +283,8 @@ CASES = [
             ("planner", "max_replans", -1, "integer >= 0"),
             ("planner", "max_step_translation", 0.0, "> 0 (m)"),
             ("planner", "max_step_rotation", -1, "> 0 (rad)"),
+            ("planner", "min_holding_contacts", -1, "integer >= 0"),
+            ("planner", "min_holding_contacts", 1.5, "integer"),
             ("annealer", "chains", 0, "integer >= 1"),
             ("annealer", "iterations", -5, "integer >= 1"),
             ("annealer", "block_iterations", 0, "integer >= 1"),

@@ -272,3 +272,13 @@ def test_a_nan_residual_in_the_judgement_is_a_violation():
         assert violation(broken), field
     X[1, 2] = np.nan
     assert violation(clean)
+
+
+def test_every_search_keeps_two_contacts_holding_in_every_step():
+    """``planner.min_holding_contacts`` (2): the annealer's, greedy descent's and random
+    selection's chosen motions hold at least two of the three contacts in every step,
+    counted here."""
+    result = planned(baselines=True)
+    b = result.baselines
+    for modes in (result.modes, b.greedy_result.modes, b.random_result.modes):
+        assert np.all((np.asarray(modes) != SLIDE).sum(axis=0) >= 2), modes

@@ -2,7 +2,8 @@
 
 The fast counterpart of ``kernels.annealer`` (one chain, batched by ``vmap``): the same
 proposal (one agent's block of ``width`` consecutive steps gets Gaussian noise, each
-entry of the block redraws its mode with probability ``flip_probability``), Metropolis
+entry of the block redraws its mode with probability ``flip_probability``, keeping at
+least ``min_holding`` contacts holding in every step), Metropolis
 acceptance and best-so-far bookkeeping, but over ``C`` chains at once with
 ``chain_energy``'s layout, and random numbers from ``counter_rng`` (a pure function of
 the seed, the iteration and the chain: same seed, same result).
@@ -25,7 +26,7 @@ from jax import Array
 
 from kernels import counter_rng
 from kernels.energy_weights import EnergyWeights
-from kernels.modes import MODE_COUNT
+from kernels.modes import MODE_COUNT, ROLL, keep_holding
 from kernels.planar.chain import energy as chain_energy
 from kernels.planar.chain.energy import ChainProblem
 
@@ -80,9 +81,11 @@ def propose(
     scale: Array,
     flip_probability: Array,
     width: int,
+    min_holding: Array | int = 0,
 ) -> tuple[Array, Array]:
     """Every chain's proposal at ``iteration``: perturb one random agent's block of
-    ``width`` steps by ``scale`` (m) Gaussian noise, flipping modes at random."""
+    ``width`` steps by ``scale`` (m) Gaussian noise, flipping modes at random (a flip
+    that would leave a step fewer than ``min_holding`` holding contacts is not taken)."""
     K, n, C = X.shape
     width = min(width, K)
     chain = jnp.arange(C, dtype=jnp.uint32)
@@ -104,7 +107,7 @@ def propose(
     mine = (jnp.arange(n)[:, None] == agent[None])[None]  # (1, n, C)
     X_new = X + jnp.where(mine, scale * noise[:, None], 0.0)
     modes_new = jnp.where(mine & flip[:, None], redrawn[:, None], modes)
-    return X_new, modes_new
+    return X_new, keep_holding(modes_new, modes, min_holding, agent_axis=1)
 
 
 def anneal_block(
@@ -117,6 +120,7 @@ def anneal_block(
     ladder: Array,
     scales: Array,
     flip_probability: Array,
+    min_holding: Array,
     width: int,
     options: EnergyOptions,
 ) -> tuple[ChainState, Array]:
@@ -127,7 +131,7 @@ def anneal_block(
     def step(state: ChainState, inputs):
         iteration, T, scale = inputs
         X_new, modes_new = propose(
-            seed, iteration, state.X, state.modes, scale, flip_probability, width
+            seed, iteration, state.X, state.modes, scale, flip_probability, width, min_holding
         )
         terms = evaluate(problem, weights, X_new, modes_new, state.lam, options)
         e_new = terms.energy
@@ -194,11 +198,19 @@ def replica_exchange(
     )
 
 
-def random_candidates(seed: Array, draw: Array, shape: tuple[int, int, int], scale: Array, dtype):
+def random_candidates(
+    seed: Array,
+    draw: Array,
+    shape: tuple[int, int, int],
+    scale: Array,
+    dtype,
+    min_holding: Array | int = 0,
+):
     """Random candidates for random selection: ``X`` Gaussian of standard deviation
-    ``scale`` (m), modes uniform; ``shape`` is (K, n, C) and ``draw`` numbers the batch."""
+    ``scale`` (m), modes uniform (a step left fewer than ``min_holding`` holding contacts
+    rolls everywhere); ``shape`` is (K, n, C) and ``draw`` numbers the batch."""
     K, n, C = shape
     counter = jnp.arange(K * n * C, dtype=jnp.uint32).reshape(K, n, C)
     X = scale * counter_rng.normal(counter_rng.bits(seed, 2 * draw), counter, dtype)
     modes = counter_rng.integers(counter_rng.bits(seed, 2 * draw + 1), counter, MODE_COUNT)
-    return X, modes
+    return X, keep_holding(modes, jnp.full_like(modes, ROLL), min_holding, agent_axis=1)
