@@ -167,9 +167,17 @@ def test_signed_distance_matches_brute_force(shape, angle, scale):
     extent = np.max(np.linalg.norm(samples, axis=1))
     p = scale * extent * np.array([np.cos(angle), np.sin(angle)])
     brute = np.min(np.linalg.norm(samples - p, axis=1))
-    expected = -brute if inside_numpy(shape, p[None])[0] else brute
-    # Dense sampling resolves the distance to ~ (spacing^2 * curvature) << 1e-6.
-    assert abs(float(signed_distance(shape, jnp.asarray(p))) - expected) < 2e-6
+    # The nearest sample is at most half the largest gap h between neighbouring samples
+    # (in boundary order: by angle about the origin, inside the convex shape) from the
+    # nearest boundary point, so the true distance d has sqrt(brute^2 - (h/2)^2) <= d <=
+    # brute: tight away from the boundary (h^2 / 8d), h/2 on it.
+    ordered = samples[np.argsort(np.arctan2(samples[:, 1], samples[:, 0]))]
+    h = np.max(np.linalg.norm(ordered - np.roll(ordered, 1, axis=0), axis=1))
+    lower = np.sqrt(max(brute**2 - (h / 2) ** 2, 0.0))
+    got = float(signed_distance(shape, jnp.asarray(p)))
+    assert lower - 2e-6 < abs(got) < brute + 2e-6
+    if brute > h:  # clear of the boundary: inside (negative) or outside, as NumPy says
+        assert (got < 0) == bool(inside_numpy(shape, p[None])[0])
 
 
 @SETTINGS
