@@ -146,6 +146,7 @@ def test_joint_step_excess_is_counted_alike_in_both_energies():
     assert np.all(jumps > 0)  # the term is exercised, not vacuously zero
 
 
+@pytest.mark.slow  # about 50 s: the obstacle scene's energy compiled at two accuracies
 def test_default_accuracy_stays_close_to_the_exact_energy():
     """12 clearance steps and one RK4 step (the kernel's defaults) change little."""
     scene, segment, model, contacts, q0, problem = setup("three-arms-ellipse-obstacle")
