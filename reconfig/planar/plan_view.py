@@ -29,7 +29,6 @@ from reconfig.figures.drawing import (
     PATH_COLOUR,
     arm_colour,
     force_scale,
-    step_heading,
 )
 from reconfig.figures.plan_path import evenly_spaced, plan_arrays, plan_title
 from reconfig.planar import model as geometry
@@ -37,7 +36,7 @@ from reconfig.planar.plan_path import arm_joints, object_outlines, object_size
 from reconfig.planar.scene_view import FORCE_LENGTH, FRAME_LENGTH, FRAME_X, FRAME_Y, capsule_outline
 from reconfig.spatial.scene_view import MODE_COLOURS
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.view_data import PlanView, mode_line
+from reconfig.viewer.view_data import PlanView, timeline
 
 __all__ = ["OUTLINE_POINTS", "plan_view"]
 
@@ -263,19 +262,9 @@ def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView
         )
     still += [traces.legend_marker(c, f"contact: {m}") for m, c in MODE_COLOURS.items()]
 
-    all_traces = still + [trace for trace, _ in moving]
-    first = len(still)
-    frames = [
-        {first + t: change(j) for t, (_, change) in enumerate(moving)} for j in range(len(shown))
-    ]
     failed = plan.get("status") != "solved"
-    last = data.steps - 1
-    captions = [
-        f"{step_heading(int(k), last, failed)}: {mode_line(names, data.modes[k])}" for k in shown
-    ]
-    kinds: dict[str, list[int]] = {}
-    for index, trace in enumerate(all_traces):
-        kinds.setdefault(trace["meta"]["kind"], []).append(index)
+    line = timeline(still, moving, shown, names, data.modes, failed)
+    all_traces, frames, captions, kinds = line.traces, line.frames, line.captions, line.kinds
 
     focus_points = np.concatenate([data.poses[:, :2], points.reshape(-1, 2), goal_pose[None, :2]])
     focus2 = 0.5 * (focus_points.min(axis=0) + focus_points.max(axis=0))

@@ -33,7 +33,6 @@ from reconfig.figures.drawing import (
     PATH_COLOUR,
     arm_colour,
     force_scale,
-    step_heading,
 )
 from reconfig.figures.plan_path import evenly_spaced, plan_title
 from reconfig.spatial import scene as sp
@@ -62,7 +61,7 @@ from reconfig.spatial.scene_view import (
     to_world,
 )
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.view_data import PlanView, mode_line
+from reconfig.viewer.view_data import PlanView, timeline
 
 __all__ = ["object_mesh_local", "plan_view"]
 
@@ -291,19 +290,9 @@ def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView
         )
     still += [traces.legend_marker(c, f"contact: {m}") for m, c in MODE_COLOURS.items()]
 
-    all_traces = still + [trace for trace, _ in moving]
-    first = len(still)
-    frames = [
-        {first + t: change(j) for t, (_, change) in enumerate(moving)} for j in range(len(shown))
-    ]
     failed = plan.get("status") != "solved"
-    last = data.steps - 1
-    captions = [
-        f"{step_heading(int(k), last, failed)}: {mode_line(names, data.modes[k])}" for k in shown
-    ]
-    kinds: dict[str, list[int]] = {}
-    for index, trace in enumerate(all_traces):
-        kinds.setdefault(trace["meta"]["kind"], []).append(index)
+    line = timeline(still, moving, shown, names, data.modes, failed)
+    all_traces, frames, captions, kinds = line.traces, line.frames, line.captions, line.kinds
 
     focus_points = np.concatenate([data.poses[:, :3], points.reshape(-1, 3), goal[None, :3]])
     focus = 0.5 * (focus_points.min(axis=0) + focus_points.max(axis=0))

@@ -8,11 +8,14 @@ evenly_spaced` with the same ``max_frames``), so frame ``j`` of the viewer and f
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["PlanView", "mode_line"]
+from reconfig.figures.drawing import step_heading
+
+__all__ = ["Timeline", "PlanView", "mode_line", "timeline"]
 
 
 @dataclass(frozen=True)
@@ -48,3 +51,44 @@ class PlanView:
 def mode_line(names, modes) -> str:
     """``"a: fixed, b: roll"``: each agent's contact mode."""
     return ", ".join(f"{n}: {m}" for n, m in zip(names, modes, strict=True))
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """A world's traces put in page order: the still ones, then the moving ones."""
+
+    traces: list[dict]
+    """Every trace at frame 0."""
+    frames: list[dict[int, dict]]
+    """Per frame, each moving trace's changed data, by index into ``traces``."""
+    captions: list[str]
+    """Per frame, the step heading and each contact's mode."""
+    kinds: dict[str, list[int]]
+    """The trace indices of each ``meta["kind"]``."""
+
+
+def timeline(
+    still: list[dict],
+    moving: Sequence[tuple[dict, Callable[[int], dict]]],
+    shown: np.ndarray,
+    names: Sequence[str],
+    modes: Sequence[Sequence[str]],
+    failed: bool,
+) -> Timeline:
+    """The page's traces, frames and captions from the ``still`` traces and the ``moving``
+    ones (each with the function giving its data at frame ``j``); ``shown`` (F,) the plan
+    steps the frames show, ``modes`` each step's contact modes (S, n), ``failed`` whether
+    the plan failed."""
+    traces = still + [trace for trace, _ in moving]
+    first = len(still)
+    frames = [
+        {first + t: change(j) for t, (_, change) in enumerate(moving)} for j in range(len(shown))
+    ]
+    last = len(modes) - 1
+    captions = [
+        f"{step_heading(int(k), last, failed)}: {mode_line(names, modes[k])}" for k in shown
+    ]
+    kinds: dict[str, list[int]] = {}
+    for index, trace in enumerate(traces):
+        kinds.setdefault(trace["meta"]["kind"], []).append(index)
+    return Timeline(traces, frames, captions, kinds)
