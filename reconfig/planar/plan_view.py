@@ -36,7 +36,7 @@ from reconfig.planar.plan_path import arm_joints, object_outlines, object_size
 from reconfig.planar.scene_view import FORCE_LENGTH, FRAME_LENGTH, FRAME_X, FRAME_Y, capsule_outline
 from reconfig.spatial.scene_view import MODE_COLOURS
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.view_data import PlanView, timeline
+from reconfig.viewer.view_data import PlanView, page_data, timeline
 
 __all__ = ["OUTLINE_POINTS", "plan_view"]
 
@@ -277,28 +277,11 @@ def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView
             np.sin(elevation),
         ]
     )
-    page = {
-        "format": "reconfig-viewer/1",
-        "scene": scene.name,
-        "dimension": 2,
-        "status": plan.get("status"),
-        "plan_steps": data.steps,
-        "metres_per_newton": metres_per_newton,
-        "traces": kinds,
-        "frames": [
-            {
-                "step": int(k),
-                "object_pose": data.poses[k].tolist(),
-                "contacts": points[j].tolist(),
-                "modes": list(data.modes[k]),
-                "fingertips": [c[j, -1].tolist() for c in joints],
-                "forces": forces[j].tolist(),
-            }
-            for j, k in enumerate(shown)
-        ],
-        "agents": names,
-        "tip_radii": [agent.tip_radius for agent in scene.agents],
-    }
+    fingertips = np.stack([chain[:, -1] for chain in joints], axis=1)  # (F, n, 2)
+    radii = [agent.tip_radius for agent in scene.agents]
+    page = page_data(
+        scene, plan, data, shown, kinds, points, fingertips, forces, metres_per_newton, radii
+    )
     return PlanView(
         title=plan_title(scene, plan, data.steps, width=90).replace("\n", "<br>"),
         traces=all_traces,

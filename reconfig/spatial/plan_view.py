@@ -61,7 +61,7 @@ from reconfig.spatial.scene_view import (
     to_world,
 )
 from reconfig.viewer import meshes, traces
-from reconfig.viewer.view_data import PlanView, timeline
+from reconfig.viewer.view_data import PlanView, page_data, timeline
 
 __all__ = ["object_mesh_local", "plan_view"]
 
@@ -297,28 +297,9 @@ def plan_view(scene: sc.Scene, plan: Mapping, max_frames: int = 120) -> PlanView
     focus_points = np.concatenate([data.poses[:, :3], points.reshape(-1, 3), goal[None, :3]])
     focus = 0.5 * (focus_points.min(axis=0) + focus_points.max(axis=0))
     radius = float(np.max(np.linalg.norm(focus_points - focus, axis=1))) + 3.0 * size
-    page = {
-        "format": "reconfig-viewer/1",
-        "scene": scene.name,
-        "dimension": 3,
-        "status": plan.get("status"),
-        "plan_steps": data.steps,
-        "metres_per_newton": metres_per_newton,
-        "traces": kinds,
-        "frames": [
-            {
-                "step": int(k),
-                "object_pose": data.poses[k].tolist(),
-                "contacts": points[j].tolist(),
-                "modes": list(data.modes[k]),
-                "fingertips": at.tips[j].tolist(),
-                "forces": forces[j].tolist(),
-            }
-            for j, k in enumerate(shown)
-        ],
-        "agents": names,
-        "tip_radii": tip_radii.tolist(),
-    }
+    page = page_data(
+        scene, plan, data, shown, kinds, points, at.tips, forces, metres_per_newton, tip_radii
+    )
     return PlanView(
         title=plan_title(scene, plan, data.steps, width=90).replace("\n", "<br>"),
         traces=all_traces,

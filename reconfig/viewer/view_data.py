@@ -15,7 +15,7 @@ import numpy as np
 
 from reconfig.figures.drawing import step_heading
 
-__all__ = ["Timeline", "PlanView", "mode_line", "timeline"]
+__all__ = ["Timeline", "PlanView", "mode_line", "page_data", "timeline"]
 
 
 @dataclass(frozen=True)
@@ -92,3 +92,43 @@ def timeline(
     for index, trace in enumerate(traces):
         kinds.setdefault(trace["meta"]["kind"], []).append(index)
     return Timeline(traces, frames, captions, kinds)
+
+
+def page_data(
+    scene,
+    plan,
+    data,
+    shown: np.ndarray,
+    kinds: dict[str, list[int]],
+    points: np.ndarray,
+    fingertips: np.ndarray,
+    forces: np.ndarray,
+    metres_per_newton: float,
+    tip_radii: Sequence[float],
+) -> dict:
+    """What the page embeds for checks (``PlanView.data``), the same in both worlds:
+    ``data`` the plan's arrays (``reconfig.figures.plan_path.PlanArrays``), ``shown``
+    (F,) the steps of the frames, ``kinds`` the trace indices by kind, and per frame the
+    drawn contact ``points``, ``fingertips`` centres and ``forces`` (F, n, d), m and N."""
+    return {
+        "format": "reconfig-viewer/1",
+        "scene": scene.name,
+        "dimension": scene.dimension,
+        "status": plan.get("status"),
+        "plan_steps": data.steps,
+        "metres_per_newton": metres_per_newton,
+        "traces": kinds,
+        "frames": [
+            {
+                "step": int(k),
+                "object_pose": data.poses[k].tolist(),
+                "contacts": points[j].tolist(),
+                "modes": list(data.modes[k]),
+                "fingertips": fingertips[j].tolist(),
+                "forces": forces[j].tolist(),
+            }
+            for j, k in enumerate(shown)
+        ],
+        "agents": [agent.name for agent in scene.agents],
+        "tip_radii": [float(r) for r in tip_radii],
+    }
