@@ -68,7 +68,7 @@ def kernel_rows(
         lam = jnp.zeros((C, STEPS + 1, 4 * n))
         chains = annealer.Chain(X, modes, energy, lam, X, modes, energy, jnp.zeros(C, jnp.int32))
         keys = jax.random.split(jax.random.PRNGKey(0), C)
-        temperatures = jnp.full(BLOCK, 1e-2)
+        temperatures = jnp.full((C, BLOCK), 1e-2)  # per chain
         scales = jnp.full(BLOCK, 1e-3)
         args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
         args += [jnp.float64(0.05), jnp.int32(2)]  # flip probability, min holding

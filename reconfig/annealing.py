@@ -2,7 +2,8 @@
 
 Dimension free: the compiled-executable cache (:data:`EXECUTABLES`), the schedule
 (geometric temperatures from ``T_0`` down to ``final_temperature_ratio * T_0``, proposal
-scales shrinking with them), ``T_0`` calibrated from the energy rises of uphill moves,
+scales shrinking with them by ``proposal_shrink``), ``T_0`` calibrated from a low
+quantile of the energy rises of uphill moves (``temperature_quantile``),
 the parallel-tempering ladder, the block loop with its progress callback and early stop,
 and the result fields every local plan has (:class:`AnnealingResult`). The worlds
 (``reconfig.planar.local_planner``, ``reconfig.spatial.local_planner``) build their
@@ -24,10 +25,11 @@ import numpy as np
 
 from reconfig.config.settings import AnnealerSettings
 
-# The temperature that makes this fraction of the first uphill moves acceptable is T_0.
+# T_0 accepts an uphill rise of the calibration quantile (settings.temperature_quantile)
+# with this probability.
 INITIAL_ACCEPTANCE = 0.8
-# Proposals shrink with the temperature: scale * max((T / T_0)**exponent, fraction).
-SCALE_EXPONENT = 0.5
+# Proposals shrink with the temperature (settings.proposal_shrink is the exponent), down to
+# no less than this fraction of proposal_scale.
 MIN_SCALE_FRACTION = 0.05
 # Parallel tempering: rungs per group of chains, spanning the schedule's cooling ratio.
 TEMPERING_RUNGS = 8
@@ -92,23 +94,46 @@ def geometric_temperatures(T0: float, ratio: float, iterations: int) -> np.ndarr
     return T0 * ratio ** cooling_fractions(iterations)
 
 
-def proposal_scales(scale: float, relative: np.ndarray, floor_first: bool = False) -> np.ndarray:
+def proposal_scales(
+    scale: float, relative: np.ndarray, exponent: float, floor_first: bool = False
+) -> np.ndarray:
     """Proposal scales (units of ``scale``) per iteration at ``relative`` temperatures
-    (``T / T_0``): ``scale * max(relative**SCALE_EXPONENT, MIN_SCALE_FRACTION)``, or with
-    ``floor_first`` ``scale * max(relative, MIN_SCALE_FRACTION)**SCALE_EXPONENT``."""
+    (``T / T_0``): ``scale * max(relative**exponent, MIN_SCALE_FRACTION)``, or with
+    ``floor_first`` ``scale * max(relative, MIN_SCALE_FRACTION)**exponent``; exponent 0
+    (``annealer.proposal_shrink``'s default) keeps every proposal at ``scale``."""
+    relative = np.asarray(relative, np.float64)
+    if exponent == 0.0:
+        return np.full(relative.shape, float(scale))
     if floor_first:
-        return scale * np.maximum(relative, MIN_SCALE_FRACTION) ** SCALE_EXPONENT
-    return scale * np.maximum(relative**SCALE_EXPONENT, MIN_SCALE_FRACTION)
+        return scale * np.maximum(relative, MIN_SCALE_FRACTION) ** exponent
+    return scale * np.maximum(relative**exponent, MIN_SCALE_FRACTION)
 
 
-def calibrated_temperature(dE: np.ndarray, typical=np.median) -> float | None:
-    """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of the uphill moves whose energy rises
-    are ``dE``: ``typical(uphill dE) / -ln(acceptance)``; None when no move is a finite
-    rise."""
+def calibrated_temperature(dE: np.ndarray, quantile: float) -> float | None:
+    """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of an uphill rise of the ``quantile``
+    of the uphill moves whose energy rises are ``dE``: ``q-quantile(uphill dE) /
+    -ln(acceptance)``; None when no move is a finite rise.
+
+    Most uphill proposals break a hard constraint (rises of about ``hard`` = 1e3 energy
+    units): the median (``annealer.temperature_quantile``'s default 0.5) starts hot
+    enough to leave one behind, a low quantile starts on the soft terms' scale."""
     uphill = dE[np.isfinite(dE) & (dE > 0)]
     if uphill.size == 0:
         return None
-    return float(typical(uphill) / -math.log(INITIAL_ACCEPTANCE))
+    return float(np.quantile(uphill, quantile) / -math.log(INITIAL_ACCEPTANCE))
+
+
+def cold_factors(chains: int, share: float, factor: float) -> np.ndarray:
+    """(chains,) each chain's temperature factor in plain annealing: ``factor`` for
+    ``floor(chains * share)`` chains spread evenly over the chains (every second one at
+    share 0.5, so both kinds of start candidate run cold and hot), 1 for the rest.
+
+    The cold chains follow the schedule ``factor`` times colder: at the default 0.01 they
+    search on the soft terms' scale from the start, as greedy descent does, while the
+    others start hot enough to leave a hard-constraint violation behind."""
+    c = np.arange(chains)
+    cold = np.floor((c + 1) * share) > np.floor(c * share)
+    return np.where(cold, factor, 1.0)
 
 
 def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:

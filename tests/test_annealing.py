@@ -50,13 +50,34 @@ def test_driver_early_stop_rule_and_schedule():
     assert not annealing.should_stop(_with(patience_blocks=0), [1.0, 1.0, 1.0], never)
     T = annealing.geometric_temperatures(2.0, 1e-3, 5)
     np.testing.assert_allclose(T[[0, -1]], [2.0, 2e-3])
-    scales = annealing.proposal_scales(0.01, T / 2.0)
+    scales = annealing.proposal_scales(0.01, T / 2.0, 0.5)
     np.testing.assert_allclose(scales[[0, -1]], [0.01, 0.01 * annealing.MIN_SCALE_FRACTION])
-    assert annealing.calibrated_temperature(np.array([-1.0, np.inf, np.nan])) is None
+    np.testing.assert_allclose(scales[2], 0.01 * np.sqrt(1e-3) ** 0.5)  # halfway: sqrt(T/T0)
+    np.testing.assert_allclose(annealing.proposal_scales(0.01, T / 2.0, 0.0), np.full(5, 0.01))
+    floored = annealing.proposal_scales(0.01, T / 2.0, 1.0, floor_first=True)
+    np.testing.assert_allclose(floored[-1], 0.01 * annealing.MIN_SCALE_FRACTION)
+    assert annealing.calibrated_temperature(np.array([-1.0, np.inf, np.nan]), 0.5) is None
+    rises = np.array([1.0, 2.0, 3.0, -1.0, np.inf])
     np.testing.assert_allclose(
-        annealing.calibrated_temperature(np.array([1.0, 2.0, 3.0, -1.0])),
-        2.0 / -np.log(annealing.INITIAL_ACCEPTANCE),
+        annealing.calibrated_temperature(rises, 0.5), 2.0 / -np.log(annealing.INITIAL_ACCEPTANCE)
+    )
+    # A low quantile ignores the few hard-constraint jumps: nine soft rises and one of 1e3.
+    soft_and_hard = np.array([0.1] * 9 + [1e3])
+    np.testing.assert_allclose(
+        annealing.calibrated_temperature(soft_and_hard, 0.1),
+        0.1 / -np.log(annealing.INITIAL_ACCEPTANCE),
     )
     rungs, rung_of = annealing.tempering_ladder(20, 1e-3)
     assert rungs == annealing.TEMPERING_RUNGS and rung_of.shape == (20,)
     np.testing.assert_allclose(rung_of[[0, rungs - 1, rungs]], [1.0, 1e3, 1.0])
+
+
+def test_cold_factors_spread_the_cold_chains_evenly():
+    half = annealing.cold_factors(8, 0.5, 0.01)
+    np.testing.assert_allclose(half, [1, 0.01] * 4)  # every second chain
+    quarter = annealing.cold_factors(8, 0.25, 0.1)
+    assert np.count_nonzero(quarter == 0.1) == 2 and np.all(quarter[quarter != 0.1] == 1.0)
+    # Both halves of the start candidates (fixed first, rolling second) get cold chains.
+    assert np.any(quarter[:4] == 0.1) and np.any(quarter[4:] == 0.1)
+    np.testing.assert_allclose(annealing.cold_factors(5, 0.0, 0.01), np.ones(5))
+    np.testing.assert_allclose(annealing.cold_factors(5, 1.0, 0.01), np.full(5, 0.01))

@@ -382,12 +382,38 @@ class AnnealerSettings:
     initial_temperature: float = _setting(0.0, Number(ge=0, unit="energy units"))
     """Energy units. Starting temperature; >= 0, and 0 chooses it automatically from the
     initial energies. Default 0.0."""
-    final_temperature_ratio: float = _setting(1e-3, Number(gt=0, le=1))
-    """Dimensionless. Final temperature / initial temperature; in (0, 1]. Default 1e-3."""
+    final_temperature_ratio: float = _setting(1e-5, Number(gt=0, le=1))
+    """Dimensionless. Final temperature / initial temperature; in (0, 1]. The chains end
+    below an admissible motion's energy (0.01-1) from a ``T_0`` of about 1e3; 1e-3 left
+    them near T = 1 (``experiments/09_schedule_ablation``). Default 1e-5."""
+    temperature_quantile: float = _setting(0.5, Number(gt=0, le=1))
+    """Dimensionless. The automatic ``T_0`` accepts, with probability 0.8, an uphill
+    energy rise of this quantile of a calibration block's uphill rises; in (0, 1]. Most
+    uphill proposals break a hard constraint (rises of about 1e3), so 0.5 (the median)
+    starts hot enough to leave a hard violation behind, and a low quantile (0.1) starts
+    on the soft terms' scale, like greedy descent (``experiments/09_schedule_ablation``
+    compares them). Default 0.5."""
+    cold_share: float = _setting(0.0, Number(ge=0, le=1))
+    """Fraction of the chains that run the schedule ``cold_factor`` times colder, spread
+    evenly over them (plain annealing; parallel tempering's ladder sets every chain's
+    temperature instead); in [0, 1]. Cold chains finish descents the way greedy descent
+    does, hot ones leave hard-constraint violations behind. At 0.5 more segments are
+    solved (``experiments/09_schedule_ablation``), but the obstacle example's whole plan
+    then fails at its seed, so the default is 0: one schedule for every chain.
+    Default 0.0."""
+    cold_factor: float = _setting(0.01, Number(gt=0, le=1))
+    """Dimensionless. The cold chains' temperature over the schedule's (see
+    ``cold_share``); in (0, 1]. Default 0.01."""
+    proposal_shrink: float = _setting(0.0, Number(ge=0))
+    """Dimensionless. Proposal scales follow ``(T / T_0) ** proposal_shrink`` (at least
+    5% of ``proposal_scale``); >= 0. 0 keeps every proposal at ``proposal_scale``: with
+    the earlier 0.5 the cold end of the schedule took steps too small to finish a
+    descent (``experiments/09_schedule_ablation``). Default 0.0."""
     mode_flip_probability: float = _setting(0.05, Number(ge=0, le=1))
     """Probability per proposal of changing one contact's mode; in [0, 1]. Default 0.05."""
     proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))
-    """m. Scale of the random proposal steps (shrinks with temperature); > 0.
+    """m. Scale of the random proposal steps (shrinking with the temperature only when
+    ``proposal_shrink`` > 0); > 0.
     Default 0.005."""
     stop_energy: float = _setting(0.01, Number(ge=0, unit="energy units"))
     """Energy units. A segment's annealing stops after the block in which its best energy

@@ -326,15 +326,14 @@ class LocalPlanner:
         if T0 <= 0.0:
             T0 = self._calibrate(run)
         temperatures = annealing.geometric_temperatures(T0, s.final_temperature_ratio, iterations)
-        return temperatures, annealing.proposal_scales(s.proposal_scale, temperatures / T0)
+        scales = annealing.proposal_scales(s.proposal_scale, temperatures / T0, s.proposal_shrink)
+        return temperatures, scales
 
     def _calibrate(self, run: _Run) -> float:
-        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of the first uphill moves: one block
-        whose first iteration accepts everything (``T = inf``) and the rest nothing, run
-        from the start and thrown away; ``-median(uphill dE) / ln(acceptance)``. The
-        median, not the mean: a few proposals that break a hard constraint cost orders of
-        magnitude more than the typical one and would set a temperature at which the
-        chains never settle."""
+        """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of an uphill move at the
+        ``temperature_quantile`` of the first uphill moves: one block whose first
+        iteration accepts everything (``T = inf``) and the rest nothing, run from the start
+        and thrown away (:func:`reconfig.annealing.calibrated_temperature`)."""
         B = self.settings.block_iterations
         temperatures = np.zeros(B)
         temperatures[0] = np.inf
@@ -344,18 +343,20 @@ class LocalPlanner:
         energy = np.asarray(run.start.energy, np.float64)
         with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
             dE = np.asarray(trace[0], np.float64) - energy
-        T0 = annealing.calibrated_temperature(dE)
+        T0 = annealing.calibrated_temperature(dE, self.settings.temperature_quantile)
         if T0 is None:
             return max(1e-6, 1e-3 * float(np.min(np.asarray(run.start.energy))))
         return T0
 
     def _tempering(self):
-        """(ladder (C,) each chain's temperature factor, tempering): tempering is None
-        without parallel tempering, else (the two alternating exchange partner lists,
+        """(ladder (C,) each chain's temperature factor, tempering): without parallel
+        tempering the ladder is :func:`reconfig.annealing.cold_factors` and tempering is
+        None, else (the two alternating exchange partner lists,
         the (C,) rung factors)."""
         s = self.settings
         if not s.parallel_tempering:
-            return self._ones(), None
+            factors = annealing.cold_factors(s.chains, s.cold_share, s.cold_factor)
+            return self._by_chain(jnp.asarray(factors, self.dtype)), None
         rungs, rung_of = annealing.tempering_ladder(s.chains, s.final_temperature_ratio)
         ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
         partners = [chain_annealer.exchange_partners(s.chains, rungs, o) for o in (0, 1)]

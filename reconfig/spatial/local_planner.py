@@ -112,17 +112,17 @@ def anneal_block(
     segment, contacts, q, weights, chains, keys, temperatures, scales, flip, min_holding
 ):
     """One block of Metropolis iterations of every chain (``kernels.annealer.anneal``
-    vmapped over ``chains`` and their ``keys``) at ``temperatures`` (B,) and proposal
+    vmapped over ``chains``, their ``keys`` and their ``temperatures`` (C, B)) at proposal
     ``scales`` (B,), every step keeping ``min_holding`` contacts holding: (chains, traces
     (C, B)). The spatial planner's compiled unit."""
     energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
 
-    def one(chain, key):
+    def one(chain, key, chain_temperatures):
         return annealer.anneal(
-            energy, chain, key, temperatures, scales, flip, min_holding=min_holding
+            energy, chain, key, chain_temperatures, scales, flip, min_holding=min_holding
         )
 
-    return jax.vmap(one)(chains, keys)
+    return jax.vmap(one)(chains, keys, temperatures)
 
 
 def _evaluate_batch(segment, contacts, q, weights, X, modes, lam):
@@ -247,7 +247,7 @@ class SpatialLocalPlanner:
     def _schedule(self, run: _Run, chains, iterations: int) -> tuple[np.ndarray, np.ndarray]:
         """(iterations,) temperatures, geometric from ``T_0`` (0 for greedy descent,
         ``initial_temperature``, or calibrated when that is 0), and proposal scales
-        shrinking with the cooling."""
+        shrinking with the cooling by ``proposal_shrink``."""
         s = self.settings
         if s.method == "greedy":
             T0 = 0.0
@@ -258,7 +258,9 @@ class SpatialLocalPlanner:
         ratio = s.final_temperature_ratio
         temperatures = annealing.geometric_temperatures(T0, ratio, iterations)
         relative = ratio ** annealing.cooling_fractions(iterations)
-        scales = annealing.proposal_scales(s.proposal_scale, relative, floor_first=True)
+        scales = annealing.proposal_scales(
+            s.proposal_scale, relative, s.proposal_shrink, floor_first=True
+        )
         return temperatures, scales
 
     def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
@@ -267,6 +269,7 @@ class SpatialLocalPlanner:
         s = self.settings
         B, C = s.block_iterations, s.chains
         block = EXECUTABLES.caller(anneal_block, run.timings)
+        factors = annealing.cold_factors(C, s.cold_share, s.cold_factor)
 
         def step(chains, b):
             window = slice(b * B, (b + 1) * B)
@@ -278,7 +281,7 @@ class SpatialLocalPlanner:
                 self.weights,
                 chains,
                 keys,
-                jnp.asarray(temperatures[window]),
+                jnp.asarray(factors[:, None] * temperatures[window][None, :]),
                 jnp.asarray(scales[window]),
                 run.flip,
                 run.min_holding,
@@ -293,8 +296,9 @@ class SpatialLocalPlanner:
         return annealing.anneal_blocks(chains, blocks, step, stop, on_block)
 
     def _initial_temperature(self, run: _Run, chains) -> float:
-        """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of the uphill moves proposed from
-        the first chain's start: ``-mean(uphill dE) / ln(acceptance)``."""
+        """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of an uphill move at the
+        ``temperature_quantile`` of the moves proposed from the first chain's start
+        (:func:`reconfig.annealing.calibrated_temperature`)."""
         C = chains.X.shape[0]
         keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
@@ -304,8 +308,10 @@ class SpatialLocalPlanner:
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
         terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
         d = np.asarray(terms.energy) - float(chains.energy[0])
-        T0 = annealing.calibrated_temperature(d, typical=lambda u: max(float(u.mean()), 1e-12))
-        return T0 if T0 is not None else 1e-12 / -math.log(INITIAL_ACCEPTANCE)
+        T0 = annealing.calibrated_temperature(d, self.settings.temperature_quantile)
+        if T0 is None or T0 <= 0.0:
+            return 1e-12 / -math.log(INITIAL_ACCEPTANCE)
+        return T0
 
     def _random(self, run: _Run, chains, iterations: int):
         """Random selection: every chain draws ``iterations`` independent candidates
