@@ -385,14 +385,17 @@ class AnnealerSettings:
     final_temperature_ratio: float = _setting(1e-5, Number(gt=0, le=1))
     """Dimensionless. Final temperature / initial temperature; in (0, 1]. The chains end
     below an admissible motion's energy (0.01-1) from a ``T_0`` of about 1e3; 1e-3 left
-    them near T = 1 (``experiments/09_schedule_ablation``). Default 1e-5."""
+    them near T = 1 (its "warmer end" variant in ``experiments/09_schedule_ablation``;
+    the committed run has it only with shrinking proposals, "earlier default").
+    Default 1e-5."""
     temperature_quantile: float = _setting(0.5, Number(gt=0, le=1))
     """Dimensionless. The automatic ``T_0`` accepts, with probability 0.8, an uphill
     energy rise of this quantile of a calibration block's uphill rises; in (0, 1]. Most
     uphill proposals break a hard constraint (rises of about 1e3), so 0.5 (the median)
     starts hot enough to leave a hard violation behind, and a low quantile (0.1) starts
-    on the soft terms' scale, like greedy descent (``experiments/09_schedule_ablation``
-    compares them). Default 0.5."""
+    on the soft terms' scale, like greedy descent (tried by hand: more segments solved,
+    but at 0.25 with ratio 1e-4 the obstacle example's whole plan failed at its seed).
+    Default 0.5."""
     cold_share: float = _setting(0.0, Number(ge=0, le=1))
     """Fraction of the chains that run the schedule ``cold_factor`` times colder, spread
     evenly over them (plain annealing; parallel tempering's ladder sets every chain's
