@@ -213,7 +213,13 @@ def test_ctrl_c_during_planning_writes_nothing(tmp_path):
     import time
 
     scene_path = tmp_path / "disc.toml"
-    scene_path.write_text(toml_text(_small_disc()))
+    # A search that cannot end early and would take many minutes: the plan must still be
+    # running when the signal lands, however late a loaded machine lets this test read
+    # the progress bar (with early stops, the whole plan took 34 s under the slow pass).
+    data = _small_disc()
+    data["annealer"] = {**data.get("annealer", {}), "iterations": 200_000, "stop_energy": 0.0}
+    data["annealer"]["patience_blocks"] = 0
+    scene_path.write_text(toml_text(data))
     out = tmp_path / "out"
     terminal, stderr = pty.openpty()  # progress is drawn only on a terminal, with a width
     fcntl.ioctl(stderr, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
