@@ -2,8 +2,9 @@
 
 Dimension free: the compiled-executable cache (:data:`EXECUTABLES`), the schedule
 (geometric temperatures from ``T_0`` down to ``final_temperature_ratio * T_0``, proposal
-scales shrinking with them by ``proposal_shrink``), ``T_0`` calibrated from a low
-quantile of the energy rises of uphill moves (``temperature_quantile``),
+scales shrinking with them by ``proposal_shrink``), ``T_0`` calibrated from a
+quantile of the energy rises of uphill moves (``temperature_quantile``, the median by
+default),
 the parallel-tempering ladder, the block loop with its progress callback and early stop,
 and the result fields every local plan has (:class:`AnnealingResult`). The worlds
 (``reconfig.planar.local_planner``, ``reconfig.spatial.local_planner``) build their
