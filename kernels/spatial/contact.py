@@ -46,7 +46,7 @@ def Q(psi: Array) -> Array:
 
 def geometry(surface, uv: Array, chart: Array) -> ss.Geometry:
     """:func:`spatial_surfaces.local_geometry` in a traced ``chart`` (0 or 1)."""
-    return ss.in_chart(ss.local_geometry, surface, uv, chart)
+    return ss.local_geometry(surface, uv, chart if ss.has_two_charts(surface) else 0)
 
 
 def contact_rates(
@@ -59,16 +59,23 @@ def contact_rates(
     K_o = R @ obj.curvature @ R
     K_rel = finger.curvature + K_o
     w = jnp.stack([-omega[1], omega[0]])
-    du_f = jnp.linalg.solve(finger.metric, jnp.linalg.solve(K_rel, w - K_o @ v))
-    du_o = jnp.linalg.solve(obj.metric, R @ jnp.linalg.solve(K_rel, w + finger.curvature @ v))
+    du_f = solve2(finger.metric, solve2(K_rel, w - K_o @ v))
+    du_o = solve2(obj.metric, R @ solve2(K_rel, w + finger.curvature @ v))
     dpsi = omega[2] + finger.torsion @ (finger.metric @ du_f) + obj.torsion @ (obj.metric @ du_o)
     return du_f, du_o, dpsi
+
+
+def solve2(A: Array, b: Array) -> Array:
+    """``x`` (2,) with ``A x = b`` for an invertible ``A`` (2, 2), by Cramer's rule (a
+    batched LAPACK call per 2 x 2 system costs more than the kinematics around it)."""
+    det = A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0]
+    return jnp.stack([A[1, 1] * b[0] - A[0, 1] * b[1], A[0, 0] * b[1] - A[1, 0] * b[0]]) / det
 
 
 def contact_frame(surface, uv: Array, chart: Array) -> tuple[Array, Array]:
     """``(point (3,), frame (3, 3))`` of a surface in its own frame, in ``chart`` (no
     curvature: only the chart's first derivatives)."""
-    return ss.in_chart(ss.gauss_frame, surface, uv, chart)
+    return ss.gauss_frame(surface, uv, chart if ss.has_two_charts(surface) else 0)
 
 
 def step(finger_surface, object_surface, state: ContactState, omega, v, dt, substeps: int = 1):

@@ -53,37 +53,48 @@ def axis_rotation(axis: Array, angle: Array) -> Array:
     return jnp.eye(3, dtype=axis.dtype) + jnp.sin(angle) * K + (1 - jnp.cos(angle)) * (K @ K)
 
 
-def joint_motion(kind: int, axis: Array, theta: Array) -> Array:
-    """(4, 4) the motion of a joint of ``kind`` by ``theta`` (rad or m)."""
-    dtype = axis.dtype
-    if kind == FIXED:
-        return jnp.eye(4, dtype=dtype)
-    top = (
-        jnp.concatenate([axis_rotation(axis, theta), jnp.zeros((3, 1), dtype)], axis=1)
-        if kind == REVOLUTE
-        else jnp.concatenate([jnp.eye(3, dtype=dtype), (axis * theta)[:, None]], axis=1)
-    )
-    return jnp.concatenate([top, jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype)], axis=0)
+def _rotate(A: Array, B: Array) -> Array:
+    """``A @ B`` for 3 x 3 ``A`` and 3 x k ``B``, as a broadcast sum: under ``vmap`` a
+    batched ``dot`` of tiny matrices costs about twice as much on a CPU."""
+    return jnp.sum(A[:, :, None] * B[None, :, :], axis=1)
 
 
 def link_poses(structure: TreeStructure, arrays: TreeArrays, base: Array, q: Array) -> Array:
-    """(L, 4, 4) world pose of every link at joint vector ``q`` (n,)."""
+    """(L, 4, 4) world pose of every link at joint vector ``q`` (n,).
+
+    Composed as rotations and translations (``T_parent @ origin @ M``: a revolute
+    joint's motion only turns, a prismatic one's only shifts along its axis)."""
     root = se3.matrix(base)
-    poses = []
+    rotations, positions = [], []
     for i, (parent, kind, k) in enumerate(
         zip(structure.parents, structure.kinds, structure.joint_index, strict=True)
     ):
         if parent < 0:
-            poses.append(root)
+            rotations.append(root[:3, :3])
+            positions.append(root[:3, 3])
             continue
         theta = (
             arrays.multipliers[i] * q[k] + arrays.offsets[i]
             if k >= 0
             else jnp.zeros((), arrays.axes.dtype)
         )
-        local = arrays.origins[i] @ joint_motion(kind, arrays.axes[i], theta)
-        poses.append(poses[parent] @ local)
-    return jnp.stack(poses)
+        origin_R, origin_p = arrays.origins[i, :3, :3], arrays.origins[i, :3, 3]
+        if kind == REVOLUTE:
+            local_R = _rotate(origin_R, axis_rotation(arrays.axes[i], theta))
+            local_p = origin_p
+        elif kind == PRISMATIC:
+            local_R = origin_R
+            local_p = origin_p + origin_R @ (arrays.axes[i] * theta)
+        else:
+            local_R, local_p = origin_R, origin_p
+        R_parent = rotations[parent]
+        rotations.append(_rotate(R_parent, local_R))
+        positions.append(R_parent @ local_p + positions[parent])
+    top = jnp.concatenate([jnp.stack(rotations), jnp.stack(positions)[:, :, None]], axis=2)
+    bottom = jnp.broadcast_to(
+        jnp.array([0.0, 0.0, 0.0, 1.0], arrays.axes.dtype), (len(rotations), 1, 4)
+    )
+    return jnp.concatenate([top, bottom], axis=1)
 
 
 def link_point(

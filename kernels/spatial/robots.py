@@ -46,6 +46,7 @@ from kernels.lie import se3
 from kernels.spatial import robot_tree
 from kernels.spatial.arm import rotation_error
 from kernels.spatial.robot_tree import PRISMATIC, REVOLUTE, TreeArrays, TreeStructure
+from kernels.spd_solve import block_diagonal_solve
 
 
 class RobotsLayout(NamedTuple):
@@ -279,6 +280,16 @@ def _tables(robots: Robots, weight: Array, dtype) -> _Tables:
     )
 
 
+def row_blocks(layout: RobotsLayout) -> tuple[tuple[int, ...], ...]:
+    """The rows of the stacked (6n) fingertip errors, grouped per robot (static): the
+    damped least squares' normal equations are block diagonal over these groups."""
+    robots = sorted(set(layout.tip_robot))
+    return tuple(
+        tuple(6 * t + k for t, r in enumerate(layout.tip_robot) if r == robot for k in range(6))
+        for robot in robots
+    )
+
+
 def _next_damping(accept: Array, lam: Array) -> Array:
     """Levenberg-Marquardt's damping per robot after a step: shrunk by 0.3 where the
     step was kept, else grown tenfold from at least 1 mm."""
@@ -362,6 +373,7 @@ def solve_tips(
     tips_of, joints_of, tip_robot, joint_robot, row_robot, row_weights = _tables(
         robots, weight, dtype
     )
+    blocks = row_blocks(layout)
     z_free = jnp.asarray(z_free, dtype)
 
     z0 = jnp.asarray(z_start, dtype)
@@ -410,7 +422,7 @@ def solve_tips(
             held = ((q <= robots.lower) & (gradient < 0)) | ((q >= robots.upper) & (gradient > 0))
             free = jnp.concatenate([~held, jnp.ones(J_w.shape[1] - J, bool)])
             J_free = J_w * free.astype(dtype)
-        d = J_free.T @ jnp.linalg.solve(J_free @ J_free.T + jnp.diag(lam_rows * lam_rows), error)
+        d = J_free.T @ block_diagonal_solve(J_free, lam_rows, error, blocks)
         dq = d[:J]
         dz = d[J:].reshape(n, 2) if moving else jnp.zeros((n, 2), dtype)
         largest = jnp.max(jnp.abs(dq)[None] * joints_of, axis=1)  # (R,)
@@ -473,6 +485,7 @@ def inverse_kinematics(
     tips_of, joints_of, tip_robot, joint_robot, row_robot, row_weights = _tables(
         robots, weight, dtype
     )
+    blocks = row_blocks(layout)
 
     def evaluate(q):
         poses = link_poses(robots, q)
@@ -486,7 +499,7 @@ def inverse_kinematics(
     def step(_, carry):
         q, error, cost, J_w, lam = carry
         lam_rows = lam[row_robot]
-        dq = J_w.T @ jnp.linalg.solve(J_w @ J_w.T + jnp.diag(lam_rows * lam_rows), error)
+        dq = J_w.T @ block_diagonal_solve(J_w, lam_rows, error, blocks)
         largest = jnp.max(jnp.abs(dq)[None] * joints_of, axis=1)  # (R,)
         dq = dq * jnp.minimum(1.0, max_step / jnp.maximum(largest, 1e-30))[joint_robot]
         q_trial = jnp.clip(q + dq, robots.lower, robots.upper)

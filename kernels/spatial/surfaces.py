@@ -2,7 +2,9 @@
 
 Each surface is a pytree of its dimensions with a chart ``f(u, v)`` in its own frame
 (the object's or the fingertip's), m; every chart here has ``f_u x f_v`` along the
-outward normal. From the chart alone, by forward-mode differentiation:
+outward normal. From the chart's first and second derivatives (written out for each
+surface, :func:`chart_derivatives`; the tests check them against automatic
+differentiation):
 
 - the Gauss frame ``x = f_u / |f_u|``, ``z`` the outward normal, ``y = z x x``;
 - the metric ``M = [[x.f_u, x.f_v], [0, y.f_v]]`` (m; the general form: the ellipsoid's
@@ -15,6 +17,9 @@ Charts are singular where ``f_u x f_v = 0`` (the sphere's and the ellipsoid's po
 on the first one's equator, and :func:`recharted` moves a contact coordinate to the
 other chart when ``|cos u|`` falls below a threshold. ``u`` is a (2,) array ``(u, v)``,
 rad for angles and m for lengths (the plane's and the cylinder's axial coordinate).
+``chart`` may be a Python int or a traced one (0 or 1): a traced chart evaluates both
+charts' closed forms and selects, with no branch (``lax.cond`` under ``vmap`` runs both
+branches anyway, around much larger computations).
 """
 
 from __future__ import annotations
@@ -78,20 +83,105 @@ def chart_point(surface, uv: Array, chart: int = 0) -> Array:
     raise TypeError(f"not a spatial surface: {type(surface).__name__}")
 
 
+class Derivatives(NamedTuple):
+    """A chart's point and its derivatives at one ``(u, v)`` (3,) each, m per rad or m."""
+
+    f: Array
+    f_u: Array
+    f_v: Array
+    f_uu: Array
+    f_uv: Array
+    f_vv: Array
+
+
+def _quadric_derivatives(axes: Array, uv: Array, chart: int) -> Derivatives:
+    a, b, c = axes
+    cu, su, cv, sv = jnp.cos(uv[0]), jnp.sin(uv[0]), jnp.cos(uv[1]), jnp.sin(uv[1])
+    zero = jnp.zeros_like(cu)
+    if chart == 0:  # (a cu cv, -b cu sv, c su)
+        columns = (
+            (a * cu * cv, -b * cu * sv, c * su),
+            (-a * su * cv, b * su * sv, c * cu),
+            (-a * cu * sv, -b * cu * cv, zero),
+            (-a * cu * cv, b * cu * sv, -c * su),
+            (a * su * sv, b * su * cv, zero),
+            (-a * cu * cv, b * cu * sv, zero),
+        )
+    else:  # (a su, b cu cv, -c cu sv)
+        columns = (
+            (a * su, b * cu * cv, -c * cu * sv),
+            (a * cu, -b * su * cv, c * su * sv),
+            (zero, -b * cu * sv, -c * cu * cv),
+            (-a * su, -b * cu * cv, c * cu * sv),
+            (zero, b * su * sv, c * su * cv),
+            (zero, -b * cu * cv, c * cu * sv),
+        )
+    return Derivatives(*(jnp.stack(column) for column in columns))
+
+
+def chart_derivatives(surface, uv: Array, chart=0) -> Derivatives:
+    """``f`` and its first and second derivatives at ``uv`` of ``chart``."""
+    if isinstance(surface, (Sphere, Ellipsoid)):
+        axes = _axes(surface)
+        if isinstance(chart, int):
+            return _quadric_derivatives(axes, uv, chart)
+        first = chart == 0
+        return Derivatives(
+            *(
+                jnp.where(first, d0, d1)
+                for d0, d1 in zip(
+                    _quadric_derivatives(axes, uv, 0),
+                    _quadric_derivatives(axes, uv, 1),
+                    strict=True,
+                )
+            )
+        )
+    u, v = uv[0], uv[1]
+    if isinstance(surface, Cylinder):
+        r = surface.radius
+        cu, su = jnp.cos(u), jnp.sin(u)
+        zero, one = jnp.zeros_like(cu), jnp.ones_like(cu)
+        origin = jnp.stack([zero, zero, zero])
+        return Derivatives(
+            jnp.stack([r * cu, r * su, v]),
+            jnp.stack([-r * su, r * cu, zero]),
+            jnp.stack([zero, zero, one]),
+            jnp.stack([-r * cu, -r * su, zero]),
+            origin,
+            origin,
+        )
+    if isinstance(surface, Plane):
+        ones = jnp.ones_like(surface.scale) * jnp.ones_like(u)
+        zero = jnp.zeros_like(ones)
+        origin = jnp.stack([zero, zero, zero])
+        return Derivatives(
+            jnp.stack([u, v, zero]) * ones,
+            jnp.stack([ones, zero, zero]),
+            jnp.stack([zero, ones, zero]),
+            origin,
+            origin,
+            origin,
+        )
+    raise TypeError(f"not a spatial surface: {type(surface).__name__}")
+
+
+def _norm(v: Array) -> Array:
+    return jnp.sqrt(jnp.sum(v * v))
+
+
 def _frame_from_derivatives(f_u: Array, f_v: Array) -> Array:
-    x = f_u / jnp.linalg.norm(f_u)
+    x = f_u / _norm(f_u)
     n = jnp.cross(f_u, f_v)
-    z = n / jnp.linalg.norm(n)
+    z = n / _norm(n)
     y = jnp.cross(z, x)
     return jnp.stack([x, y, z], axis=1)
 
 
-def gauss_frame(surface, uv: Array, chart: int = 0) -> tuple[Array, Array]:
+def gauss_frame(surface, uv: Array, chart=0) -> tuple[Array, Array]:
     """``(point (3,), R (3, 3))``: the surface point and its Gauss frame, columns
     ``x, y, z`` in the surface's frame."""
-    f = lambda q: chart_point(surface, q, chart)  # noqa: E731
-    J = jax.jacfwd(f)(uv)  # (3, 2): f_u, f_v
-    return f(uv), _frame_from_derivatives(J[:, 0], J[:, 1])
+    d = chart_derivatives(surface, uv, chart)
+    return d.f, _frame_from_derivatives(d.f_u, d.f_v)
 
 
 class Geometry(NamedTuple):
@@ -104,21 +194,31 @@ class Geometry(NamedTuple):
     torsion: Array  # (2,) T, 1/m
 
 
-def local_geometry(surface, uv: Array, chart: int = 0) -> Geometry:
-    """Point, Gauss frame, metric, curvature and torsion at ``uv`` of ``chart``."""
-    f = lambda q: chart_point(surface, q, chart)  # noqa: E731
-    frame = lambda q: gauss_frame(surface, q, chart)[1]  # noqa: E731
-    J = jax.jacfwd(f)(uv)  # (3, 2)
-    R = frame(uv)
-    dR = jax.jacfwd(frame)(uv)  # (3, 3, 2): d(frame columns)/d(u, v)
+def _unit_rate(w: Array, w_rate: Array) -> Array:
+    """The rate of ``w / |w|`` for a rate ``w_rate`` of ``w`` (3,)."""
+    length = _norm(w)
+    unit = w / length
+    return (w_rate - unit * (unit @ w_rate)) / length
+
+
+def local_geometry(surface, uv: Array, chart=0) -> Geometry:
+    """Point, Gauss frame, metric, curvature and torsion at ``uv`` of ``chart``: the
+    module docstring's formulas, with the frame's rates from the chart's second
+    derivatives (``x = f_u / |f_u|``, ``z = n / |n|`` with ``n = f_u x f_v``)."""
+    d = chart_derivatives(surface, uv, chart)
+    R = _frame_from_derivatives(d.f_u, d.f_v)
     x, y = R[:, 0], R[:, 1]
-    M = jnp.array([[x @ J[:, 0], x @ J[:, 1]], [0.0, y @ J[:, 1]]], dtype=J.dtype)
-    M_inv = jnp.linalg.inv(M)
-    z_u, z_v = dR[:, 2, 0], dR[:, 2, 1]
-    K = jnp.array([[x @ z_u, x @ z_v], [y @ z_u, y @ z_v]], dtype=J.dtype) @ M_inv
-    x_u, x_v = dR[:, 0, 0], dR[:, 0, 1]
-    T = jnp.array([y @ x_u, y @ x_v], dtype=J.dtype) @ M_inv
-    return Geometry(f(uv), R, M, K, T)
+    n = jnp.cross(d.f_u, d.f_v)
+    z_u = _unit_rate(n, jnp.cross(d.f_uu, d.f_v) + jnp.cross(d.f_u, d.f_uv))
+    z_v = _unit_rate(n, jnp.cross(d.f_uv, d.f_v) + jnp.cross(d.f_u, d.f_vv))
+    x_u, x_v = _unit_rate(d.f_u, d.f_uu), _unit_rate(d.f_u, d.f_uv)
+    dtype = d.f.dtype
+    M = jnp.array([[x @ d.f_u, x @ d.f_v], [0.0, y @ d.f_v]], dtype=dtype)
+    det = M[0, 0] * M[1, 1]  # M is upper triangular
+    M_inv = jnp.array([[M[1, 1], -M[0, 1]], [0.0, M[0, 0]]], dtype=dtype) / det
+    K = jnp.array([[x @ z_u, x @ z_v], [y @ z_u, y @ z_v]], dtype=dtype) @ M_inv
+    T = jnp.array([y @ x_u, y @ x_v], dtype=dtype) @ M_inv
+    return Geometry(d.f, R, M, K, T)
 
 
 def chart_coordinates(surface, point: Array, chart: int) -> Array:
@@ -166,17 +266,15 @@ def recharted(surface, uv: Array, chart: Array, psi: Array, threshold: float = 0
 
 
 def in_chart(function, surface, uv: Array, chart):
-    """``function(surface, uv, chart)`` for a traced ``chart`` (0 or 1); surfaces with
-    one chart always use chart 0."""
+    """``function(surface, uv, chart)`` for a traced ``chart`` (0 or 1), evaluated in
+    both charts and selected (no branch); surfaces with one chart always use chart 0."""
     if not has_two_charts(surface):
         return function(surface, uv, 0)
-    return jax.lax.cond(
-        chart == 0,
-        lambda q: function(surface, q, 0),
-        lambda q: function(surface, q, 1),
-        uv,
+    first = chart == 0
+    return jax.tree_util.tree_map(
+        lambda a, b: jnp.where(first, a, b), function(surface, uv, 0), function(surface, uv, 1)
     )
 
 
 def _frame_in_chart(surface, uv, chart):
-    return in_chart(gauss_frame, surface, uv, chart)[1]
+    return gauss_frame(surface, uv, chart if has_two_charts(surface) else 0)[1]

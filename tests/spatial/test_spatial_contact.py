@@ -1,7 +1,8 @@
 """Spatial surfaces and Montana's contact kinematics (MODEL.md §3.2).
 
-The surfaces' metric, curvature and torsion come from autodiff of their charts; they are
-checked against MODEL.md's closed forms (sphere, cylinder, plane) and, for the
+The surfaces' metric, curvature and torsion come from their charts' written-out
+derivatives; those are checked against automatic differentiation of the charts, and the
+geometry against MODEL.md's closed forms (sphere, cylinder, plane) and, for the
 ellipsoid's non-orthogonal chart, against the closed-form Gaussian and mean curvatures.
 Montana's equations are integrated together with the finger's world pose (a rigid body
 moved by the relative twist they assume): contact, opposite normals and
@@ -85,6 +86,50 @@ def test_ellipsoid_curvature_matches_the_closed_form_in_both_charts(u, v, chart)
     J = np.asarray(jax.jacfwd(lambda q: ss.chart_point(ELLIPSOID, q, chart))(uv))
     np.testing.assert_allclose(np.asarray(g.frame)[:, :2] @ np.asarray(g.metric), J, atol=1e-12)
     assert abs(g.metric[0, 1]) > 1e-4  # the chart is not orthogonal: the general form is used
+
+
+def _geometry_by_autodiff(surface, uv, chart):
+    """The module docstring's formulas with every derivative by ``jax.jacfwd`` of the
+    chart: the reference for the written-out derivatives."""
+    f = lambda q: ss.chart_point(surface, q, chart)  # noqa: E731
+
+    def frame(q):
+        J = jax.jacfwd(f)(q)
+        x = J[:, 0] / jnp.linalg.norm(J[:, 0])
+        n = jnp.cross(J[:, 0], J[:, 1])
+        z = n / jnp.linalg.norm(n)
+        return jnp.stack([x, jnp.cross(z, x), z], axis=1)
+
+    J, R, dR = jax.jacfwd(f)(uv), frame(uv), jax.jacfwd(frame)(uv)
+    x, y = R[:, 0], R[:, 1]
+    M = jnp.array([[x @ J[:, 0], x @ J[:, 1]], [0.0, y @ J[:, 1]]])
+    M_inv = jnp.linalg.inv(M)
+    K = jnp.array([[x @ dR[:, 2, 0], x @ dR[:, 2, 1]], [y @ dR[:, 2, 0], y @ dR[:, 2, 1]]])
+    T = jnp.array([y @ dR[:, 0, 0], y @ dR[:, 0, 1]]) @ M_inv
+    return f(uv), R, M, K @ M_inv, T
+
+
+@pytest.mark.parametrize("surface", [SPHERE, ELLIPSOID, CYLINDER, PLANE])
+@pytest.mark.parametrize("u, v", [(0.3, -0.7), (-1.0, 2.4), (0.8, 0.1)])
+def test_written_out_derivatives_match_automatic_differentiation(surface, u, v):
+    uv = jnp.asarray([u, v])
+    for chart in (0, 1) if ss.has_two_charts(surface) else (0,):
+        d = ss.chart_derivatives(surface, uv, chart)
+        point = functools.partial(ss.chart_point, surface, chart=chart)
+        J = jax.jacfwd(point)(uv)
+        H = jax.jacfwd(jax.jacfwd(point))(uv)
+        np.testing.assert_allclose(d.f, ss.chart_point(surface, uv, chart), atol=1e-15)
+        np.testing.assert_allclose(np.stack([d.f_u, d.f_v], 1), J, atol=1e-15)
+        np.testing.assert_allclose(d.f_uu, H[:, 0, 0], atol=1e-15)
+        np.testing.assert_allclose(d.f_uv, H[:, 0, 1], atol=1e-15)
+        np.testing.assert_allclose(d.f_vv, H[:, 1, 1], atol=1e-15)
+        g = _local_geometry(surface, uv, chart)
+        for got, want in zip(g, _geometry_by_autodiff(surface, uv, chart), strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-10)
+        # A traced chart selects the same geometry, without a branch.
+        traced = jax.jit(ss.local_geometry)(surface, uv, jnp.asarray(chart))
+        for got, want in zip(traced, g, strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
 
 
 @pytest.mark.parametrize("surface", [SPHERE, ELLIPSOID])

@@ -548,10 +548,11 @@ def test_torque_limits_use_the_moment_of_the_force_at_the_contact(world, rigid_p
         true_tau.append(J[:3].T @ f + J[3:].T @ np.cross(r, f))  # wrench about the centre
         old_tau.append(J[:3].T @ f)
     true_tau, old_tau = np.abs(np.array(true_tau)), np.abs(np.array(old_tau))
-    k, j = np.unravel_index(np.argmax(true_tau - old_tau), true_tau.shape)
-    assert true_tau[k, j] - old_tau[k, j] > 1e-3  # the moment matters here
+    # The joint whose largest true torque most exceeds its largest old one.
+    j = int(np.argmax(true_tau.max(axis=0) - old_tau.max(axis=0)))
+    assert true_tau[:, j].max() - old_tau[:, j].max() > 1e-3  # the moment matters here
     limits = np.maximum(true_tau.max(axis=0), old_tau.max(axis=0)) * 1.01 + 1e-3
-    limits[j] = 0.5 * (true_tau[k, j] + old_tau[k, j])
+    limits[j] = 0.5 * (true_tau[:, j].max() + old_tau[:, j].max())
     assert np.all(old_tau <= limits)  # within the limits under the old formula
     agents = list(scene.agents)
     agents[i] = dataclasses.replace(agent, max_torque=tuple(map(float, limits)))
