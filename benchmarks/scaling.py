@@ -5,7 +5,7 @@ Each device count runs in its own process (XLA fixes the CPU device count when i
 starts). The kernel is the one the local planner runs: ``BLOCK`` fused Metropolis
 iterations (``benchmarks.problem``'s block and benchmark segment), jitted with the chains
 split over a one-axis device mesh by ``NamedSharding``, exactly as
-``reconfig.planar.local_planner`` places them (``chain_mesh``). Compile time (ahead-of-time
+``reconfig.chain_devices`` places them (``chain_mesh``). Compile time (ahead-of-time
 ``lower().compile()``) is reported apart from run time (the median of warm calls).
 
 ``python -m benchmarks.scaling [--devices 1 2] [--chains 64 256 ...]`` prints the table.

@@ -37,10 +37,13 @@ _GOLDEN = 0.6180339887498949
 
 def segment_minimum(field, a: Array, b: Array) -> Array:
     """The least value of ``field`` (a signed distance of a world point) on the segment
-    ``a``-``b``: the best of :data:`SEGMENT_SEEDS` evenly spaced points, then a
-    golden-section search in the bracket around it. Exact (to the bracket's width) for a
-    field that is unimodal along the segment (a convex obstacle or object); sampled
-    points alone miss the closest approach of a link passing an edge by millimetres."""
+    ``a``-``b``: the best of :data:`SEGMENT_SEEDS` evenly spaced points, then
+    :data:`GOLDEN_STEPS` golden-section steps in the bracket around it, each evaluating
+    one new point (the other interior point is the previous step's); the least value
+    seen. Exact (to the bracket's width) for a field that is unimodal along the segment
+    (a convex obstacle or object); sampled points alone miss the closest approach of a
+    link passing an edge by millimetres. ``SEGMENT_SEEDS + GOLDEN_STEPS + 2`` field
+    evaluations."""
     t = jnp.linspace(0.0, 1.0, SEGMENT_SEEDS, dtype=a.dtype)
     values = jax.vmap(lambda ti: field(a + ti * (b - a)))(t)
     i = jnp.argmin(values)
@@ -48,16 +51,28 @@ def segment_minimum(field, a: Array, b: Array) -> Array:
     lo = jnp.clip(t[i] - gap, 0.0, 1.0)
     hi = jnp.clip(t[i] + gap, 0.0, 1.0)
 
-    def step(_, bracket):
-        lo, hi = bracket
-        x1 = hi - _GOLDEN * (hi - lo)
-        x2 = lo + _GOLDEN * (hi - lo)
-        left = field(a + x1 * (b - a)) < field(a + x2 * (b - a))
-        return jnp.where(left, lo, x1), jnp.where(left, x2, hi)
+    def at(x):
+        return field(a + x * (b - a))
 
-    lo, hi = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi))
-    middle = field(a + 0.5 * (lo + hi) * (b - a))
-    return jnp.minimum(jnp.min(values), middle)
+    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+
+    def step(_, state):
+        lo, hi, x1, x2, f1, f2 = state
+        left = f1 < f2  # the minimum lies in [lo, x2]: x1 becomes the upper point
+        lo, hi = jnp.where(left, lo, x1), jnp.where(left, x2, hi)
+        x = jnp.where(left, hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo))
+        f = at(x)
+        return (
+            lo,
+            hi,
+            jnp.where(left, x, x2),
+            jnp.where(left, x1, x),
+            jnp.where(left, f, f2),
+            jnp.where(left, f1, f),
+        )
+
+    *_, f1, f2 = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi, x1, x2, at(x1), at(x2)))
+    return jnp.minimum(jnp.min(values), jnp.minimum(f1, f2))
 
 
 class SpatialWeights(NamedTuple):
@@ -131,10 +146,20 @@ def object_clearance(obstacles: spatial_rollout.Obstacles, points: Array, T: Arr
     return jnp.min(jax.vmap(lambda p: obstacle_distance(obstacles, p))(world))
 
 
+def object_obstacle_count(segment: spatial_rollout.SpatialSegment) -> int:
+    """How many entries of :func:`body_distances` measure the object against the
+    obstacles: one for a sphere (its centre's distance, less the radius), else one per
+    surface point of ``segment.object_points``."""
+    if isinstance(segment.surface, ss.Sphere):
+        return 1
+    return int(segment.object_points.shape[0])
+
+
 def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
     """Every body pair's signed distance at one step (object pose ``T``, joint vector
     ``q`` (J,)), as a flat vector (m), in the order: bodies to obstacles, bodies (not the
-    fingertips) to the object, object points to obstacles, body pairs
+    fingertips) to the object, the object to obstacles (:func:`object_obstacle_count`
+    entries), body pairs
     (``kernels.spatial.robots``: different robots, or one robot's non-adjacent links)."""
     robots = segment.robots
     layout = robots.layout
@@ -152,12 +177,30 @@ def body_distances(segment: spatial_rollout.SpatialSegment, T: Array, q: Array):
     def along(field, ends):
         return jax.vmap(lambda c: segment_minimum(field, c[0], c[1]))(ends)
 
-    bodies_obstacles = along(to_obstacles, capsules) - radius
+    # The fingertip spheres are points (a == b): one query each, not a search.
+    tips = set(layout.tip_bodies)
+    links = [i for i in range(len(layout.body_links)) if i not in tips]
+    to_obstacle = jnp.zeros_like(radius)
+    if links:
+        to_obstacle = to_obstacle.at[jnp.asarray(links)].set(
+            along(to_obstacles, capsules[jnp.asarray(links)])
+        )
+    if tips:
+        tip_index = jnp.asarray(sorted(tips))
+        to_obstacle = to_obstacle.at[tip_index].set(jax.vmap(to_obstacles)(capsules[tip_index, 0]))
+    bodies_obstacles = to_obstacle - radius
     on_object = jnp.asarray(layout.object_bodies)
     shortened = kr.bodies(robots, poses, against_object=True)[on_object]
-    bodies_object = along(to_object, shortened) - radius[on_object]
-    object_points = p_O + segment.object_points @ R_O.T
-    object_obstacles = jax.vmap(to_obstacles)(object_points)
+    if isinstance(segment.surface, ss.Sphere):  # exact: the axis' distance to the centre
+        to_ball = jax.vmap(lambda c: sd.point_segment_distance(p_O, c[0], c[1]))(shortened)
+        bodies_object = to_ball - segment.surface.radius - radius[on_object]
+        # A ball's distance to an obstacle is its centre's less the radius: exact for
+        # boxes and spheres, the grid's own approximation for meshes.
+        object_obstacles = (to_obstacles(p_O) - segment.surface.radius)[None]
+    else:
+        bodies_object = along(to_object, shortened) - radius[on_object]
+        object_points = p_O + segment.object_points @ R_O.T
+        object_obstacles = jax.vmap(to_obstacles)(object_points)
     parts = [bodies_obstacles, bodies_object, object_obstacles]
     if layout.body_pairs:
         i, j = (jnp.asarray(x) for x in zip(*layout.body_pairs, strict=True))

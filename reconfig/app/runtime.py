@@ -22,7 +22,7 @@ def enable_compilation_cache() -> None:
 
 def use_every_core() -> None:
     """One XLA CPU device per core, so the annealer's chains are split over every core
-    (``reconfig.planar.local_planner.chain_mesh``). Takes effect only before JAX starts its
+    (``reconfig.chain_devices``). Takes effect only before JAX starts its
     CPU backend; a device count already in ``XLA_FLAGS`` is kept."""
     flags = os.environ.get("XLA_FLAGS", "")
     if "xla_force_host_platform_device_count" not in flags:

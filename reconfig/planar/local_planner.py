@@ -25,7 +25,6 @@ from dataclasses import dataclass
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from kernels.energy_weights import EnergyWeights, default_weights
 from kernels.lie import se2
@@ -37,6 +36,7 @@ from kernels.planar.chain import annealer as chain_annealer
 from kernels.planar.chain import energy as chain_energy
 from reconfig import annealing
 from reconfig.annealing import EXECUTABLES, AnnealingResult
+from reconfig.chain_devices import ChainDevices
 from reconfig.config import scene as sc
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
@@ -199,29 +199,17 @@ class LocalPlanner:
         self.options = options if options is not None else chain_annealer.EnergyOptions()
         self.model = geometry.force_model(scene, lever)
         self.n = len(scene.agents)
-        self._mesh = chain_mesh(self.settings.chains)
+        self._devices = ChainDevices(self.settings.chains, chain_axis=-1)
 
     # ------------------------------------------------------------------ devices
 
     def _by_chain(self, tree):
-        """``tree``'s arrays split along their last (chain) axis over every device (no-op
-        on one device). Applied to every chain-state argument before each compiled call,
-        so the executables always see the layout they were compiled for."""
-        if self._mesh is None:
-            return tree
-
-        def put(x):
-            spec = PartitionSpec(*([None] * (x.ndim - 1)), "chains")
-            return jax.device_put(x, NamedSharding(self._mesh, spec))
-
-        return jax.tree_util.tree_map(put, tree)
+        """``tree``'s arrays split along their last (chain) axis over every device."""
+        return self._devices.by_chain(tree)
 
     def _replicated(self, tree):
         """``tree`` copied to every device (no-op on one)."""
-        if self._mesh is None:
-            return tree
-        sharding = NamedSharding(self._mesh, PartitionSpec())
-        return jax.tree_util.tree_map(lambda x: jax.device_put(jnp.asarray(x), sharding), tree)
+        return self._devices.replicated(tree)
 
     def _ones(self):
         """(C,) ones by chain: every chain's ladder rung without tempering."""
@@ -798,19 +786,6 @@ def _grasp_matrices(poses, shape, u, com_object):
         return planar_contact.grasp_matrix(points - com, normals), points, normals
 
     return jax.vmap(one)(poses, u)
-
-
-def chain_mesh(chains: int):
-    """A one-axis device mesh ("chains") over every JAX device when the chains split
-    evenly over them, else None (one device). Each chain's arithmetic is independent of
-    the others', so a chain gives the same numbers on any device: the same seed gives the
-    same plan whatever the device count. On a CPU, JAX shows one device unless
-    ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before it starts
-    (``reconfig`` commands set it to the core count)."""
-    devices = jax.devices()
-    if len(devices) == 1 or chains % len(devices):
-        return None
-    return Mesh(np.array(devices), ("chains",))
 
 
 def _best_candidate(chains: chain_annealer.ChainState):

@@ -13,7 +13,8 @@ always says what it reached and, when no admissible motion was found, why.
 
 Compilation: the segment, start state and schedule are traced arguments of one jitted
 block per scene shape, so new segments and seeds reuse it (kept for the process in
-``reconfig.annealing.EXECUTABLES``). Float64 throughout.
+``reconfig.annealing.EXECUTABLES``). The chains are split over every device
+(``reconfig.chain_devices``: one per core from the command line). Float64 throughout.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
 from reconfig import annealing
 from reconfig.annealing import EXECUTABLES, INITIAL_ACCEPTANCE, AnnealingResult
+from reconfig.chain_devices import ChainDevices
 from reconfig.config import scene as sc
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
@@ -108,6 +110,11 @@ class _Run:
     timings: dict
 
 
+CHAIN_ARGUMENTS = (4, 5, 6)
+"""Positions of the per-chain arguments of :func:`anneal_block` (chains, keys,
+temperatures) and :func:`_evaluate_batch` (X, modes, lam): split over the devices."""
+
+
 def anneal_block(
     segment, contacts, q, weights, chains, keys, temperatures, scales, flip, min_holding
 ):
@@ -158,6 +165,7 @@ class SpatialLocalPlanner:
         self.settings = settings if settings is not None else scene.annealer
         self.n = len(scene.agents)
         self._timings = {"compile_s": 0.0}  # replaced per plan() call
+        self._devices = ChainDevices(self.settings.chains, chain_axis=0)
         self.weights = spatial_energy.default_weights(
             min_normal_force=scene.forces.min_normal_force,
             lever=sg.bounding_radius(scene.object.shape),
@@ -188,7 +196,7 @@ class SpatialLocalPlanner:
             jax.random.PRNGKey(s.seed),
             jnp.float64(s.mode_flip_probability),
             jnp.int32(self.scene.planner.min_holding_contacts),
-            EXECUTABLES.caller(_evaluate_batch, timings),
+            self._on_devices(EXECUTABLES.caller(_evaluate_batch, timings), CHAIN_ARGUMENTS),
             timings,
         )
         X0, modes0 = self._start_candidates()
@@ -211,6 +219,22 @@ class SpatialLocalPlanner:
         modes = np.where(still, FIXED, np.asarray(chains.best_modes[best]))
         judged = self._judged(run, X, modes, traces, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
+
+    def _on_devices(self, call, chain_arguments: tuple[int, ...]):
+        """``call`` with its arguments at ``chain_arguments`` (positions) split by chain
+        over every device and the others copied to each (``reconfig.chain_devices``)."""
+
+        def placed(*args):
+            return call(
+                *(
+                    self._devices.by_chain(a)
+                    if i in chain_arguments
+                    else self._devices.replicated(a)
+                    for i, a in enumerate(args)
+                )
+            )
+
+        return placed
 
     def _start_candidates(self) -> tuple[np.ndarray, np.ndarray]:
         """(C, n, K, 2) X and (C, n, K) modes the chains start from: chain 0 still,
@@ -268,7 +292,7 @@ class SpatialLocalPlanner:
         as admissible below ``ADMISSIBLE_ENERGY``): (chains, traces per block)."""
         s = self.settings
         B, C = s.block_iterations, s.chains
-        block = EXECUTABLES.caller(anneal_block, run.timings)
+        block = self._on_devices(EXECUTABLES.caller(anneal_block, run.timings), CHAIN_ARGUMENTS)
         factors = annealing.cold_factors(C, s.cold_share, s.cold_factor)
 
         def step(chains, b):
@@ -302,9 +326,8 @@ class SpatialLocalPlanner:
         C = chains.X.shape[0]
         keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
-        X, modes = EXECUTABLES.caller(_propose_batch, run.timings)(
-            keys, chains.X[0], chains.modes[0], scale, run.flip, run.min_holding
-        )
+        propose = self._on_devices(EXECUTABLES.caller(_propose_batch, run.timings), (0,))
+        X, modes = propose(keys, chains.X[0], chains.modes[0], scale, run.flip, run.min_holding)
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
         terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
         d = np.asarray(terms.energy) - float(chains.energy[0])
@@ -425,7 +448,7 @@ class SpatialLocalPlanner:
                 segment, jnp.asarray(rollout.q), contacts
             )
         )
-        labels = robots.distance_labels(int(segment.object_points.shape[0]))
+        labels = robots.distance_labels(spatial_energy.object_obstacle_count(segment))
         for k in range(steps):
             for i, name in enumerate(names):
                 if miss[k, i] > REACH_TOLERANCE:

@@ -186,7 +186,9 @@ class SceneRobots:
         return origins[link][:3, 3].copy(), reach
 
     def distance_labels(self, object_points: int) -> list[str]:
-        """The bodies of each entry of ``kernels.spatial.energy.body_distances``."""
+        """The bodies of each entry of ``kernels.spatial.energy.body_distances``, with
+        ``object_points`` entries of the object against the obstacles
+        (``kernels.spatial.energy.object_obstacle_count``)."""
         names = self.body_names
         layout = self.kernel.layout
         labels = [f"{b} and an obstacle" for b in names]

@@ -175,7 +175,7 @@ def swept_violation(
     worst, clearance = float(flat[s, body]), float(segment.clearance)
     if not worst < clearance - tolerance:
         return ""
-    labels = scene_robots(scene).distance_labels(int(segment.object_points.shape[0]))
+    labels = scene_robots(scene).distance_labels(spatial_energy.object_obstacle_count(segment))
     k, t = int(d.interval[s]), float(d.fraction[s])
     return (
         f"between steps {k} and {k + 1} (at {t:.2f} of the motion): {labels[body]} are "

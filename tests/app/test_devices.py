@@ -1,5 +1,5 @@
 """The same seed gives the same plan on one CPU device and on two (chains split across
-devices by ``reconfig.planar.local_planner.chain_mesh``). XLA fixes the CPU device count when it
+devices by ``reconfig.chain_devices.chain_mesh``). XLA fixes the CPU device count when it
 starts: the test process has one device (``tests/conftest.py``), a subprocess two.
 
 The scene and budget are ``tests.planar.test_plan_pipeline``'s, so the one-device plan reuses
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from reconfig import pipeline
+from reconfig.chain_devices import chain_mesh
 from reconfig.config.loading import load_scene, override_settings
 from reconfig.io.plan_file import dumps
-from reconfig.planar.local_planner import chain_mesh
 from tests.paths import ROOT
 from tests.scenes import disc_scene, toml_text
 
