@@ -21,6 +21,7 @@ import jax  # noqa: E402
 from benchmarks import (  # noqa: E402
     astar,
     kernel,
+    one_core,
     plan,
     qp,
     refinement,
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
 
 GROUPS = {
     "kernel": lambda: kernel.measure((64, 1024, 4096, 16384), numpy_chains=(1024, 16384)),
+    "one-core": lambda: one_core.measure(),
     "qp": lambda: qp.measure(repeats=5),
     "refinement": lambda: refinement.measure(repeats=5),
     "astar": lambda: astar.measure(repeats=3),

@@ -1,4 +1,6 @@
-"""Throughput of the annealing kernel on the three-arm ellipse scene.
+"""Throughput of the annealing kernel on the three-arm ellipse scene (and, at the
+fastest chain count, on the obstacle scene, where the obstacle searches run:
+``kernel.obstacle.*``).
 
 One step evaluation = one candidate's rollout, every constraint and the force check for
 one step of its K-step segment (an annealing iteration evaluates K of them per chain).
@@ -21,7 +23,9 @@ import numpy as np
 from benchmarks import numpy_energy, python_energy
 from benchmarks.problem import (
     BLOCK,
+    OBSTACLE_SCENE,
     OPTIONS,
+    SCENE,
     STEPS,
     anneal_block,
     benchmark_problem,
@@ -47,11 +51,13 @@ def _split(tree, devices: int):
     return jax.tree_util.tree_map(one, tree)
 
 
-def chain_kernel_rate(chains: int, dtype=jnp.float32, repeats: int = 3, devices: int = 1):
-    """``(step evaluations per second, compile seconds)`` of the chain kernel; with
-    ``devices > 1`` the chains are split over that many (CPU) devices by ``pmap``, each
-    device with its own seed."""
-    problem, weights = geometry.cast_floats(benchmark_problem(), dtype)
+def chain_kernel_rate(
+    chains: int, dtype=jnp.float32, repeats: int = 3, devices: int = 1, scene_path=SCENE
+):
+    """``(step evaluations per second, compile seconds)`` of the chain kernel on the
+    benchmark segment of ``scene_path``; with ``devices > 1`` the chains are split over
+    that many (CPU) devices by ``pmap``, each device with its own seed."""
+    problem, weights = geometry.cast_floats(benchmark_problem(scene_path=scene_path), dtype)
     n = problem.base.shape[0]
     X = jnp.zeros((STEPS, n, chains), dtype)
     modes = jnp.full((STEPS, n, chains), ROLL, jnp.int32)
@@ -149,6 +155,17 @@ def measure(chain_counts, numpy_chains=(1024,), straightforward=True, repeats=3)
                 )
             )
     fastest = best[1]
+    # The same kernel where the obstacle searches run (the headline scene has none).
+    rate, compile_s = chain_kernel_rate(fastest, repeats=repeats, scene_path=OBSTACLE_SCENE)
+    note = f"chain kernel, float32, {fastest} chains, three-arms-ellipse-obstacle, one device"
+    rows.append((f"kernel.obstacle.step_evals_per_s.{fastest}", rate, "1/s", note))
+    rows.append((f"kernel.obstacle.compile_s.{fastest}", compile_s, "s", "ahead-of-time"))
+    if devices > 1 and fastest >= 512 * devices:
+        rate, _ = chain_kernel_rate(
+            fastest, repeats=repeats, devices=devices, scene_path=OBSTACLE_SCENE
+        )
+        note = f"the same, chains split over {devices} CPU devices (pmap), one per core"
+        rows.append((f"kernel.obstacle.step_evals_per_s.{fastest}.sharded", rate, "1/s", note))
     rows.append(
         (
             "kernel.step_evals_per_s",

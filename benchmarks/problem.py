@@ -25,15 +25,16 @@ from reconfig.planar import model as geometry
 from reconfig.planar.placement import initial_state
 
 SCENE = Path(__file__).parent.parent / "examples" / "three-arms-ellipse.toml"
+OBSTACLE_SCENE = SCENE.with_name("three-arms-ellipse-obstacle.toml")  # a box below the object
 STEPS = 8
 BLOCK = 20
 OPTIONS = chain_annealer.EnergyOptions(force_iterations=10, clearance_iterations=12, substeps=1)
 
 
-def benchmark_segment():
-    """``(segment, force model, contacts, q0, agent count)`` of the benchmark segment,
-    float64."""
-    scene = load_scene(SCENE)
+def benchmark_segment(scene_path: Path = SCENE):
+    """``(segment, force model, contacts, q0, agent count)`` of the benchmark segment of
+    the scene at ``scene_path``, float64."""
+    scene = load_scene(scene_path)
     start = np.asarray(scene.object.start)
     segment = geometry.segment(scene, start, start + np.array([0.01, 0.0, 0.1]))
     model = geometry.force_model(scene, lever=0.05)
@@ -41,10 +42,10 @@ def benchmark_segment():
     return segment, model, contacts, q0, len(scene.agents)
 
 
-def benchmark_problem(steps: int = STEPS):
+def benchmark_problem(steps: int = STEPS, scene_path: Path = SCENE):
     """The benchmark segment as the chain kernel sees it: ``(ChainProblem, EnergyWeights)``
     in float64 (the NumPy and pure-Python baselines convert it)."""
-    segment, model, contacts, q0, _ = benchmark_segment()
+    segment, model, contacts, q0, _ = benchmark_segment(scene_path)
     problem = chain_energy.chain_problem(segment, model, contacts, q0, steps)
     return problem, default_weights(jnp.float64)
 

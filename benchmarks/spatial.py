@@ -6,8 +6,11 @@
   Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
   on the sphere example's first segment. Compile time (ahead of time) is reported apart
   as ``spatial.kernel.<C>.compile_s``; the rate is ``C * BLOCK * K`` over the median of
-  warm calls. ``spatial.kernel.hand.<C>.*``: the same block on ``hand-sphere`` (a Panda
-  carrying a three-fingered hand: three fingertips sharing a 19-joint tree).
+  warm calls, on one device. With several devices (``python -m benchmarks`` makes one
+  per core) the same block with the chains split over all of them, as the planner runs
+  it, is ``spatial.kernel.<C>.step_evals_per_s.sharded``. ``spatial.kernel.hand.<C>.*``:
+  the same block on ``hand-sphere`` (a Panda carrying a three-fingered hand: three
+  fingertips sharing a 19-joint tree).
 - ``plan.<scene>.wall_s`` and ``warm_s`` of the spatial examples, as ``benchmarks.plan``
   measures the planar ones (a fresh process without a disk cache, then a second plan in
   the same process).
@@ -42,9 +45,15 @@ def kernel_rows(
     from kernels import annealer
     from kernels.modes import FIXED, ROLL
     from reconfig.annealing import EXECUTABLES
+    from reconfig.chain_devices import ChainDevices
     from reconfig.config.loading import load_scene
     from reconfig.spatial import model as sg
-    from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState, anneal_block
+    from reconfig.spatial.local_planner import (
+        CHAIN_ARGUMENTS,
+        SpatialLocalPlanner,
+        SpatialState,
+        anneal_block,
+    )
 
     scene = load_scene(EXAMPLES / f"{scene_name}.toml")
     state = SpatialState.initial(scene)
@@ -72,21 +81,45 @@ def kernel_rows(
         scales = jnp.full(BLOCK, 1e-3)
         args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
         args += [jnp.float64(0.05), jnp.int32(2)]  # flip probability, min holding
-        compiled, compile_s = EXECUTABLES.get(f"bench{C}", anneal_block, None, *args)
-        jax.block_until_ready(compiled(*args))
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled(*args))
-            times.append(time.perf_counter() - t0)
-        seconds = float(np.median(times))
-        rate = C * BLOCK * STEPS / seconds
         notes = f"{C} chains x {BLOCK} iterations x {STEPS} steps, {scene_name}, float64"
+        compiled, compile_s = EXECUTABLES.get(f"bench{C}", anneal_block, None, *args)
+        rate = C * BLOCK * STEPS / _median_seconds(compiled, args, repeats)
         rows += [
-            (f"spatial.kernel.{prefix}{C}.step_evals_per_s", rate, "1/s", notes),
+            (f"spatial.kernel.{prefix}{C}.step_evals_per_s", rate, "1/s", notes + ", one device"),
             (f"spatial.kernel.{prefix}{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
         ]
+        devices = ChainDevices(C, chain_axis=0)
+        if devices.count > 1:  # the chains split over every device, as the planner runs them
+            placed = [
+                devices.by_chain(a) if i in CHAIN_ARGUMENTS else devices.replicated(a)
+                for i, a in enumerate(args)
+            ]
+            compiled, compile_s = EXECUTABLES.get(f"bench{C}.sharded", anneal_block, None, *placed)
+            rate = C * BLOCK * STEPS / _median_seconds(compiled, placed, repeats)
+            name = f"spatial.kernel.{prefix}{C}"
+            rows += [
+                (
+                    f"{name}.step_evals_per_s.sharded",
+                    rate,
+                    "1/s",
+                    f"{notes}, {devices.count} devices",
+                ),
+                (f"{name}.compile_s.sharded", compile_s, "s", "ahead-of-time compile"),
+            ]
     return rows
+
+
+def _median_seconds(compiled, args, repeats: int) -> float:
+    """Median wall seconds of warm calls (after one untimed call)."""
+    import jax
+
+    jax.block_until_ready(compiled(*args))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def measure(scenes=SCENES, repeats: int = 1) -> list[tuple]:
