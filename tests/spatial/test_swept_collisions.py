@@ -63,7 +63,9 @@ def flip(tmp_path_factory):
         agent.base, agent.dh, agent.joint_limits, agent.tip_radius, agent.link_radius
     )
     R, p = spatial_arm.tip_pose(arm, jnp.asarray(q0[0]))
-    mirrored = q0[0] + np.array([0.0, -0.21, 0.475, 0.0, -0.264, 0.0])  # a seed
+    # A seed on the other elbow branch of the nearly stretched arm: the shoulder, elbow
+    # and wrist pitches negated (whichever branch the placement chose).
+    mirrored = q0[0] * np.array([1.0, -1.0, -1.0, 1.0, -1.0, 1.0])
     q_a, miss, turn = _ik(arm, R, p, jnp.asarray(mirrored))
     assert float(miss) < 1e-10 and float(turn) < 1e-9
     q_a = np.asarray(q_a)
@@ -194,7 +196,7 @@ def test_sampled_distance_matches_numpy_and_the_sampling_bound(flip):
     point = tip_mid + (agent.tip_radius + 0.004 + h) * radial  # 4 mm past the tip at mid
     segment = sg.segment(_with(scene, sp.SphereObstacle(tuple(point), h)), poses)
     d = sample_distances(segment, q, scene)
-    labels = scene_robots(scene).distance_labels(int(segment.object_points.shape[0]))
+    labels = scene_robots(scene).distance_labels(spatial_energy.object_obstacle_count(segment))
     assert len(labels) == d.distances.shape[1]
     tip = labels.index("the fingertip of agent 'a' and an obstacle")
     first = d.interval == 0
