@@ -60,27 +60,14 @@ def _axes(surface) -> Array:
     return jnp.asarray(surface.semi_axes)
 
 
-def chart_point(surface, uv: Array, chart: int = 0) -> Array:
+def chart_point(surface, uv: Array, chart=0) -> Array:
     """The surface point ``f(u, v)`` (3,), m, in the surface's frame. ``chart`` 0 is
-    MODEL.md's chart; chart 1 (spheres and ellipsoids only) has its poles on chart 0's
-    equator, at ``+-x``."""
-    u, v = uv[0], uv[1]
-    if isinstance(surface, (Sphere, Ellipsoid)):
-        a, b, c = _axes(surface)
-        if chart == 0:
-            return jnp.stack(
-                [a * jnp.cos(u) * jnp.cos(v), -b * jnp.cos(u) * jnp.sin(v), c * jnp.sin(u)]
-            )
-        # (x, y, z) = (a sin u, b cos u cos v, -c cos u sin v): f_u x f_v is outward.
-        return jnp.stack(
-            [a * jnp.sin(u), b * jnp.cos(u) * jnp.cos(v), -c * jnp.cos(u) * jnp.sin(v)]
-        )
-    if isinstance(surface, Cylinder):
-        r = surface.radius
-        return jnp.stack([r * jnp.cos(u), r * jnp.sin(u), v])
-    if isinstance(surface, Plane):
-        return jnp.stack([u, v, jnp.zeros_like(u)]) * jnp.ones_like(surface.scale)
-    raise TypeError(f"not a spatial surface: {type(surface).__name__}")
+    MODEL.md's chart, ``(a cos u cos v, -b cos u sin v, c sin u)`` on a sphere or an
+    ellipsoid; chart 1 (spheres and ellipsoids only), ``(a sin u, b cos u cos v, -c cos
+    u sin v)``, has its poles on chart 0's equator, at ``+-x`` (``f_u x f_v`` outward in
+    both). The point of :func:`chart_derivatives` (under ``jit`` the derivatives it does
+    not use are never computed)."""
+    return chart_derivatives(surface, uv, chart).f
 
 
 class Derivatives(NamedTuple):

@@ -118,7 +118,6 @@ def test_written_out_derivatives_match_automatic_differentiation(surface, u, v):
         point = functools.partial(ss.chart_point, surface, chart=chart)
         J = jax.jacfwd(point)(uv)
         H = jax.jacfwd(jax.jacfwd(point))(uv)
-        np.testing.assert_allclose(d.f, ss.chart_point(surface, uv, chart), atol=1e-15)
         np.testing.assert_allclose(np.stack([d.f_u, d.f_v], 1), J, atol=1e-15)
         np.testing.assert_allclose(d.f_uu, H[:, 0, 0], atol=1e-15)
         np.testing.assert_allclose(d.f_uv, H[:, 0, 1], atol=1e-15)
