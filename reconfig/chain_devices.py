@@ -5,11 +5,11 @@ the same numbers bit for bit on any device count (``tests/app/test_devices.py``:
 same seed, the same plan); the spatial kernel's energies agree to rounding (about 1e-11
 relative: XLA compiles a half batch's small matrix products differently,
 ``tests/spatial/test_spatial_devices.py``), so a seed's spatial plan can differ where a
-Metropolis test falls within that of its threshold. On
-a CPU, JAX shows one device unless ``XLA_FLAGS=--xla_force_host_platform_device_count=N``
-is set before it starts (``reconfig`` commands set it to the core count:
-``reconfig.app.runtime.use_every_core``). The planar chain kernel keeps its chains on
-the last axis, the spatial kernel (``vmap``) on the first.
+Metropolis test falls within that of its threshold. On a CPU, JAX shows one device
+unless ``XLA_FLAGS=--xla_force_host_platform_device_count=N`` is set before it starts
+(``reconfig`` commands set it to the core count: ``reconfig.app.runtime.use_every_core``).
+The planar chain kernel keeps its chains on the last axis, the spatial kernel
+(``vmap``) on the first.
 """
 
 from __future__ import annotations

@@ -46,7 +46,7 @@ def Q(psi: Array) -> Array:
 
 def geometry(surface, uv: Array, chart: Array) -> ss.Geometry:
     """:func:`spatial_surfaces.local_geometry` in a traced ``chart`` (0 or 1)."""
-    return ss.local_geometry(surface, uv, chart if ss.has_two_charts(surface) else 0)
+    return ss.local_geometry(surface, uv, chart)
 
 
 def contact_rates(
@@ -75,7 +75,7 @@ def solve2(A: Array, b: Array) -> Array:
 def contact_frame(surface, uv: Array, chart: Array) -> tuple[Array, Array]:
     """``(point (3,), frame (3, 3))`` of a surface in its own frame, in ``chart`` (no
     curvature: only the chart's first derivatives)."""
-    return ss.gauss_frame(surface, uv, chart if ss.has_two_charts(surface) else 0)
+    return ss.gauss_frame(surface, uv, chart)
 
 
 def step(finger_surface, object_surface, state: ContactState, omega, v, dt, substeps: int = 1):

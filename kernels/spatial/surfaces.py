@@ -240,10 +240,10 @@ def recharted(surface, uv: Array, chart: Array, psi: Array, threshold: float = 0
     near_pole = jnp.abs(jnp.cos(uv[0])) < threshold
 
     new_chart = 1 - chart
-    point = in_chart(chart_point, surface, uv, chart)
-    new_uv = in_chart(lambda sf, p, c: chart_coordinates(sf, p, c), surface, point, new_chart)
-    old_R = _frame_in_chart(surface, uv, chart)
-    new_R = _frame_in_chart(surface, new_uv, new_chart)
+    point = chart_point(surface, uv, chart)
+    new_uv = in_chart(chart_coordinates, surface, point, new_chart)
+    old_R = gauss_frame(surface, uv, chart)[1]
+    new_R = gauss_frame(surface, new_uv, new_chart)[1]
     # Both frames share z; the new x axis at angle delta from the old one about z.
     delta = jnp.arctan2(new_R[:, 0] @ old_R[:, 1], new_R[:, 0] @ old_R[:, 0])
     uv = jnp.where(near_pole, new_uv, uv)
@@ -261,7 +261,3 @@ def in_chart(function, surface, uv: Array, chart):
     return jax.tree_util.tree_map(
         lambda a, b: jnp.where(first, a, b), function(surface, uv, 0), function(surface, uv, 1)
     )
-
-
-def _frame_in_chart(surface, uv, chart):
-    return gauss_frame(surface, uv, chart if has_two_charts(surface) else 0)[1]
