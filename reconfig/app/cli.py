@@ -152,6 +152,7 @@ def _simulate(args: argparse.Namespace) -> int:
         max_position_error=args.max_position_error,
         max_rotation_error=args.max_rotation_error,
         step_time=args.step_time,
+        max_tip_speed=args.max_tip_speed,
     )
     outcome = simulate(args.plan, args.scene, args.output, settings)
     print(outcome.summary)
@@ -315,7 +316,15 @@ def build_parser() -> argparse.ArgumentParser:
     simulate.add_argument(
         "--squeeze-scale", type=float, default=1.0, help="factor on planned normal forces (1)"
     )
-    simulate.add_argument("--step-time", type=float, default=0.1, help="s per plan step (0.1)")
+    simulate.add_argument(
+        "--step-time", type=float, default=0.1, help="s per plan step, at least (0.1)"
+    )
+    simulate.add_argument(
+        "--max-tip-speed",
+        type=float,
+        default=0.05,
+        help="m/s: a step lasts longer where a fingertip would move faster (0.05)",
+    )
     simulate.set_defaults(run=_simulate)
 
     sweep = commands.add_parser(

@@ -2,8 +2,9 @@
 
 The replay settles at the start grasp for ``settings.settle_time`` s (targets at step 0,
 squeezed), then moves every target from each step to the next (tip_motion) over
-``settings.step_time`` s (the first motion easing in from rest), and measures at the
-instant the targets reach each step:
+``settings.step_time`` s, or longer where a fingertip would move faster than
+``settings.max_tip_speed`` (:meth:`TipPath.durations`; the first motion easing in from
+rest), and measures at the instant the targets reach each step:
 
 - the object's position error ``|p - p_plan|`` (m) and rotation error, the geodesic
   angle of ``R_plan^T R`` (rad);
@@ -83,12 +84,16 @@ class _Replay:
         self.bodies = np.array(rm.tip_bodies)
 
     def run(
-        self, k: int, fractions: np.ndarray, moving: bool = True, rates: np.ndarray | None = None
+        self,
+        k: int,
+        fractions: np.ndarray,
+        duration: float | None,
+        rates: np.ndarray | None = None,
     ) -> None:
-        """Step once per fraction of the motion from step ``k`` to ``k + 1`` (``moving``
-        False: the targets held still there; ``rates``: the fractions' rates, as in
-        :meth:`TipPath.at`)."""
-        t = self.path.at(k, fractions, self.settings.step_time if moving else None, rates)
+        """Step once per fraction of the motion from step ``k`` to ``k + 1``, which lasts
+        ``duration`` s (``None``: the targets held still there; ``rates``: the fractions'
+        rates, as in :meth:`TipPath.at`)."""
+        t = self.path.at(k, fractions, duration, rates)
         d, model = self.data, self.rm.model
         for j in range(len(fractions)):
             q = d.qpos[self.quaternion_index]
@@ -143,14 +148,14 @@ def replay_plan(plan: dict, scene: sc.Scene, settings: ReplaySettings) -> Replay
     )
     planned_normals = np.einsum("sji,snj->sni", world_plan.rotations, world_plan.normals)
     dropped, dropped_at, reason = False, None, ""
-    ticks = max(1, int(round(settings.step_time / settings.timestep)))
-    run.run(0, np.zeros(int(round(settings.settle_time / settings.timestep))), moving=False)
+    durations = path.durations(settings.step_time, settings.max_tip_speed)
+    run.run(0, np.zeros(int(round(settings.settle_time / settings.timestep))), None)
     for k in range(steps):
-        if k == 1:
-            fractions, rates = ease_in(np.arange(1, ticks + 1) / ticks)
-            run.run(0, fractions, rates=rates)
-        elif k > 1:
-            run.run(k - 1, np.arange(1, ticks + 1) / ticks)
+        if k >= 1:
+            ticks = max(1, int(round(durations[k - 1] / settings.timestep)))
+            tau = np.arange(1, ticks + 1) / ticks
+            fractions, rates = ease_in(tau) if k == 1 else (tau, None)
+            run.run(k - 1, fractions, durations[k - 1], rates)
         data = run.data
         p = np.array(data.xpos[rm.object_body])
         R = np.array(data.xmat[rm.object_body]).reshape(3, 3)

@@ -15,7 +15,12 @@ class ReplaySettings:
     timestep: float = 1e-3
     """s. MuJoCo's integration step."""
     step_time: float = 0.1
-    """s simulated per plan step (targets interpolated linearly over it: quasi-static)."""
+    """s simulated per plan step (targets interpolated linearly over it: quasi-static), or
+    longer where a fingertip would move faster than ``max_tip_speed``."""
+    max_tip_speed: float = 0.05
+    """m/s. Fastest a fingertip target moves: a step whose largest fingertip displacement
+    is ``d`` m lasts ``max(step_time, d / max_tip_speed)`` s (a plan's slide of 3 cm in
+    one step would otherwise start at 0.3 m/s and strike the object)."""
     settle_time: float = 0.3
     """s at the start grasp, squeezed, before the first motion."""
     mu: float | None = None
@@ -67,6 +72,7 @@ class ReplaySettings:
         positive = (
             "timestep",
             "step_time",
+            "max_tip_speed",
             "max_position_error",
             "max_rotation_error",
             "drop_position_error",

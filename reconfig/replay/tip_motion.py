@@ -54,6 +54,16 @@ class TipPath:
     planned_normal_forces: np.ndarray  # (S, n) N, -force . normal of the plan
     turns: np.ndarray  # (S - 1, n, 3) rad, world rotation vectors from each step to the next
 
+    def durations(self, step_time: float, max_speed: float) -> np.ndarray:
+        """(S - 1,) s: how long each motion from a step to the next lasts, ``step_time``
+        or, where a fingertip centre moves farther than ``max_speed * step_time`` m, that
+        distance over ``max_speed`` (m/s). Quasi-statically: a plan's contact may slide
+        3 cm in one step while the object moves 1 mm, and at ``step_time`` 0.1 s its
+        target would start at 0.3 m/s, a velocity step that the tracking's damping turns
+        into an impulse of tens of newtons on the object."""
+        distance = np.linalg.norm(np.diff(self.centres, axis=0), axis=-1).max(axis=-1)
+        return np.maximum(step_time, distance / max_speed)
+
     def at(
         self,
         k: int,
@@ -62,9 +72,9 @@ class TipPath:
         rates: np.ndarray | None = None,
     ) -> TipTargets:
         """The targets at ``fractions`` (T,) of the way from step ``k`` to ``k + 1``,
-        moving over ``step_time`` s (``None``: held still, zero velocities) with the
-        fraction's rates ``rates`` (T,) per ``step_time`` (``None``: 1, linear); at the
-        last step ``k``: held there."""
+        moving over ``step_time`` s (the motion's duration; ``None``: held still, zero
+        velocities) with the fraction's rates ``rates`` (T,) per ``step_time``
+        (``None``: 1, linear); at the last step ``k``: held there."""
         f = np.asarray(fractions, np.float64)[:, None, None]
         rate = 1.0 if rates is None else np.asarray(rates, np.float64)[:, None, None]
         if k >= len(self.centres) - 1:

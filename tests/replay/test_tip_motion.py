@@ -73,3 +73,15 @@ def test_the_first_motion_eases_in_from_rest():
     np.testing.assert_allclose(eased.velocities[0], 0.0)
     full = path.at(0, fractions[[500]], 0.1)
     np.testing.assert_allclose(eased.velocities[1], rates[500] * full.velocities[0])
+
+
+def test_a_step_lasts_longer_where_a_fingertip_would_move_faster_than_the_limit():
+    """20 steps round a 5 cm sphere sweep 1 rad: each moves the tip centre (6.2 cm from
+    the centre) by the chord 2 (R + r) sin(1 / 38) = 3.26 mm, which at 0.05 m/s takes
+    65 ms, less than the 0.1 s step; at 0.01 m/s it takes 0.326 s."""
+    path, radius, tip = _around_a_sphere("slide", 1.0, steps=20)
+    chord = 2 * (radius + tip) * np.sin(0.5 / 19)
+    np.testing.assert_allclose(path.durations(0.1, 0.05), np.full(19, 0.1))
+    np.testing.assert_allclose(path.durations(0.1, 0.01), np.full(19, chord / 0.01), rtol=1e-12)
+    targets = path.at(3, np.array([0.5]), chord / 0.01)
+    np.testing.assert_allclose(np.linalg.norm(targets.velocities[0, 0]), 0.01, rtol=1e-12)
