@@ -5,8 +5,10 @@ comes from the scene's world (:func:`reconfig.world.world_for`). It searches the
 poses with the world's A* lattice (``reconfig.search``), shortcuts the path and cuts it
 into subgoals no longer than one segment of ``steps_per_segment`` steps of at most
 ``max_step_translation`` and ``max_step_rotation``. It then plans each segment with the
-world's annealing local planner from the state the previous one reached. A segment that
-fails is split in half (up to ``MAX_SPLITS`` times, each half with twice the
+world's annealing local planner from the state the previous one reached: first with
+``planner.preferred_holding_contacts`` contacts holding in every step where it asks for
+more than ``min_holding_contacts``, then at ``min_holding_contacts``. A segment that
+fails so is split in half (up to ``MAX_SPLITS`` times, each half with twice the
 iterations); when its smallest piece still fails, the motion is marked blocked and A*
 replans from the last reached pose (up to ``planner.max_replans`` times). The reached
 steps are joined, their contact forces refined once more under the plan's conventions
@@ -41,7 +43,9 @@ class Progress(Protocol):
     """What :func:`plan` reports while it works (all optional to act on)."""
 
     def search(self, expansions: int) -> None: ...
-    def segment(self, index: int, total: int, start, target, depth: int) -> None: ...
+    def segment(
+        self, index: int, total: int, start, target, depth: int, holding: int | None = None
+    ) -> None: ...
     def block(self, block: int, blocks: int, best_energy: float) -> None: ...
     def segment_done(self, result) -> None: ...
 
@@ -52,7 +56,7 @@ class SilentProgress:
     def search(self, expansions):
         pass
 
-    def segment(self, index, total, start, target, depth):
+    def segment(self, index, total, start, target, depth, holding=None):
         pass
 
     def block(self, block, blocks, best_energy):
@@ -76,6 +80,8 @@ class SegmentAttempt:
     """The world's local-planner result."""
     state: Any = None
     """The full state the attempt started from (pose, contacts, joint angles)."""
+    min_holding: int | None = None
+    """Contacts every step had to hold (None: the scene's ``min_holding_contacts``)."""
 
     @property
     def accepted(self) -> bool:
@@ -138,8 +144,10 @@ def plan(scene: sc.Scene, progress: Progress | None = None) -> PlanResult:
     def subgoals_of(path, blocked) -> np.ndarray:
         return subgoals_along(scene, lattice.shortcut(path.poses, blocked))
 
-    def local_plan(settings, state, target):
-        return world.local_planner(scene, settings).plan(state, target, on_block=progress.block)
+    def local_plan(settings, state, target, min_holding):
+        return world.local_planner(scene, settings).plan(
+            state, target, on_block=progress.block, min_holding=min_holding
+        )
 
     state, accepted, attempts, searches, all_subgoals, failure = plan_segments(
         scene, state, search, subgoals_of, local_plan, world.interpolate, progress, timings
@@ -171,13 +179,14 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
     """The search-and-repair loop of :func:`plan` (module docstring).
 
     ``search(start, blocked) -> GlobalPath``; ``subgoals_of(path, blocked) -> (M, d)``
-    subgoals, the first the path's start; ``local_plan(settings, state, target)`` runs
-    the local planner (its result has ``admissible``, ``reason``, ``end_state`` and
-    ``timings``); ``interpolate(a, b, fraction)`` halves a segment. Adds the seconds of
-    search, local planning and compilation to ``timings``. Returns ``(state, accepted,
-    attempts, searches, subgoals, failure)``: the last reached state, the accepted local
-    results in order, every attempt, every search, every subgoal and the failure message
-    ("" when the goal was reached)."""
+    subgoals, the first the path's start; ``local_plan(settings, state, target,
+    min_holding)`` runs the local planner (its result has ``admissible``, ``reason``,
+    ``end_state`` and ``timings``), each segment at :func:`holding_counts` in turn until
+    one is admissible; ``interpolate(a, b, fraction)`` halves a segment. Adds the seconds
+    of search, local planning and compilation to ``timings``. Returns ``(state,
+    accepted, attempts, searches, subgoals, failure)``: the last reached state, the
+    accepted local results in order, every attempt, every search, every subgoal and the
+    failure message ("" when the goal was reached)."""
     searches: list = []
     attempts: list[SegmentAttempt] = []
     accepted: list = []
@@ -204,21 +213,34 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
     attempt_index = 0
     while queue and not failure:
         target, depth = queue[0]
-        progress.segment(len(accepted) + 1, len(accepted) + len(queue), state.pose, target, depth)
-        # A halved segment is harder than it looks (it failed once): it gets twice the
-        # iterations per halving (a traced budget: nothing recompiles).
-        settings = dataclasses.replace(
-            scene.annealer,
-            seed=_attempt_seed(scene.annealer.seed, attempt_index),
-            iterations=scene.annealer.iterations * 2**depth,
-        )
-        attempt_index += 1
-        t0 = time.perf_counter()
-        result = local_plan(settings, state, target)
-        timings["local_s"] += time.perf_counter() - t0
-        timings["compile_s"] += result.timings.get("compile_s", 0.0)
-        attempts.append(SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state))
-        progress.segment_done(result)
+        counts = holding_counts(scene.planner)
+        for holding in counts:
+            progress.segment(
+                len(accepted) + 1,
+                len(accepted) + len(queue),
+                state.pose,
+                target,
+                depth,
+                holding if len(counts) > 1 else None,
+            )
+            # A halved segment is harder than it looks (it failed once): it gets twice
+            # the iterations per halving (a traced budget: nothing recompiles).
+            settings = dataclasses.replace(
+                scene.annealer,
+                seed=_attempt_seed(scene.annealer.seed, attempt_index),
+                iterations=scene.annealer.iterations * 2**depth,
+            )
+            attempt_index += 1
+            t0 = time.perf_counter()
+            result = local_plan(settings, state, target, holding)
+            timings["local_s"] += time.perf_counter() - t0
+            timings["compile_s"] += result.timings.get("compile_s", 0.0)
+            attempts.append(
+                SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state, holding)
+            )
+            progress.segment_done(result)
+            if result.admissible:
+                break
         if result.admissible:
             queue.popleft()
             accepted.append(result)
@@ -243,6 +265,15 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
         all_subgoals += list(subgoals[1:])
         queue = deque((g, 0) for g in subgoals[1:])
     return state, accepted, attempts, searches, all_subgoals, failure
+
+
+def holding_counts(planner) -> tuple[int, ...]:
+    """The holding counts a segment is tried at, in order: ``planner``'s
+    ``preferred_holding_contacts`` first where it asks for more than
+    ``min_holding_contacts``, then ``min_holding_contacts``."""
+    required = planner.min_holding_contacts
+    preferred = planner.preferred_holding_contacts
+    return (preferred, required) if preferred > required else (required,)
 
 
 def _attempt_seed(seed: int, attempt: int) -> int:
@@ -300,6 +331,7 @@ def plan_stats(searches, attempts, accepted, forces, target_margin: float) -> di
                 "target": [float(x) for x in a.target],
                 "depth": a.depth,
                 "replan": a.replan,
+                "min_holding": a.min_holding,
                 "status": a.result.status,
                 "reason": a.result.reason,
                 "energy": _finite(a.result.energy),

@@ -39,7 +39,9 @@ class TerminalProgress:
             self._search = self._bar(desc="A* search", unit=" expansions")
         self._search.update(expansions - self._search.n)
 
-    def segment(self, index: int, total: int, start, target, depth: int) -> None:
+    def segment(
+        self, index: int, total: int, start, target, depth: int, holding: int | None = None
+    ) -> None:
         if self._search is not None:
             self._search.close()
             self._search = None
@@ -47,7 +49,8 @@ class TerminalProgress:
             self._segments = self._bar(desc="segments", total=total, unit=" seg")
         self._segments.total = max(total, self._segments.n)
         split = f" (half^{depth})" if depth else ""
-        self._label = f"segment {index}/{total}{split} to {np.round(np.asarray(target), 3)}"
+        held = f", {holding} holding" if holding is not None else ""
+        self._label = f"segment {index}/{total}{split} to {np.round(np.asarray(target), 3)}{held}"
         self._segments.set_description_str(self._label)
         self._segments.refresh()
 

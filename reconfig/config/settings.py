@@ -357,6 +357,15 @@ class PlannerSettings:
     balance of forces stops the object turning about the one that holds, and a physics
     engine's replay loses it there (README "Model and assumptions"); integer >= 0, and 0
     allows any modes. Default 2."""
+    preferred_holding_contacts: int = _setting(0, Integer(ge=0))
+    """Count. Contacts the local planner first asks to hold in every step of a segment
+    (at most every contact); a segment that fails so is tried again at
+    ``min_holding_contacts`` before it is halved. A fingertip, force-controlled along
+    its normal, pins only the object's motion across the normal: in the plane three
+    holding contacts pin all three of the object's motions, and with one sliding the
+    third is left to an exact balance of forces, along which an open-loop replay
+    drifts (README "Planning a scene"). 0 or at most ``min_holding_contacts``: no
+    preference. Integer >= 0. Default 0."""
     max_prismatic_step: float = _setting(0.05, Number(gt=0, unit="m"))
     """m. Largest change of any prismatic joint (robots from URDF) between consecutive
     plan steps, as ``max_joint_step`` bounds revolute joints in radians; > 0.

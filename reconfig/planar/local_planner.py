@@ -218,13 +218,21 @@ class LocalPlanner:
     # ------------------------------------------------------------------ annealing
 
     def plan(
-        self, state: LocalState, target, *, on_block=None, baselines: bool = False
+        self,
+        state: LocalState,
+        target,
+        *,
+        on_block=None,
+        baselines: bool = False,
+        min_holding: int | None = None,
     ) -> LocalPlanResult:
         """The best motion from ``state`` to object pose ``target`` (x, y, theta); the
         rotation is taken as given (not wrapped). Annealing may stop early (settings
         ``stop_energy``, ``patience_blocks``); ``on_block(block, blocks, best_energy)``
         reports progress after each block. With ``baselines``, random selection and
-        greedy descent search the same energy too (``LocalPlanResult.baselines``)."""
+        greedy descent search the same energy too (``LocalPlanResult.baselines``).
+        ``min_holding``: contacts that must hold in every step, proposed and judged
+        (default the scene's ``planner.min_holding_contacts``)."""
         total_start = time.perf_counter()
         target = np.asarray(target, np.float64)
         if target.shape != (3,) or not np.all(np.isfinite(target)):
@@ -234,7 +242,9 @@ class LocalPlanner:
             raise ReconfigError("parallel tempering needs an even number of chains")
         iterations = annealing.block_count(s) * s.block_iterations
         timings = dict(compile_s=0.0, anneal_s=0.0, rollout_s=0.0, refine_s=0.0, baselines_s=0.0)
-        run = self._start(state, target, timings)
+        if min_holding is None:
+            min_holding = self.scene.planner.min_holding_contacts
+        run = self._start(state, target, timings, min_holding)
         if s.method == "random":
             return self._plan_random(run, iterations, total_start)
         temperatures, scales = self._schedule(run, iterations)
@@ -251,7 +261,7 @@ class LocalPlanner:
         )
         return segment, problem
 
-    def _start(self, state: LocalState, target, timings: dict) -> _Run:
+    def _start(self, state: LocalState, target, timings: dict, min_holding: int) -> _Run:
         """The segment's chain problem in the kernel dtype and the start chains, their
         force checks converged (each evaluation runs only a few NNLS iterations from the
         last weights: a cold start's residual would make the first moves look downhill
@@ -277,7 +287,6 @@ class LocalPlanner:
             chains = self._by_chain(start_fn(problem, weights, X0, modes0, chains.lam))
         seed = jnp.uint32(s.seed)
         flip = jnp.asarray(s.mode_flip_probability, self.dtype)
-        min_holding = jnp.int32(self.scene.planner.min_holding_contacts)
         return _Run(
             state,
             target,
@@ -286,7 +295,7 @@ class LocalPlanner:
             weights,
             seed,
             flip,
-            min_holding,
+            jnp.int32(min_holding),
             chains,
             timings,
             t_anneal,
@@ -527,7 +536,7 @@ class LocalPlanner:
             np.asarray(segment.arms.tip_radius, np.float64),
         )
         if not reason:
-            reason = holding_violation(modes, self.scene.planner.min_holding_contacts)
+            reason = holding_violation(modes, int(run.min_holding))
         if not reason:  # between the steps: links, fingertips and object along the motion
             reason = swept_violation(
                 segment, rollout.poses, rollout.q, names, PENETRATION_TOLERANCE

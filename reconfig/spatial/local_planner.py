@@ -172,12 +172,20 @@ class SpatialLocalPlanner:
         )
 
     def plan(
-        self, state: SpatialState, target, *, on_block=None, baselines: bool = False
+        self,
+        state: SpatialState,
+        target,
+        *,
+        on_block=None,
+        baselines: bool = False,
+        min_holding: int | None = None,
     ) -> SpatialPlanResult:
         """The best motion from ``state`` to object pose ``target`` (7,). Annealing may
         stop early (settings ``stop_energy``, ``patience_blocks``); ``on_block(block,
         blocks, best_energy)`` reports progress after each block. ``baselines`` are
-        planar only (``method = "greedy"`` or ``"random"`` runs one here)."""
+        planar only (``method = "greedy"`` or ``"random"`` runs one here).
+        ``min_holding``: contacts that must hold in every step, proposed and judged
+        (default the scene's ``planner.min_holding_contacts``)."""
         if baselines:
             raise ReconfigError(
                 "baselines are planar only; for a spatial scene set annealer.method = "
@@ -195,7 +203,9 @@ class SpatialLocalPlanner:
             jnp.asarray(state.q),
             jax.random.PRNGKey(s.seed),
             jnp.float64(s.mode_flip_probability),
-            jnp.int32(self.scene.planner.min_holding_contacts),
+            jnp.int32(
+                self.scene.planner.min_holding_contacts if min_holding is None else min_holding
+            ),
             self._on_devices(EXECUTABLES.caller(_evaluate_batch, timings), CHAIN_ARGUMENTS),
             timings,
         )
@@ -381,7 +391,7 @@ class SpatialLocalPlanner:
         X = rollout.rolling  # the RVM as done (a hand's rolling fingertips: as solved)
         reason = self._geometric_violation(segment, rollout, X, modes)
         if not reason:
-            reason = holding_violation(modes, self.scene.planner.min_holding_contacts)
+            reason = holding_violation(modes, int(run.min_holding))
         if not reason:  # between the steps: links, fingertips and object along the motion
             reason = swept_violation(segment, rollout.q, self.scene, PENETRATION_TOLERANCE)
         timings["judge_s"] = time.perf_counter() - t0

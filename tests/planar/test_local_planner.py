@@ -13,6 +13,7 @@ from reconfig.annealing import EXECUTABLES
 from reconfig.config.loading import load_scene
 from reconfig.config.settings import AnnealerSettings
 from reconfig.errors import ReconfigError
+from reconfig.holding_contacts import holding_violation
 from reconfig.planar import local_planner
 from reconfig.planar.local_planner import LocalPlanner, LocalState
 from tests.paths import ROOT
@@ -282,3 +283,24 @@ def test_every_search_keeps_two_contacts_holding_in_every_step():
     b = result.baselines
     for modes in (result.modes, b.greedy_result.modes, b.random_result.modes):
         assert np.all((np.asarray(modes) != SLIDE).sum(axis=0) >= 2), modes
+
+
+def test_a_min_holding_argument_is_the_count_proposed_and_judged(monkeypatch):
+    """``plan(..., min_holding=3)`` asks more than the scene's 2: the judgement checks 3
+    (recorded by a spy around the real check), and the chosen motions of the annealer
+    and of greedy descent hold all three contacts in every step (counted here)."""
+    scene, state = scene_and_state()
+    assert scene.planner.min_holding_contacts == 2
+    judged = []
+
+    def spy(modes, need):
+        judged.append(need)
+        return holding_violation(modes, need)
+
+    monkeypatch.setattr(local_planner, "holding_violation", spy)
+    result = LocalPlanner(scene, SETTINGS).plan(
+        state, state.pose + STEP, baselines=True, min_holding=3
+    )
+    assert judged and set(judged) == {3}
+    for modes in (result.modes, result.baselines.greedy_result.modes):
+        assert np.all(np.asarray(modes) != SLIDE), modes
