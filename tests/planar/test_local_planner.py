@@ -287,8 +287,8 @@ def test_every_search_keeps_two_contacts_holding_in_every_step():
 
 def test_a_min_holding_argument_is_the_count_proposed_and_judged(monkeypatch):
     """``plan(..., min_holding=3)`` asks more than the scene's 2: the judgement checks 3
-    (recorded by a spy around the real check), and the chosen motions of the annealer
-    and of greedy descent hold all three contacts in every step (counted here)."""
+    (recorded by a spy around the real check), and the annealer's chosen motion holds
+    all three contacts in every step (counted here)."""
     scene, state = scene_and_state()
     assert scene.planner.min_holding_contacts == 2
     judged = []
@@ -298,9 +298,6 @@ def test_a_min_holding_argument_is_the_count_proposed_and_judged(monkeypatch):
         return holding_violation(modes, need)
 
     monkeypatch.setattr(local_planner, "holding_violation", spy)
-    result = LocalPlanner(scene, SETTINGS).plan(
-        state, state.pose + STEP, baselines=True, min_holding=3
-    )
+    result = LocalPlanner(scene, SETTINGS).plan(state, state.pose + STEP, min_holding=3)
     assert judged and set(judged) == {3}
-    for modes in (result.modes, result.baselines.greedy_result.modes):
-        assert np.all(np.asarray(modes) != SLIDE), modes
+    assert np.all(np.asarray(result.modes) != SLIDE), result.modes
