@@ -211,9 +211,9 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
         failure = f"global planner: {path.reason}"
 
     attempt_index = 0
+    counts = holding_counts(scene.planner)
     while queue and not failure:
         target, depth = queue[0]
-        counts = holding_counts(scene.planner)
         for holding in counts:
             progress.segment(
                 len(accepted) + 1,

@@ -68,13 +68,13 @@ class TipPath:
         self,
         k: int,
         fractions: np.ndarray,
-        step_time: float | None,
+        duration: float | None,
         rates: np.ndarray | None = None,
     ) -> TipTargets:
         """The targets at ``fractions`` (T,) of the way from step ``k`` to ``k + 1``,
-        moving over ``step_time`` s (the motion's duration; ``None``: held still, zero
-        velocities) with the fraction's rates ``rates`` (T,) per ``step_time``
-        (``None``: 1, linear); at the last step ``k``: held there."""
+        moving over ``duration`` s (:meth:`durations`; ``None``: held still, zero
+        velocities) with the fraction's rates ``rates`` (T,) per ``duration`` (``None``:
+        1, linear); at the last step ``k``: held there."""
         f = np.asarray(fractions, np.float64)[:, None, None]
         rate = 1.0 if rates is None else np.asarray(rates, np.float64)[:, None, None]
         if k >= len(self.centres) - 1:
@@ -82,7 +82,7 @@ class TipPath:
             turn, speed = np.zeros_like(self.centres[a]), 0.0
         else:
             a, b, turn = k, k + 1, self.turns[k]
-            speed = 0.0 if step_time is None else 1.0 / step_time
+            speed = 0.0 if duration is None else 1.0 / duration
         dc = self.centres[b] - self.centres[a]
         rotations = matrix_of_rotvec(f * turn) @ self.rotations[a]
         normals = (1 - f) * self.normals[a] + f * self.normals[b]

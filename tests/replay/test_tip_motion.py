@@ -58,7 +58,7 @@ def test_a_steps_forces_are_held_over_the_motion_to_the_next():
     path, _, _ = _around_a_sphere("fixed", 0.5, steps=4)
     steps = len(path.centres)
     for k in range(steps - 1):
-        targets = path.at(k, np.array([0.0, 0.5, 1.0]), step_time=0.1)
+        targets = path.at(k, np.array([0.0, 0.5, 1.0]), duration=0.1)
         np.testing.assert_array_equal(targets.forces, np.broadcast_to(path.forces[k], (3, 1, 3)))
         np.testing.assert_allclose(targets.centres[-1], path.centres[k + 1])
 
