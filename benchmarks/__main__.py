@@ -78,6 +78,7 @@ GROUPS = {
     "scaling": lambda: scaling.measure(),
     "sweep": lambda: sweep_throughput.measure(),
     "spatial": lambda: spatial.measure(),
+    "spatial-kernel": lambda: spatial.kernel_rows(baseline=True),
     "spatial-hand": lambda: spatial.kernel_rows(
         spatial.HAND_CHAINS, scene_name="hand-sphere", prefix="hand."
     ),

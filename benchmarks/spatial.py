@@ -37,8 +37,17 @@ HAND_CHAINS = (32, 128)
 
 
 def kernel_rows(
-    chain_counts=CHAINS, repeats: int = 3, scene_name: str = "spatial-sphere", prefix: str = ""
+    chain_counts=CHAINS,
+    repeats: int = 3,
+    scene_name: str = "spatial-sphere",
+    prefix: str = "",
+    baseline: bool = False,
 ) -> list[tuple]:
+    """The kernel rows (module docstring); ``baseline``: also the same block with the
+    readable body distances (``kernels.spatial.energy.body_distances`` vmapped) in place
+    of the chain-minor ones, one device, and the ratio of the two in this run."""
+    import functools
+
     import jax
     import jax.numpy as jnp
 
@@ -88,6 +97,20 @@ def kernel_rows(
             (f"spatial.kernel.{prefix}{C}.step_evals_per_s", rate, "1/s", notes + ", one device"),
             (f"spatial.kernel.{prefix}{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
         ]
+        if baseline:
+            readable_block = functools.partial(anneal_block, distances=None)
+            compiled, base_compile_s = EXECUTABLES.get(
+                f"bench{C}.readable", readable_block, None, *args
+            )
+            base_rate = C * BLOCK * STEPS / _median_seconds(compiled, args, repeats)
+            name = f"spatial.kernel.{prefix}{C}.readable_distances"
+            rows += [
+                (f"{name}.step_evals_per_s", base_rate, "1/s",
+                 notes + ", one device, the readable body distances (vmap of body_distances)"),
+                (f"{name}.compile_s", base_compile_s, "s", "ahead-of-time compile"),
+                (f"spatial.kernel.{prefix}{C}.vs_readable_distances", rate / base_rate, "x",
+                 "chain-minor body distances over the readable ones, same block, same run"),
+            ]  # fmt: skip
         devices = ChainDevices(C, chain_axis=0)
         if devices.count > 1:  # the chains split over every device, as the planner runs them
             placed = [
@@ -125,7 +148,7 @@ def _median_seconds(compiled, args, repeats: int) -> float:
 def measure(scenes=SCENES, repeats: int = 1) -> list[tuple]:
     from benchmarks import plan
 
-    rows = kernel_rows()
+    rows = kernel_rows(baseline=True)
     rows += kernel_rows(HAND_CHAINS, scene_name="hand-sphere", prefix="hand.")
     rows += [r for r in plan.measure(scenes, repeats=repeats, cached=()) if r[0] != "plan.import_s"]
     return rows

@@ -25,6 +25,10 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+SEGMENT_SEEDS = 8  # evenly spaced points that seed a search along a link's axis
+GOLDEN_STEPS = 12  # golden-section steps in the best seed's bracket (0.618^12 ~ 3e-3)
+INV_PHI = 0.6180339887498949  # 1 / golden ratio: the golden-section step
+
 
 def _norm(v: Array) -> Array:
     """Euclidean norm over the last axis, with a zero (not NaN) gradient at the origin."""

@@ -29,10 +29,7 @@ from kernels.spatial import force_feasibility as sff
 from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
 from kernels.spatial import surfaces as ss
-
-SEGMENT_SEEDS = 8  # evenly spaced points that seed the search along a link's axis
-GOLDEN_STEPS = 12  # golden-section steps in the best seed's bracket (0.618^12 ~ 3e-3)
-_GOLDEN = 0.6180339887498949
+from kernels.spatial.distance import GOLDEN_STEPS, INV_PHI, SEGMENT_SEEDS
 
 
 def segment_minimum(field, a: Array, b: Array) -> Array:
@@ -54,13 +51,13 @@ def segment_minimum(field, a: Array, b: Array) -> Array:
     def at(x):
         return field(a + x * (b - a))
 
-    x1, x2 = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+    x1, x2 = hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo)
 
     def step(_, state):
         lo, hi, x1, x2, f1, f2 = state
         left = f1 < f2  # the minimum lies in [lo, x2]: x1 becomes the upper point
         lo, hi = jnp.where(left, lo, x1), jnp.where(left, x2, hi)
-        x = jnp.where(left, hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo))
+        x = jnp.where(left, hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo))
         f = at(x)
         return (
             lo,
@@ -282,16 +279,24 @@ def candidate_energy(
     weights: SpatialWeights,
     force_iterations: int = 30,
     ik_iterations: int = 6,
+    distances=None,
 ) -> tuple[SpatialTerms, spatial_rollout.SpatialRollout]:
     """The energy of ``X`` (n, K, 2), ``modes`` (n, K) from ``contacts`` and ``q_start``
-    (J,); ``lam`` (K+1, 4n) warm-starts the force checks."""
+    (J,); ``lam`` (K+1, 4n) warm-starts the force checks. ``distances(segment, poses,
+    q) -> (K+1, D)`` gives the rollout's body distances: by default
+    :func:`body_distances` at every state; the planner passes the chain-minor
+    ``kernels.spatial.chain.distances.rollout_distances``, equal to it to rounding and
+    faster under ``vmap``."""
     r = spatial_rollout.rollout(segment, contacts, q_start, X, modes, ik_iterations)
     tip_r = segment.robots.tip_radius[None]
     reach = jnp.sum(r.position_error + tip_r * r.orientation_error)
     dq = jnp.abs(r.q[1:] - r.q[:-1])
     joint_step = jnp.sum(jax.nn.relu(dq - segment.robots.max_step))
-    distances = jax.vmap(lambda T, q: body_distances(segment, T, q))(segment.poses, r.q)
-    penetration = jnp.sum(jax.nn.relu(segment.clearance - distances))
+    if distances is None:
+        d = jax.vmap(lambda T, q: body_distances(segment, T, q))(segment.poses, r.q)
+    else:
+        d = distances(segment, segment.poses, r.q)
+    penetration = jnp.sum(jax.nn.relu(segment.clearance - d))
     band = jnp.sum(jax.vmap(lambda c: contact_band_excess(segment, c))(r.contacts))
     residual, margin_residual, lam_new = force_residuals(
         segment, r, X, modes, lam, weights, force_iterations
@@ -325,12 +330,24 @@ def candidate_energy(
     return terms, r
 
 
-def annealer_energy(segment, contacts, q_start, weights, force_iterations=30, ik_iterations=6):
-    """``energy(X, modes, lam) -> (energy, lam)`` for ``kernels.annealer``."""
+def annealer_energy(
+    segment, contacts, q_start, weights, force_iterations=30, ik_iterations=6, distances=None
+):
+    """``energy(X, modes, lam) -> (energy, lam)`` for ``kernels.annealer`` (``distances``
+    as :func:`candidate_energy`'s)."""
 
     def energy(X, modes, lam):
         terms, _ = candidate_energy(
-            segment, contacts, q_start, X, modes, lam, weights, force_iterations, ik_iterations
+            segment,
+            contacts,
+            q_start,
+            X,
+            modes,
+            lam,
+            weights,
+            force_iterations,
+            ik_iterations,
+            distances,
         )
         return terms.energy, terms.lam
 

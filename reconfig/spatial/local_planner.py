@@ -34,6 +34,7 @@ from kernels.spatial import contact as spatial_contact
 from kernels.spatial import energy as spatial_energy
 from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
+from kernels.spatial.chain import distances as chain_distances
 from reconfig import annealing
 from reconfig.annealing import EXECUTABLES, INITIAL_ACCEPTANCE, AnnealingResult
 from reconfig.chain_devices import ChainDevices
@@ -116,13 +117,26 @@ temperatures) and :func:`_evaluate_batch` (X, modes, lam): split over the device
 
 
 def anneal_block(
-    segment, contacts, q, weights, chains, keys, temperatures, scales, flip, min_holding
+    segment,
+    contacts,
+    q,
+    weights,
+    chains,
+    keys,
+    temperatures,
+    scales,
+    flip,
+    min_holding,
+    *,
+    distances=chain_distances.rollout_distances,
 ):
     """One block of Metropolis iterations of every chain (``kernels.annealer.anneal``
     vmapped over ``chains``, their ``keys`` and their ``temperatures`` (C, B)) at proposal
     ``scales`` (B,), every step keeping ``min_holding`` contacts holding: (chains, traces
-    (C, B)). The spatial planner's compiled unit."""
-    energy = spatial_energy.annealer_energy(segment, contacts, q, weights)
+    (C, B)). The spatial planner's compiled unit. ``distances``: the body distances'
+    kernel (the chain-minor one; None: the readable ``body_distances``, the benchmarks'
+    baseline)."""
+    energy = spatial_energy.annealer_energy(segment, contacts, q, weights, distances=distances)
 
     def one(chain, key, chain_temperatures):
         return annealer.anneal(
@@ -138,7 +152,9 @@ def _evaluate_batch(segment, contacts, q, weights, X, modes, lam):
     and the judgement (a batch of copies of the best): one compilation, not four."""
 
     def one(x, m, l):
-        return spatial_energy.candidate_energy(segment, contacts, q, x, m, l, weights)
+        return spatial_energy.candidate_energy(
+            segment, contacts, q, x, m, l, weights, distances=chain_distances.rollout_distances
+        )
 
     return jax.vmap(one)(X, modes, lam)
 
