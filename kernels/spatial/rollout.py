@@ -205,28 +205,34 @@ def rollout(
 
     def step(carry, inputs):
         before, q_previous = carry
-        x, mode, T = inputs
-        free = (spin_free & (mode == ROLL)).astype(x.dtype)
-        placed = place(
-            lambda z: jax.vmap(advance)(before, z, mode, segment.finger), x, free, q_previous, T
-        )
+        x, mode, T, first = inputs
+        free = (spin_free & (mode == ROLL) & ~first).astype(x.dtype)
+
+        def states_of(z):  # the first state is the start itself: no motion into it
+            advanced = jax.vmap(advance)(before, z, mode, segment.finger)
+            return jax.tree_util.tree_map(lambda a, b: jnp.where(first, a, b), before, advanced)
+
+        placed = place(states_of, x, free, q_previous, T)
         return placed[:2], placed
 
-    n = X.shape[0]
-    zero = jnp.zeros((n, 2), X.dtype)
-    start, q0, miss0, turn0, _ = place(
-        lambda z: contacts, zero, jnp.zeros((n,), X.dtype), q, segment.poses[0]
+    # One scan over all K+1 states, the start placed by the same body (so the inverse
+    # kinematics is traced and compiled once, not once for the start and once per step).
+    n, K = modes.shape
+    inputs = (
+        jnp.concatenate([jnp.zeros((1, n, 2), X.dtype), jnp.swapaxes(X, 0, 1)]),
+        jnp.concatenate([modes.T[:1], modes.T]),
+        segment.poses,
+        jnp.arange(K + 1) == 0,
     )
-    inputs = (jnp.swapaxes(X, 0, 1), modes.T, segment.poses[1:])
-    _, (states, qs, misses, turns, done) = jax.lax.scan(step, (start, q0), inputs)
-
-    def stacked(first_value, rest):
-        return jnp.concatenate([first_value[None], rest], axis=0)
-
+    start = (
+        jax.tree_util.tree_map(lambda a: a, contacts),
+        jnp.asarray(q, robots.arrays.axes.dtype),
+    )
+    _, (states, qs, misses, turns, done) = jax.lax.scan(step, start, inputs)
     return SpatialRollout(
-        contacts=jax.tree_util.tree_map(stacked, start, states),
-        q=stacked(q0, qs),
-        position_error=stacked(miss0, misses),
-        orientation_error=stacked(turn0, turns),
-        rolling=jnp.swapaxes(done, 0, 1),
+        contacts=states,
+        q=qs,
+        position_error=misses,
+        orientation_error=turns,
+        rolling=jnp.swapaxes(done[1:], 0, 1),
     )
