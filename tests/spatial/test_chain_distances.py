@@ -39,7 +39,11 @@ def _segment_and_joints(example: str, spread: float):
     return segment, jnp.asarray(q)
 
 
-@pytest.mark.parametrize("example", ["spatial-sphere", "spatial-cylinder"])
+@pytest.mark.parametrize(
+    "example",
+    # the sphere's closed forms compile the pair again: run by .ci/run's slow pass
+    [pytest.param("spatial-sphere", marks=pytest.mark.slow), "spatial-cylinder"],
+)
 def test_chain_minor_distances_equal_the_readable_ones(example):
     segment, q = _segment_and_joints(example, spread=0.8)
 
