@@ -37,6 +37,32 @@ def _norm(v: Array) -> Array:
     return jnp.where(positive, jnp.sqrt(jnp.where(positive, sq, 1.0)), 0.0)
 
 
+def golden_section_minimum(at: Callable[[Array], Array], lo: Array, hi: Array) -> Array:
+    """The least of ``at`` (a function of the segment parameter) over :data:`GOLDEN_STEPS`
+    golden-section steps in the bracket ``[lo, hi]``, each evaluating one new point (the
+    other interior point is the previous step's). Elementwise: ``lo``, ``hi`` and
+    ``at``'s values may be scalars (one segment) or arrays of any shape (many)."""
+    x1, x2 = hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo)
+
+    def step(_, state):
+        lo, hi, x1, x2, f1, f2 = state
+        left = f1 < f2  # the minimum lies in [lo, x2]: x1 becomes the upper point
+        lo, hi = jnp.where(left, lo, x1), jnp.where(left, x2, hi)
+        x = jnp.where(left, hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo))
+        f = at(x)
+        return (
+            lo,
+            hi,
+            jnp.where(left, x, x2),
+            jnp.where(left, x1, x),
+            jnp.where(left, f, f2),
+            jnp.where(left, f1, f),
+        )
+
+    *_, f1, f2 = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi, x1, x2, at(x1), at(x2)))
+    return jnp.minimum(f1, f2)
+
+
 # ------------------------------------------------------------------------ obstacles
 
 

@@ -29,7 +29,7 @@ from kernels.spatial import force_feasibility as sff
 from kernels.spatial import robots as kr
 from kernels.spatial import rollout as spatial_rollout
 from kernels.spatial import surfaces as ss
-from kernels.spatial.distance import GOLDEN_STEPS, INV_PHI, SEGMENT_SEEDS
+from kernels.spatial.distance import SEGMENT_SEEDS
 
 
 def segment_minimum(field, a: Array, b: Array) -> Array:
@@ -51,25 +51,7 @@ def segment_minimum(field, a: Array, b: Array) -> Array:
     def at(x):
         return field(a + x * (b - a))
 
-    x1, x2 = hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo)
-
-    def step(_, state):
-        lo, hi, x1, x2, f1, f2 = state
-        left = f1 < f2  # the minimum lies in [lo, x2]: x1 becomes the upper point
-        lo, hi = jnp.where(left, lo, x1), jnp.where(left, x2, hi)
-        x = jnp.where(left, hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo))
-        f = at(x)
-        return (
-            lo,
-            hi,
-            jnp.where(left, x, x2),
-            jnp.where(left, x1, x),
-            jnp.where(left, f, f2),
-            jnp.where(left, f1, f),
-        )
-
-    *_, f1, f2 = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi, x1, x2, at(x1), at(x2)))
-    return jnp.minimum(jnp.min(values), jnp.minimum(f1, f2))
+    return jnp.minimum(jnp.min(values), sd.golden_section_minimum(at, lo, hi))
 
 
 class SpatialWeights(NamedTuple):

@@ -58,7 +58,7 @@ def test_segment_minimum_finds_a_convex_fields_minimum():
     length = np.linalg.norm(b - a, axis=1)
     # Every value found is the field at a point of the segment; the dense samples miss
     # the minimum by at most half their gap, the search by the final bracket's width.
-    bracket = 2 / (spatial_energy.SEGMENT_SEEDS - 1) * 0.618034**spatial_energy.GOLDEN_STEPS
+    bracket = 2 / (sd.SEGMENT_SEEDS - 1) * 0.618034**sd.GOLDEN_STEPS
     assert np.all(found >= dense - 0.5 / (SAMPLES - 1) * length - 1e-12)
     assert np.all(found <= dense + bracket * length + 1e-12)
     assert np.any(dense < 0) and np.any(dense > 0)  # crossing and clear segments both
@@ -114,7 +114,7 @@ def test_sphere_object_body_distances_match_dense_sampling(sphere_world):
         to_object = _dense_minimum(object_field, short[on, 0], short[on, 1]) - radius[on]
         length = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
         slack = 0.5 / (SAMPLES - 1) * length + 1e-12
-        bracket = 2 / 7 * 0.618034**spatial_energy.GOLDEN_STEPS * length
+        bracket = 2 / 7 * 0.618034**sd.GOLDEN_STEPS * length
         assert np.all(d[:B] >= to_obstacles - slack) and np.all(
             d[:B] <= to_obstacles + bracket + 1e-12
         )

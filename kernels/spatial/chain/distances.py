@@ -22,7 +22,7 @@ from kernels.lie import se3
 from kernels.spatial import surfaces as ss
 from kernels.spatial.chain import forward_kinematics as fk
 from kernels.spatial.chain import vectors as v
-from kernels.spatial.distance import GOLDEN_STEPS, INV_PHI, SEGMENT_SEEDS
+from kernels.spatial.distance import SEGMENT_SEEDS, golden_section_minimum
 
 # --------------------------------------------------------------------- point fields
 
@@ -155,25 +155,7 @@ def segment_minimum(field, a: Array, b: Array) -> Array:
     def at(x):
         return field(a + x[None] * (b - a))
 
-    x1, x2 = hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo)
-
-    def step(_, state):
-        lo, hi, x1, x2, f1, f2 = state
-        left = f1 < f2
-        lo, hi = jnp.where(left, lo, x1), jnp.where(left, x2, hi)
-        x = jnp.where(left, hi - INV_PHI * (hi - lo), lo + INV_PHI * (hi - lo))
-        f = at(x)
-        return (
-            lo,
-            hi,
-            jnp.where(left, x, x2),
-            jnp.where(left, x1, x),
-            jnp.where(left, f, f2),
-            jnp.where(left, f1, f),
-        )
-
-    *_, f1, f2 = jax.lax.fori_loop(0, GOLDEN_STEPS, step, (lo, hi, x1, x2, at(x1), at(x2)))
-    return jnp.minimum(jnp.min(values, axis=0), jnp.minimum(f1, f2))
+    return jnp.minimum(jnp.min(values, axis=0), golden_section_minimum(at, lo, hi))
 
 
 # ------------------------------------------------------------------------- bodies
