@@ -224,10 +224,7 @@ def rollout(
         segment.poses,
         jnp.arange(K + 1) == 0,
     )
-    start = (
-        jax.tree_util.tree_map(lambda a: a, contacts),
-        jnp.asarray(q, robots.arrays.axes.dtype),
-    )
+    start = (contacts, jnp.asarray(q, robots.arrays.axes.dtype))
     _, (states, qs, misses, turns, done) = jax.lax.scan(step, start, inputs)
     return SpatialRollout(
         contacts=states,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 from jax.custom_batching import custom_vmap
 
@@ -200,7 +201,7 @@ def body_distances(segment, T: Array, q: Array) -> Array:
     if tips:
         parts.append(to_obstacles(a_world[:, jnp.asarray(tips)]))
         order += tips
-    to_obstacle = jnp.concatenate(parts, axis=0)[jnp.argsort(jnp.asarray(order))]
+    to_obstacle = jnp.concatenate(parts, axis=0)[np.argsort(order)]  # body order (static)
     bodies_obstacles = to_obstacle - radius
 
     on_object = jnp.asarray(layout.object_bodies)
