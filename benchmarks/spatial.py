@@ -1,14 +1,16 @@
 """The spatial kernel's throughput and the spatial examples' whole plans.
 
 - ``spatial.kernel.<C>.step_evals_per_s``: contact-step evaluations per second of the
-  spatial annealing block (``reconfig.spatial.local_planner.anneal_block``: ``BLOCK``
-  Metropolis iterations of ``C`` chains, each a rollout of ``K`` steps of three arms:
-  Montana RK4, re-projection, damped-least-squares IK, distances, pyramid NNLS), float64,
-  on the sphere example's first segment. Compile time (ahead of time) is reported apart
-  as ``spatial.kernel.<C>.compile_s``; the rate is ``C * BLOCK * K`` over the median of
-  warm calls, on one device. With several devices (``python -m benchmarks`` makes one
-  per core) the same block with the chains split over all of them, as the planner runs
-  it, is ``spatial.kernel.<C>.step_evals_per_s.sharded``. ``spatial.kernel.hand.<C>.*``:
+  spatial planner's annealing block (``SpatialLocalPlanner.block``: ``BLOCK`` Metropolis
+  iterations of ``C`` chains, each iteration the proposals, the batch evaluator and the
+  Metropolis tests as three compiled calls; each candidate a rollout of ``K`` steps of
+  three arms: Montana RK4, re-projection, damped-least-squares IK, distances, pyramid
+  NNLS), float64, on the sphere example's first segment. Compile time (ahead of time,
+  all the block's executables) is reported apart as ``spatial.kernel.<C>.compile_s``;
+  the rate is ``C * BLOCK * K`` over the median of warm calls, on one device. With
+  several devices (``python -m benchmarks`` makes one per core) the same block with the
+  chains split over all of them, as the planner runs it, is
+  ``spatial.kernel.<C>.step_evals_per_s.sharded``. ``spatial.kernel.hand.<C>.*``:
   the same block on ``hand-sphere`` (a Panda carrying a three-fingered hand: three
   fingertips sharing a 19-joint tree).
 - ``plan.<scene>.wall_s`` and ``warm_s`` of the spatial examples, as ``benchmarks.plan``
@@ -49,60 +51,23 @@ def kernel_rows(
     import functools
 
     import jax
-    import jax.numpy as jnp
 
-    from kernels import annealer
-    from kernels.modes import FIXED, ROLL
-    from reconfig.annealing import EXECUTABLES
-    from reconfig.chain_devices import ChainDevices
     from reconfig.config.loading import load_scene
-    from reconfig.spatial import model as sg
-    from reconfig.spatial.local_planner import (
-        CHAIN_ARGUMENTS,
-        SpatialLocalPlanner,
-        SpatialState,
-        anneal_block,
-    )
+    from reconfig.spatial.local_planner import _evaluate_batch
 
     scene = load_scene(EXAMPLES / f"{scene_name}.toml")
-    state = SpatialState.initial(scene)
-    planner = SpatialLocalPlanner(scene)
-    target = np.asarray(scene.object.start, float)
-    target[0] += 0.02
-    segment = sg.segment(scene, sg.segment_poses(state.pose, target, STEPS))
-    contacts = jax.tree_util.tree_map(jnp.asarray, state.contacts)
-    q = jnp.asarray(state.q)
-    n = len(scene.agents)
+    readable = functools.partial(_evaluate_batch, distances=None)
+    one_device, devices = jax.devices()[:1], jax.devices()
     rows = []
     for C in chain_counts:
-        rng = np.random.default_rng(0)
-        X = jnp.asarray(rng.normal(0.0, 1e-3, (C, n, STEPS, 2)))
-        # As the planner's chains start: fixed, a hand's fingertips rolling.
-        spin_free = np.array(segment.robots.layout.spin_free, bool)[None, :, None]
-        modes = jnp.asarray(
-            np.broadcast_to(np.where(spin_free, ROLL, FIXED), (C, n, STEPS)), jnp.int32
-        )
-        energy = jnp.ones(C)
-        lam = jnp.zeros((C, STEPS + 1, 4 * n))
-        chains = annealer.Chain(X, modes, energy, lam, X, modes, energy, jnp.zeros(C, jnp.int32))
-        keys = jax.random.split(jax.random.PRNGKey(0), C)
-        temperatures = jnp.full((C, BLOCK), 1e-2)  # per chain
-        scales = jnp.full(BLOCK, 1e-3)
-        args = [segment, contacts, q, planner.weights, chains, keys, temperatures, scales]
-        args += [jnp.float64(0.05), jnp.int32(2)]  # flip probability, min holding
         notes = f"{C} chains x {BLOCK} iterations x {STEPS} steps, {scene_name}, float64"
-        compiled, compile_s = EXECUTABLES.get(f"bench{C}", anneal_block, None, *args)
-        rate = C * BLOCK * STEPS / _median_seconds(compiled, args, repeats)
+        rate, compile_s = _block_rate(scene, C, one_device, repeats)
         rows += [
             (f"spatial.kernel.{prefix}{C}.step_evals_per_s", rate, "1/s", notes + ", one device"),
             (f"spatial.kernel.{prefix}{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
         ]
         if baseline:
-            readable_block = functools.partial(anneal_block, distances=None)
-            compiled, base_compile_s = EXECUTABLES.get(
-                f"bench{C}.readable", readable_block, None, *args
-            )
-            base_rate = C * BLOCK * STEPS / _median_seconds(compiled, args, repeats)
+            base_rate, base_compile_s = _block_rate(scene, C, one_device, repeats, readable)
             name = f"spatial.kernel.{prefix}{C}.readable_distances"
             rows += [
                 (f"{name}.step_evals_per_s", base_rate, "1/s",
@@ -111,36 +76,69 @@ def kernel_rows(
                 (f"spatial.kernel.{prefix}{C}.vs_readable_distances", rate / base_rate, "x",
                  "chain-minor body distances over the readable ones, same block, same run"),
             ]  # fmt: skip
-        devices = ChainDevices(C, chain_axis=0)
-        if devices.count > 1:  # the chains split over every device, as the planner runs them
-            placed = [
-                devices.by_chain(a) if i in CHAIN_ARGUMENTS else devices.replicated(a)
-                for i, a in enumerate(args)
-            ]
-            compiled, compile_s = EXECUTABLES.get(f"bench{C}.sharded", anneal_block, None, *placed)
-            rate = C * BLOCK * STEPS / _median_seconds(compiled, placed, repeats)
+        if len(devices) > 1 and C % len(devices) == 0:  # split, as the planner runs them
+            rate, compile_s = _block_rate(scene, C, devices, repeats)
             name = f"spatial.kernel.{prefix}{C}"
             rows += [
                 (
                     f"{name}.step_evals_per_s.sharded",
                     rate,
                     "1/s",
-                    f"{notes}, {devices.count} devices",
+                    f"{notes}, {len(devices)} devices",
                 ),
                 (f"{name}.compile_s.sharded", compile_s, "s", "ahead-of-time compile"),
             ]
     return rows
 
 
-def _median_seconds(compiled, args, repeats: int) -> float:
-    """Median wall seconds of warm calls (after one untimed call)."""
+def _block_rate(scene, C: int, devices, repeats: int, evaluate=None) -> tuple[float, float]:
+    """(contact steps per second, compile seconds) of the spatial planner's annealing
+    block of ``C`` chains on ``devices`` (``evaluate``: a batch evaluator in place of the
+    planner's), on the scene's first 2 cm: the median of ``repeats`` warm calls."""
+    import dataclasses
+    import functools
+
+    import jax
+    import jax.numpy as jnp
+
+    from kernels import annealer
+    from kernels.modes import FIXED, ROLL
+    from reconfig.spatial.local_planner import SpatialLocalPlanner, SpatialState
+    from reconfig.spatial.robot_model import scene_robots
+
+    state = SpatialState.initial(scene)
+    target = np.asarray(scene.object.start, float)
+    target[0] += 0.02
+    n = len(scene.agents)
+    settings = dataclasses.replace(scene.annealer, chains=C, steps_per_segment=STEPS)
+    rng = np.random.default_rng(0)
+    X = jnp.asarray(rng.normal(0.0, 1e-3, (C, n, STEPS, 2)))
+    # As the planner's chains start: fixed, a hand's fingertips rolling.
+    spin_free = np.array(scene_robots(scene).kernel.layout.spin_free, bool)[None, :, None]
+    modes = jnp.asarray(np.broadcast_to(np.where(spin_free, ROLL, FIXED), (C, n, STEPS)), jnp.int32)
+    energy = jnp.ones(C)
+    lam = jnp.zeros((C, STEPS + 1, 4 * n))
+    chains = annealer.Chain(X, modes, energy, lam, X, modes, energy, jnp.zeros(C, jnp.int32))
+    keys = jax.random.split(jax.random.PRNGKey(0), C)
+    temperatures = jnp.full((C, BLOCK), 1e-2)  # per chain
+    scales = jnp.full(BLOCK, 1e-3)
+    planner = SpatialLocalPlanner(scene, settings, devices=devices)
+    run = planner.run_for(state, target, evaluate=evaluate)
+    block = functools.partial(planner.block, run, chains, keys, temperatures, scales)
+    seconds = _median_seconds(block, repeats)
+    return C * BLOCK * STEPS / seconds, run.timings["compile_s"]
+
+
+def _median_seconds(block, repeats: int) -> float:
+    """Median wall seconds of warm calls of ``block()`` (after one untimed call, which
+    compiles)."""
     import jax
 
-    jax.block_until_ready(compiled(*args))
+    jax.block_until_ready(block())
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        jax.block_until_ready(compiled(*args))
+        jax.block_until_ready(block())
         times.append(time.perf_counter() - t0)
     return float(np.median(times))
 

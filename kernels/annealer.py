@@ -7,7 +7,9 @@ weights that warm-start its force checks. A proposal perturbs one agent's block 
 ``min_holding`` contacts holding in every step: :func:`kernels.modes.keep_holding`);
 Metropolis accepts it with probability ``min(1, exp(-dE / T))``. ``anneal`` runs a fixed
 number of iterations (one ``lax.scan``) at the given temperatures and records the energy
-after each.
+after each; the same iterations can be driven from the host, one compiled energy
+evaluation at a time (:func:`iteration_keys`, :func:`propose`, :func:`metropolis`: the
+spatial planner's ``reconfig.annealing.stepped_block``).
 
 The energy is any function ``energy(X, modes, lambda_start) -> (energy, lambda)``; the
 driver closes it over the segment and batches chains with ``vmap``. Shapes and loop
@@ -78,6 +80,40 @@ def propose(
     return X_new, keep_holding(new_modes, modes, min_holding, agent_axis=0)
 
 
+def iteration_keys(key: Array, iterations: int) -> tuple[Array, Array]:
+    """(propose keys, accept keys), each (iterations, 2): the keys :func:`anneal` uses
+    for each iteration's proposal and Metropolis test."""
+    keys = jax.vmap(jax.random.split)(jax.random.split(key, iterations))
+    return keys[:, 0], keys[:, 1]
+
+
+def metropolis(
+    chain: Chain, X_new: Array, modes_new: Array, e_new: Array, lam_new: Array, key: Array, T
+) -> tuple[Chain, Array]:
+    """The Metropolis test of the proposal ``(X_new, modes_new)`` of energy ``e_new`` (and
+    NNLS weights ``lam_new``) at temperature ``T``, with ``key``: (the chain after it,
+    its energy). A NaN or infinite energy is never accepted."""
+    finite = jnp.isfinite(e_new)
+    log_u = jnp.log(jax.random.uniform(key, (), chain.energy.dtype))
+    accept = finite & (log_u * T < chain.energy - e_new)
+    X = jnp.where(accept, X_new, chain.X)
+    modes = jnp.where(accept, modes_new, chain.modes)
+    e = jnp.where(accept, e_new, chain.energy)
+    lam = jnp.where(accept, lam_new, chain.lam)
+    better = e < chain.best_energy
+    chain = Chain(
+        X,
+        modes,
+        e,
+        lam,
+        jnp.where(better, X, chain.best_X),
+        jnp.where(better, modes, chain.best_modes),
+        jnp.where(better, e, chain.best_energy),
+        chain.accepted + accept.astype(jnp.int32),
+    )
+    return chain, e
+
+
 def anneal(
     energy: Energy,
     chain: Chain,
@@ -92,35 +128,15 @@ def anneal(
     after each iteration (the trace)."""
 
     def step(chain: Chain, inputs):
-        key, T, scale = inputs
-        k_propose, k_accept = jax.random.split(key)
+        k_propose, k_accept, T, scale = inputs
         X_new, modes_new = propose(
             k_propose, chain.X, chain.modes, scale, flip_probability, width, min_holding
         )
         e_new, lam_new = energy(X_new, modes_new, chain.lam)
-        # A NaN or infinite energy is never accepted.
-        finite = jnp.isfinite(e_new)
-        log_u = jnp.log(jax.random.uniform(k_accept, (), chain.energy.dtype))
-        accept = finite & (log_u * T < chain.energy - e_new)
-        X = jnp.where(accept, X_new, chain.X)
-        modes = jnp.where(accept, modes_new, chain.modes)
-        e = jnp.where(accept, e_new, chain.energy)
-        lam = jnp.where(accept, lam_new, chain.lam)
-        better = e < chain.best_energy
-        chain = Chain(
-            X,
-            modes,
-            e,
-            lam,
-            jnp.where(better, X, chain.best_X),
-            jnp.where(better, modes, chain.best_modes),
-            jnp.where(better, e, chain.best_energy),
-            chain.accepted + accept.astype(jnp.int32),
-        )
-        return chain, e
+        return metropolis(chain, X_new, modes_new, e_new, lam_new, k_accept, T)
 
-    keys = jax.random.split(key, temperatures.shape[0])
-    return jax.lax.scan(step, chain, (keys, temperatures, scales))
+    propose_keys, accept_keys = iteration_keys(key, temperatures.shape[0])
+    return jax.lax.scan(step, chain, (propose_keys, accept_keys, temperatures, scales))
 
 
 def geometric_temperatures(T0: Array, final_ratio: Array, iterations: int) -> Array:

@@ -40,8 +40,9 @@ STALL_FRACTION = 0.01
 
 class ExecutableCache:
     """Ahead-of-time compiled functions keyed by a name, a hashable ``static`` (what the
-    function closes over) and their arguments' tree structure, shapes and dtypes; kept for
-    the process. ``compile_count`` counts compilations."""
+    function closes over) and their arguments' tree structure, shapes, dtypes and how
+    many devices each spans (one, or split over several); kept for the process.
+    ``compile_count`` counts compilations."""
 
     def __init__(self):
         self._cache: dict = {}
@@ -50,7 +51,7 @@ class ExecutableCache:
     def get(self, name: str, function, static, *args):
         """(executable, compile seconds) of ``function`` for ``args``; 0.0 s on a hit."""
         leaves, tree = jax.tree_util.tree_flatten(args)
-        key = (name, static, tree, tuple((np.shape(x), jnp.asarray(x).dtype) for x in leaves))
+        key = (name, static, tree, tuple(map(_layout, leaves)))
         hit = self._cache.get(key)
         if hit is not None:
             return hit, 0.0
@@ -71,6 +72,12 @@ class ExecutableCache:
             return run(*args)
 
         return call
+
+
+def _layout(x) -> tuple:
+    """(shape, dtype, devices spanned) of an argument, as :class:`ExecutableCache` keys it."""
+    devices = len(x.sharding.device_set) if isinstance(x, jax.Array) else 1
+    return np.shape(x), jnp.asarray(x).dtype, devices
 
 
 EXECUTABLES = ExecutableCache()
@@ -196,6 +203,28 @@ def anneal_blocks(chains, blocks: int, step, stop=None, on_block=None):
         if stop is not None and block + 1 < blocks and stop(chains, bests):
             break
     return chains, traces
+
+
+def stepped_block(
+    chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, accept
+):
+    """One block of Metropolis iterations of every chain driven from the host, one
+    compiled call per stage: for each iteration ``i``, ``propose(chains, propose_keys[:,
+    i], scales[i]) -> (X, modes)``, ``evaluate(X, modes, chains.lam) -> (energy, lam)``
+    and ``accept(chains, X, modes, energy, lam, accept_keys[:, i], temperatures[:, i])
+    -> (chains, energy)`` (``kernels.annealer.propose`` and ``metropolis`` vmapped over
+    the chains). Keys (C, B, 2) from ``kernels.annealer.iteration_keys`` per chain,
+    ``temperatures`` (C, B), ``scales`` (B,). Returns (chains, trace (C, B)): the
+    iterations ``kernels.annealer.anneal``'s scan runs, with the energy evaluation an
+    executable of its own, so the planner's one batch evaluator (also behind its start,
+    calibration and judgement) is the only large compilation."""
+    trace = []
+    for i in range(temperatures.shape[1]):
+        X, modes = propose(chains, propose_keys[:, i], scales[i])
+        energy, lam = evaluate(X, modes, chains.lam)
+        chains, e = accept(chains, X, modes, energy, lam, accept_keys[:, i], temperatures[:, i])
+        trace.append(e)
+    return chains, jnp.stack(trace, axis=1)
 
 
 # ---------------------------------------------------------------------- results

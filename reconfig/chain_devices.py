@@ -20,10 +20,10 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 
-def chain_mesh(chains: int):
-    """A one-axis device mesh ("chains") over every JAX device when the chains split
-    evenly over them, else None (one device)."""
-    devices = jax.devices()
+def chain_mesh(chains: int, devices=None):
+    """A one-axis device mesh ("chains") over ``devices`` (default every JAX device) when
+    the chains split evenly over them, else None (one device)."""
+    devices = jax.devices() if devices is None else list(devices)
     if len(devices) == 1 or chains % len(devices):
         return None
     return Mesh(np.array(devices), ("chains",))
@@ -35,10 +35,10 @@ class ChainDevices:
     both no-ops on one device. Applied to every argument before each compiled call, so
     the executables always see the layout they were compiled for."""
 
-    def __init__(self, chains: int, chain_axis: int):
+    def __init__(self, chains: int, chain_axis: int, devices=None):
         if chain_axis not in (0, -1):
             raise ValueError(f"chain_axis must be 0 or -1, got {chain_axis}")
-        self.mesh = chain_mesh(chains)
+        self.mesh = chain_mesh(chains, devices)
         self.chain_axis = chain_axis
 
     @property

@@ -81,3 +81,54 @@ def test_cold_factors_spread_the_cold_chains_evenly():
     assert np.any(quarter[:4] == 0.1) and np.any(quarter[4:] == 0.1)
     np.testing.assert_allclose(annealing.cold_factors(5, 0.0, 0.01), np.ones(5))
     np.testing.assert_allclose(annealing.cold_factors(5, 1.0, 0.01), np.full(5, 0.01))
+
+
+def test_the_host_stepped_block_runs_the_scans_iterations():
+    """``annealing.stepped_block`` (the spatial planner's loop: propose, evaluate and
+    Metropolis as three calls per iteration) gives the chains and traces that
+    ``kernels.annealer.anneal``'s one scan gives, chain by chain, on an energy with a
+    NaN region (never accepted), warm-started weights and per-chain temperatures."""
+    import jax
+    import jax.numpy as jnp
+
+    from kernels import annealer
+
+    def energy(X, modes, lam):
+        e = jnp.sum((X - 0.3) ** 2) + 0.1 * jnp.sum(modes) + 0.01 * lam[0]
+        return jnp.where(X[0, 0, 0] > 0.8, jnp.nan, e), lam + 1.0
+
+    C, n, K, B = 5, 3, 4, 12
+    rng = np.random.default_rng(3)
+    X0 = jnp.asarray(rng.normal(0.0, 0.2, (C, n, K, 2)))
+    modes0 = jnp.asarray(rng.integers(0, 3, (C, n, K)), jnp.int32)
+    chains = jax.vmap(lambda x, m: annealer.start_chain(energy, x, m, jnp.zeros(2)))(X0, modes0)
+    keys = jax.random.split(jax.random.PRNGKey(11), C)
+    temperatures = jnp.asarray(np.geomspace(1.0, 1e-3, B)[None] * np.arange(1, C + 1)[:, None])
+    scales = jnp.asarray(np.linspace(0.2, 0.05, B))
+    flip, min_holding = 0.3, 1
+
+    def anneal(chain, key, T):
+        return annealer.anneal(energy, chain, key, T, scales, flip, 2, min_holding)
+
+    expected, expected_trace = jax.vmap(anneal)(chains, keys, temperatures)
+
+    propose_keys, accept_keys = jax.vmap(lambda k: annealer.iteration_keys(k, B))(keys)
+    proposals = jax.vmap(
+        lambda x, m, k, scale: annealer.propose(k, x, m, scale, flip, 2, min_holding),
+        in_axes=(0, 0, 0, None),
+    )
+    stepped, trace = annealing.stepped_block(
+        chains,
+        propose_keys,
+        accept_keys,
+        temperatures,
+        scales,
+        lambda c, k, scale: proposals(c.X, c.modes, k, scale),
+        jax.vmap(energy),
+        jax.vmap(annealer.metropolis),
+    )
+    assert trace.shape == (C, B)
+    np.testing.assert_allclose(trace, expected_trace, rtol=1e-12)
+    for got, want in zip(stepped, expected, strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-12)
+    assert 0 < int(jnp.sum(stepped.accepted)) < C * B  # some accepted, some refused

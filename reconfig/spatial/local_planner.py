@@ -11,15 +11,19 @@ candidate is rolled out again and judged step by step, and its contact forces ar
 refined in the EXACT friction cone on the host (``reconfig.spatial.forces``). A result
 always says what it reached and, when no admissible motion was found, why.
 
-Compilation: the segment, start state and schedule are traced arguments of one jitted
-block per scene shape, so new segments and seeds reuse it (kept for the process in
-``reconfig.annealing.EXECUTABLES``). The chains are split over every device
-(``reconfig.chain_devices``: one per core from the command line). Float64 throughout.
+Compilation: the segment, start state and schedule are traced arguments of one batch
+evaluator per scene shape (:func:`_evaluate_batch`: the start, the calibration, every
+annealing iteration, random selection and the judgement), so new segments and seeds
+reuse it (kept for the process in ``reconfig.annealing.EXECUTABLES``); the iterations
+are driven from the host with small compiled proposal and Metropolis steps. The chains
+are split over every device (``reconfig.chain_devices``: one per core from the command
+line). Float64 throughout.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -112,56 +116,46 @@ class _Run:
 
 
 CHAIN_ARGUMENTS = (4, 5, 6)
-"""Positions of the per-chain arguments of :func:`anneal_block` (chains, keys,
-temperatures) and :func:`_evaluate_batch` (X, modes, lam): split over the devices."""
+"""Positions of :func:`_evaluate_batch`'s per-chain arguments (X, modes, lam): split over
+the devices."""
 
 
-def anneal_block(
-    segment,
-    contacts,
-    q,
-    weights,
-    chains,
-    keys,
-    temperatures,
-    scales,
-    flip,
-    min_holding,
-    *,
-    distances=chain_distances.rollout_distances,
+def _evaluate_batch(
+    segment, contacts, q, weights, X, modes, lam, *, distances=chain_distances.rollout_distances
 ):
-    """One block of Metropolis iterations of every chain (``kernels.annealer.anneal``
-    vmapped over ``chains``, their ``keys`` and their ``temperatures`` (C, B)) at proposal
-    ``scales`` (B,), every step keeping ``min_holding`` contacts holding: (chains, traces
-    (C, B)). The spatial planner's compiled unit. ``distances``: the body distances'
+    """Energy terms and rollouts of a batch of candidates ``X`` (C, n, K, 2). The one large
+    executable: behind the chains' start, the temperature calibration, every annealing
+    iteration (:func:`reconfig.annealing.stepped_block`), random selection and the
+    judgement (a batch of copies of the best). ``distances``: the body distances'
     kernel (the chain-minor one; None: the readable ``body_distances``, the benchmarks'
     baseline)."""
-    energy = spatial_energy.annealer_energy(segment, contacts, q, weights, distances=distances)
-
-    def one(chain, key, chain_temperatures):
-        return annealer.anneal(
-            energy, chain, key, chain_temperatures, scales, flip, min_holding=min_holding
-        )
-
-    return jax.vmap(one)(chains, keys, temperatures)
-
-
-def _evaluate_batch(segment, contacts, q, weights, X, modes, lam):
-    """Energy terms and rollouts of a batch of candidates ``X`` (C, n, K, 2). The one
-    executable behind the chains' start, the temperature calibration, random selection
-    and the judgement (a batch of copies of the best): one compilation, not four."""
 
     def one(x, m, l):
         return spatial_energy.candidate_energy(
-            segment, contacts, q, x, m, l, weights, distances=chain_distances.rollout_distances
+            segment, contacts, q, x, m, l, weights, distances=distances
         )
 
     return jax.vmap(one)(X, modes, lam)
 
 
-def _propose_batch(keys, X, modes, scale, flip, min_holding):
-    """A proposal from one candidate per key (``kernels.annealer.propose``)."""
-    return jax.vmap(lambda k: annealer.propose(k, X, modes, scale, flip, 2, min_holding))(keys)
+def _iteration_keys(keys, iterations):
+    """Every chain's (propose keys, accept keys) for ``iterations`` iterations from its
+    block key ``keys`` (C, 2): each (C, iterations, 2) (``kernels.annealer.iteration_keys``)."""
+    return jax.vmap(lambda k: annealer.iteration_keys(k, iterations))(keys)
+
+
+def _proposals(X, modes, keys, scale, flip, min_holding):
+    """One proposal from each chain's candidate ``X`` (C, n, K, 2), ``modes`` (C, n, K)
+    with its key (C, 2) (``kernels.annealer.propose``, blocks of 2 steps)."""
+    return jax.vmap(lambda k, x, m: annealer.propose(k, x, m, scale, flip, 2, min_holding))(
+        keys, X, modes
+    )
+
+
+def _metropolis(chains, X, modes, energy, lam, keys, temperatures):
+    """Every chain's Metropolis test of its proposal (``kernels.annealer.metropolis``) at
+    its temperature (C,): (chains, energies (C,))."""
+    return jax.vmap(annealer.metropolis)(chains, X, modes, energy, lam, keys, temperatures)
 
 
 def _step_distances(segment, q, contacts):
@@ -176,12 +170,13 @@ def _step_distances(segment, q, contacts):
 class SpatialLocalPlanner:
     """Annealing local planner of a spatial scene (see the module docstring)."""
 
-    def __init__(self, scene: sc.Scene, settings: AnnealerSettings | None = None):
+    def __init__(self, scene: sc.Scene, settings: AnnealerSettings | None = None, devices=None):
+        """``devices``: the JAX devices the chains are split over (default every one)."""
         self.scene = scene
         self.settings = settings if settings is not None else scene.annealer
         self.n = len(scene.agents)
         self._timings = {"compile_s": 0.0}  # replaced per plan() call
-        self._devices = ChainDevices(self.settings.chains, chain_axis=0)
+        self._devices = ChainDevices(self.settings.chains, chain_axis=0, devices=devices)
         self.weights = spatial_energy.default_weights(
             min_normal_force=scene.forces.min_normal_force,
             lever=sg.bounding_radius(scene.object.shape),
@@ -210,21 +205,8 @@ class SpatialLocalPlanner:
         t_total = time.perf_counter()
         s = self.settings
         iterations = annealing.block_count(s) * s.block_iterations
-        timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0, "compile_s": 0.0}
-        self._timings = timings
-        segment = sg.segment(self.scene, sg.segment_poses(state.pose, target, s.steps_per_segment))
-        run = _Run(
-            segment,
-            jax.tree_util.tree_map(jnp.asarray, state.contacts),
-            jnp.asarray(state.q),
-            jax.random.PRNGKey(s.seed),
-            jnp.float64(s.mode_flip_probability),
-            jnp.int32(
-                self.scene.planner.min_holding_contacts if min_holding is None else min_holding
-            ),
-            self._on_devices(EXECUTABLES.caller(_evaluate_batch, timings), CHAIN_ARGUMENTS),
-            timings,
-        )
+        run = self.run_for(state, target, min_holding)
+        timings = run.timings
         X0, modes0 = self._start_candidates()
         t0 = time.perf_counter()
         chains = self._start(run, X0, modes0)
@@ -246,7 +228,63 @@ class SpatialLocalPlanner:
         judged = self._judged(run, X, modes, traces, t_total)
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
-    def _on_devices(self, call, chain_arguments: tuple[int, ...]):
+    def run_for(
+        self, state: SpatialState, target, min_holding: int | None = None, evaluate=None
+    ) -> _Run:
+        """The segment from ``state`` to ``target`` (7,) with what its annealing needs
+        (:class:`_Run`; fresh timings, which become the planner's). ``evaluate``: the
+        batch evaluator to compile in place of :func:`_evaluate_batch` (same signature:
+        the benchmarks' baseline)."""
+        s = self.settings
+        timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0, "compile_s": 0.0}
+        self._timings = timings
+        segment = sg.segment(self.scene, sg.segment_poses(state.pose, target, s.steps_per_segment))
+        function = _evaluate_batch if evaluate is None else evaluate
+        name = "_evaluate_batch" if evaluate is None else "_evaluate_batch.baseline"
+        return _Run(
+            segment,
+            jax.tree_util.tree_map(jnp.asarray, state.contacts),
+            jnp.asarray(state.q),
+            jax.random.PRNGKey(s.seed),
+            jnp.float64(s.mode_flip_probability),
+            jnp.int32(
+                self.scene.planner.min_holding_contacts if min_holding is None else min_holding
+            ),
+            self._on_devices(EXECUTABLES.caller(function, timings, name=name), CHAIN_ARGUMENTS),
+            timings,
+        )
+
+    def block(self, run: _Run, chains, keys, temperatures, scales):
+        """One block of Metropolis iterations of every chain from its block key ``keys``
+        (C, 2) at its temperatures (C, B) and proposal ``scales`` (B,): (chains, trace (C,
+        B)). Each iteration is three compiled calls (:func:`reconfig.annealing.stepped_block`):
+        the proposals, the batch evaluator and the Metropolis tests."""
+        B = temperatures.shape[1]
+        keys_of = self._on_devices(
+            EXECUTABLES.caller(
+                functools.partial(_iteration_keys, iterations=B),
+                run.timings,
+                name="_iteration_keys",
+                static=B,
+            ),
+            (0,),
+        )
+        proposals = self._on_devices(EXECUTABLES.caller(_proposals, run.timings), (0, 1, 2))
+        metropolis = self._on_devices(EXECUTABLES.caller(_metropolis, run.timings), range(7))
+
+        def propose(chains, keys, scale):
+            return proposals(chains.X, chains.modes, keys, scale, run.flip, run.min_holding)
+
+        def evaluate(X, modes, lam):
+            terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
+            return terms.energy, terms.lam
+
+        propose_keys, accept_keys = keys_of(keys)
+        return annealing.stepped_block(
+            chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, metropolis
+        )
+
+    def _on_devices(self, call, chain_arguments):
         """``call`` with its arguments at ``chain_arguments`` (positions) split by chain
         over every device and the others copied to each (``reconfig.chain_devices``)."""
 
@@ -314,27 +352,21 @@ class SpatialLocalPlanner:
         return temperatures, scales
 
     def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
-        """The schedule block after block until the early stop (a stalled best counts
-        as admissible below ``ADMISSIBLE_ENERGY``): (chains, traces per block)."""
+        """The schedule block after block (:meth:`block`) until the early stop (a stalled
+        best counts as admissible below ``ADMISSIBLE_ENERGY``): (chains, traces per
+        block)."""
         s = self.settings
         B, C = s.block_iterations, s.chains
-        block = self._on_devices(EXECUTABLES.caller(anneal_block, run.timings), CHAIN_ARGUMENTS)
         factors = annealing.cold_factors(C, s.cold_share, s.cold_factor)
 
         def step(chains, b):
             window = slice(b * B, (b + 1) * B)
-            keys = jax.random.split(jax.random.fold_in(run.key, b), C)
-            chains, trace = block(
-                run.segment,
-                run.contacts,
-                run.q,
-                self.weights,
+            chains, trace = self.block(
+                run,
                 chains,
-                keys,
+                jax.random.split(jax.random.fold_in(run.key, b), C),
                 jnp.asarray(factors[:, None] * temperatures[window][None, :]),
                 jnp.asarray(scales[window]),
-                run.flip,
-                run.min_holding,
             )
             return chains, np.asarray(trace).T
 
@@ -352,8 +384,9 @@ class SpatialLocalPlanner:
         C = chains.X.shape[0]
         keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
-        propose = self._on_devices(EXECUTABLES.caller(_propose_batch, run.timings), (0,))
-        X, modes = propose(keys, chains.X[0], chains.modes[0], scale, run.flip, run.min_holding)
+        propose = self._on_devices(EXECUTABLES.caller(_proposals, run.timings), (0, 1, 2))
+        first = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x[0], x.shape), chains)
+        X, modes = propose(first.X, first.modes, keys, scale, run.flip, run.min_holding)
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
         terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
         d = np.asarray(terms.energy) - float(chains.energy[0])
