@@ -2,8 +2,8 @@
 
 - ``spatial.kernel.<C>.step_evals_per_s``: contact-step evaluations per second of the
   spatial planner's annealing block (``SpatialLocalPlanner.block``: ``BLOCK`` Metropolis
-  iterations of ``C`` chains, each iteration the proposals, the batch evaluator and the
-  Metropolis tests as three compiled calls; each candidate a rollout of ``K`` steps of
+  iterations of ``C`` chains, each iteration the batch evaluator, then the Metropolis
+  tests with the next proposals, as two compiled calls; each candidate a rollout of ``K`` steps of
   three arms: Montana RK4, re-projection, damped-least-squares IK, distances, pyramid
   NNLS), float64, on the sphere example's first segment. Compile time (ahead of time,
   all the block's executables) is reported apart as ``spatial.kernel.<C>.compile_s``;
@@ -48,15 +48,11 @@ def kernel_rows(
     """The kernel rows (module docstring); ``baseline``: also the same block with the
     readable body distances (``kernels.spatial.energy.body_distances`` vmapped) in place
     of the chain-minor ones, one device, and the ratio of the two in this run."""
-    import functools
-
     import jax
 
     from reconfig.config.loading import load_scene
-    from reconfig.spatial.local_planner import _evaluate_batch
 
     scene = load_scene(EXAMPLES / f"{scene_name}.toml")
-    readable = functools.partial(_evaluate_batch, distances=None)
     one_device, devices = jax.devices()[:1], jax.devices()
     rows = []
     for C in chain_counts:
@@ -67,7 +63,7 @@ def kernel_rows(
             (f"spatial.kernel.{prefix}{C}.compile_s", compile_s, "s", "ahead-of-time compile"),
         ]
         if baseline:
-            base_rate, base_compile_s = _block_rate(scene, C, one_device, repeats, readable)
+            base_rate, base_compile_s = _block_rate(scene, C, one_device, repeats, readable=True)
             name = f"spatial.kernel.{prefix}{C}.readable_distances"
             rows += [
                 (f"{name}.step_evals_per_s", base_rate, "1/s",
@@ -91,10 +87,10 @@ def kernel_rows(
     return rows
 
 
-def _block_rate(scene, C: int, devices, repeats: int, evaluate=None) -> tuple[float, float]:
+def _block_rate(scene, C: int, devices, repeats: int, readable=False) -> tuple[float, float]:
     """(contact steps per second, compile seconds) of the spatial planner's annealing
-    block of ``C`` chains on ``devices`` (``evaluate``: a batch evaluator in place of the
-    planner's), on the scene's first 2 cm: the median of ``repeats`` warm calls."""
+    block of ``C`` chains on ``devices`` (``readable``: with the readable body
+    distances), on the scene's first 2 cm: the median of ``repeats`` warm calls."""
     import dataclasses
     import functools
 
@@ -123,7 +119,7 @@ def _block_rate(scene, C: int, devices, repeats: int, evaluate=None) -> tuple[fl
     temperatures = jnp.full((C, BLOCK), 1e-2)  # per chain
     scales = jnp.full(BLOCK, 1e-3)
     planner = SpatialLocalPlanner(scene, settings, devices=devices)
-    run = planner.run_for(state, target, evaluate=evaluate)
+    run = planner.run_for(state, target, readable_distances=readable)
     block = functools.partial(planner.block, run, chains, keys, temperatures, scales)
     seconds = _median_seconds(block, repeats)
     return C * BLOCK * STEPS / seconds, run.timings["compile_s"]

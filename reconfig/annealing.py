@@ -206,23 +206,38 @@ def anneal_blocks(chains, blocks: int, step, stop=None, on_block=None):
 
 
 def stepped_block(
-    chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, accept
+    chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, advance
 ):
-    """One block of Metropolis iterations of every chain driven from the host, one
-    compiled call per stage: for each iteration ``i``, ``propose(chains, propose_keys[:,
-    i], scales[i]) -> (X, modes)``, ``evaluate(X, modes, chains.lam) -> (energy, lam)``
-    and ``accept(chains, X, modes, energy, lam, accept_keys[:, i], temperatures[:, i])
-    -> (chains, energy)`` (``kernels.annealer.propose`` and ``metropolis`` vmapped over
-    the chains). Keys (C, B, 2) from ``kernels.annealer.iteration_keys`` per chain,
-    ``temperatures`` (C, B), ``scales`` (B,). Returns (chains, trace (C, B)): the
-    iterations ``kernels.annealer.anneal``'s scan runs, with the energy evaluation an
-    executable of its own, so the planner's one batch evaluator (also behind its start,
-    calibration and judgement) is the only large compilation."""
+    """One block of Metropolis iterations of every chain driven from the host, two
+    compiled calls per iteration: ``evaluate(X, modes, chains.lam) -> (energy, lam)`` of
+    the proposals, then ``advance(chains, X, modes, energy, lam, accept_keys[:, i],
+    temperatures[:, i], propose_keys[:, i + 1], scales[i + 1]) -> (chains, energy, X,
+    modes)``: the Metropolis tests and the next iteration's proposals from the chains
+    they leave (``kernels.annealer.metropolis`` and ``propose`` vmapped over the chains;
+    after the last iteration a proposal nobody evaluates). The first proposals are
+    ``propose(chains, propose_keys[:, 0], scales[0]) -> (X, modes)``. Keys (C, B, 2) from
+    ``kernels.annealer.iteration_keys`` per chain, ``temperatures`` (C, B), ``scales``
+    (B,). Returns (chains, trace (C, B)): the iterations ``kernels.annealer.anneal``'s
+    scan runs, with the energy evaluation an executable of its own, so the planner's one
+    batch evaluator (also behind its start, calibration and judgement) is the only large
+    compilation."""
+    B = temperatures.shape[1]
+    X, modes = propose(chains, propose_keys[:, 0], scales[0])
     trace = []
-    for i in range(temperatures.shape[1]):
-        X, modes = propose(chains, propose_keys[:, i], scales[i])
+    for i in range(B):
         energy, lam = evaluate(X, modes, chains.lam)
-        chains, e = accept(chains, X, modes, energy, lam, accept_keys[:, i], temperatures[:, i])
+        following = min(i + 1, B - 1)
+        chains, e, X, modes = advance(
+            chains,
+            X,
+            modes,
+            energy,
+            lam,
+            accept_keys[:, i],
+            temperatures[:, i],
+            propose_keys[:, following],
+            scales[following],
+        )
         trace.append(e)
     return chains, jnp.stack(trace, axis=1)
 

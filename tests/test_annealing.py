@@ -84,8 +84,8 @@ def test_cold_factors_spread_the_cold_chains_evenly():
 
 
 def test_the_host_stepped_block_runs_the_scans_iterations():
-    """``annealing.stepped_block`` (the spatial planner's loop: propose, evaluate and
-    Metropolis as three calls per iteration) gives the chains and traces that
+    """``annealing.stepped_block`` (the spatial planner's loop: evaluate, then Metropolis
+    with the next proposals, two calls per iteration) gives the chains and traces that
     ``kernels.annealer.anneal``'s one scan gives, chain by chain, on an energy with a
     NaN region (never accepted), warm-started weights and per-chain temperatures."""
     import jax
@@ -110,13 +110,22 @@ def test_the_host_stepped_block_runs_the_scans_iterations():
     def anneal(chain, key, T):
         return annealer.anneal(energy, chain, key, T, scales, flip, 2, min_holding)
 
-    expected, expected_trace = jax.vmap(anneal)(chains, keys, temperatures)
+    expected, expected_trace = jax.jit(jax.vmap(anneal))(chains, keys, temperatures)
 
     propose_keys, accept_keys = jax.vmap(lambda k: annealer.iteration_keys(k, B))(keys)
-    proposals = jax.vmap(
-        lambda x, m, k, scale: annealer.propose(k, x, m, scale, flip, 2, min_holding),
-        in_axes=(0, 0, 0, None),
+    proposals = jax.jit(
+        jax.vmap(
+            lambda x, m, k, scale: annealer.propose(k, x, m, scale, flip, 2, min_holding),
+            in_axes=(0, 0, 0, None),
+        )
     )
+    metropolis = jax.vmap(annealer.metropolis)
+
+    @jax.jit
+    def advance(chains, X, modes, energy, lam, accept_keys, T, keys, scale):
+        chains, e = metropolis(chains, X, modes, energy, lam, accept_keys, T)
+        return chains, e, *proposals(chains.X, chains.modes, keys, scale)
+
     stepped, trace = annealing.stepped_block(
         chains,
         propose_keys,
@@ -124,8 +133,8 @@ def test_the_host_stepped_block_runs_the_scans_iterations():
         temperatures,
         scales,
         lambda c, k, scale: proposals(c.X, c.modes, k, scale),
-        jax.vmap(energy),
-        jax.vmap(annealer.metropolis),
+        jax.jit(jax.vmap(energy)),
+        advance,
     )
     assert trace.shape == (C, B)
     np.testing.assert_allclose(trace, expected_trace, rtol=1e-12)

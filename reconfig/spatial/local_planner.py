@@ -152,10 +152,15 @@ def _proposals(X, modes, keys, scale, flip, min_holding):
     )
 
 
-def _metropolis(chains, X, modes, energy, lam, keys, temperatures):
+def _advance(chains, X, modes, energy, lam, accept_keys, temperatures, keys, scale, flip, hold):
     """Every chain's Metropolis test of its proposal (``kernels.annealer.metropolis``) at
-    its temperature (C,): (chains, energies (C,))."""
-    return jax.vmap(annealer.metropolis)(chains, X, modes, energy, lam, keys, temperatures)
+    its temperature (C,), then its next proposal from where the test leaves it
+    (:func:`_proposals` with ``keys``): (chains, energies (C,), X, modes)."""
+    chains, e = jax.vmap(annealer.metropolis)(
+        chains, X, modes, energy, lam, accept_keys, temperatures
+    )
+    X_next, modes_next = _proposals(chains.X, chains.modes, keys, scale, flip, hold)
+    return chains, e, X_next, modes_next
 
 
 def _step_distances(segment, q, contacts):
@@ -177,6 +182,7 @@ class SpatialLocalPlanner:
         self.n = len(scene.agents)
         self._timings = {"compile_s": 0.0}  # replaced per plan() call
         self._devices = ChainDevices(self.settings.chains, chain_axis=0, devices=devices)
+        self._copies: dict = {}  # id -> (argument, its copy on every device)
         self.weights = spatial_energy.default_weights(
             min_normal_force=scene.forces.min_normal_force,
             lever=sg.bounding_radius(scene.object.shape),
@@ -229,18 +235,25 @@ class SpatialLocalPlanner:
         return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
 
     def run_for(
-        self, state: SpatialState, target, min_holding: int | None = None, evaluate=None
+        self,
+        state: SpatialState,
+        target,
+        min_holding: int | None = None,
+        readable_distances: bool = False,
     ) -> _Run:
         """The segment from ``state`` to ``target`` (7,) with what its annealing needs
-        (:class:`_Run`; fresh timings, which become the planner's). ``evaluate``: the
-        batch evaluator to compile in place of :func:`_evaluate_batch` (same signature:
-        the benchmarks' baseline)."""
+        (:class:`_Run`; fresh timings, which become the planner's). ``readable_distances``:
+        the batch evaluator with the readable body distances (``body_distances``
+        vmapped) in place of the chain-minor ones (the benchmarks' baseline)."""
         s = self.settings
         timings = {"anneal_s": 0.0, "judge_s": 0.0, "refine_s": 0.0, "compile_s": 0.0}
         self._timings = timings
+        self._copies = {}  # the last run's copies go
         segment = sg.segment(self.scene, sg.segment_poses(state.pose, target, s.steps_per_segment))
-        function = _evaluate_batch if evaluate is None else evaluate
-        name = "_evaluate_batch" if evaluate is None else "_evaluate_batch.baseline"
+        function, name = _evaluate_batch, "_evaluate_batch"
+        if readable_distances:
+            function = functools.partial(_evaluate_batch, distances=None)
+            name = "_evaluate_batch.readable_distances"
         return _Run(
             segment,
             jax.tree_util.tree_map(jnp.asarray, state.contacts),
@@ -257,8 +270,8 @@ class SpatialLocalPlanner:
     def block(self, run: _Run, chains, keys, temperatures, scales):
         """One block of Metropolis iterations of every chain from its block key ``keys``
         (C, 2) at its temperatures (C, B) and proposal ``scales`` (B,): (chains, trace (C,
-        B)). Each iteration is three compiled calls (:func:`reconfig.annealing.stepped_block`):
-        the proposals, the batch evaluator and the Metropolis tests."""
+        B)). Each iteration is two compiled calls (:func:`reconfig.annealing.stepped_block`):
+        the batch evaluator, then the Metropolis tests with the next proposals."""
         B = temperatures.shape[1]
         keys_of = self._on_devices(
             EXECUTABLES.caller(
@@ -270,7 +283,7 @@ class SpatialLocalPlanner:
             (0,),
         )
         proposals = self._on_devices(EXECUTABLES.caller(_proposals, run.timings), (0, 1, 2))
-        metropolis = self._on_devices(EXECUTABLES.caller(_metropolis, run.timings), range(7))
+        advance = self._on_devices(EXECUTABLES.caller(_advance, run.timings), range(8))
 
         def propose(chains, keys, scale):
             return proposals(chains.X, chains.modes, keys, scale, run.flip, run.min_holding)
@@ -279,26 +292,52 @@ class SpatialLocalPlanner:
             terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
             return terms.energy, terms.lam
 
+        def advanced(chains, X, modes, energy, lam, accept_keys, temperatures, keys, scale):
+            return advance(
+                chains,
+                X,
+                modes,
+                energy,
+                lam,
+                accept_keys,
+                temperatures,
+                keys,
+                scale,
+                run.flip,
+                run.min_holding,
+            )
+
         propose_keys, accept_keys = keys_of(keys)
         return annealing.stepped_block(
-            chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, metropolis
+            chains, propose_keys, accept_keys, temperatures, scales, propose, evaluate, advanced
         )
 
     def _on_devices(self, call, chain_arguments):
         """``call`` with its arguments at ``chain_arguments`` (positions) split by chain
-        over every device and the others copied to each (``reconfig.chain_devices``)."""
+        over every device and the others copied to each (``reconfig.chain_devices``;
+        each argument object copied once, not on every call: the segment carries the
+        obstacles' distance grids, and an iteration makes two calls)."""
 
         def placed(*args):
             return call(
                 *(
-                    self._devices.by_chain(a)
-                    if i in chain_arguments
-                    else self._devices.replicated(a)
+                    self._devices.by_chain(a) if i in chain_arguments else self._replicated(a)
                     for i, a in enumerate(args)
                 )
             )
 
         return placed
+
+    def _replicated(self, tree):
+        """``tree`` copied to every device, once per object (kept while the planner
+        lives; no-op on one device)."""
+        if self._devices.count == 1:
+            return tree
+        hit = self._copies.get(id(tree))
+        if hit is None or hit[0] is not tree:
+            hit = (tree, self._devices.replicated(tree))
+            self._copies[id(tree)] = hit
+        return hit[1]
 
     def _start_candidates(self) -> tuple[np.ndarray, np.ndarray]:
         """(C, n, K, 2) X and (C, n, K) modes the chains start from: chain 0 still,
