@@ -40,6 +40,7 @@ class ChainDevices:
             raise ValueError(f"chain_axis must be 0 or -1, got {chain_axis}")
         self.mesh = chain_mesh(chains, devices)
         self.chain_axis = chain_axis
+        self._shardings: dict[int, NamedSharding] = {}  # by array rank
 
     @property
     def count(self) -> int:
@@ -47,21 +48,32 @@ class ChainDevices:
         return 1 if self.mesh is None else self.mesh.devices.size
 
     def by_chain(self, tree):
-        """``tree``'s arrays split along their chain axis over every device."""
+        """``tree``'s arrays split along their chain axis over every device (an array
+        already split so is passed as it is: the planners call this on every argument
+        of every call)."""
         if self.mesh is None:
             return tree
-
-        def put(x):
-            x = jnp.asarray(x)
-            rest = [None] * (x.ndim - 1)
-            spec = ["chains", *rest] if self.chain_axis == 0 else [*rest, "chains"]
-            return jax.device_put(x, NamedSharding(self.mesh, PartitionSpec(*spec)))
-
-        return jax.tree_util.tree_map(put, tree)
+        return jax.tree_util.tree_map(self._split, tree)
 
     def replicated(self, tree):
         """``tree`` copied to every device."""
         if self.mesh is None:
             return tree
         sharding = NamedSharding(self.mesh, PartitionSpec())
-        return jax.tree_util.tree_map(lambda x: jax.device_put(jnp.asarray(x), sharding), tree)
+        return jax.tree_util.tree_map(lambda x: _placed(x, sharding), tree)
+
+    def _split(self, x):
+        ndim = np.ndim(x)
+        sharding = self._shardings.get(ndim)
+        if sharding is None:
+            rest = [None] * (ndim - 1)
+            spec = ["chains", *rest] if self.chain_axis == 0 else [*rest, "chains"]
+            sharding = self._shardings[ndim] = NamedSharding(self.mesh, PartitionSpec(*spec))
+        return _placed(x, sharding)
+
+
+def _placed(x, sharding):
+    """``x`` on ``sharding``: as it is when it is there already."""
+    if isinstance(x, jax.Array) and x.sharding == sharding:
+        return x
+    return jax.device_put(jnp.asarray(x), sharding)
