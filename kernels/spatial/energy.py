@@ -310,27 +310,3 @@ def candidate_energy(
         lam_new,
     )
     return terms, r
-
-
-def annealer_energy(
-    segment, contacts, q_start, weights, force_iterations=30, ik_iterations=6, distances=None
-):
-    """``energy(X, modes, lam) -> (energy, lam)`` for ``kernels.annealer`` (``distances``
-    as :func:`candidate_energy`'s)."""
-
-    def energy(X, modes, lam):
-        terms, _ = candidate_energy(
-            segment,
-            contacts,
-            q_start,
-            X,
-            modes,
-            lam,
-            weights,
-            force_iterations,
-            ik_iterations,
-            distances,
-        )
-        return terms.energy, terms.lam
-
-    return energy
