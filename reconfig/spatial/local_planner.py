@@ -329,8 +329,8 @@ class SpatialLocalPlanner:
         return placed
 
     def _replicated(self, tree):
-        """``tree`` copied to every device, once per object (kept while the planner
-        lives; no-op on one device)."""
+        """``tree`` copied to every device, once per object and run (:meth:`run_for`
+        drops the copies; no-op on one device)."""
         if self._devices.count == 1:
             return tree
         hit = self._copies.get(id(tree))
@@ -424,8 +424,9 @@ class SpatialLocalPlanner:
         keys = jax.random.split(jax.random.fold_in(run.key, 7919), C)
         scale = jnp.float64(self.settings.proposal_scale)
         propose = self._on_devices(EXECUTABLES.caller(_proposals, run.timings), (0, 1, 2))
-        first = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x[0], x.shape), chains)
-        X, modes = propose(first.X, first.modes, keys, scale, run.flip, run.min_holding)
+        X0 = jnp.broadcast_to(chains.X[0], chains.X.shape)
+        modes0 = jnp.broadcast_to(chains.modes[0], chains.modes.shape)
+        X, modes = propose(X0, modes0, keys, scale, run.flip, run.min_holding)
         lam = jnp.broadcast_to(chains.lam[0], chains.lam.shape)
         terms, _ = run.evaluate(run.segment, run.contacts, run.q, self.weights, X, modes, lam)
         d = np.asarray(terms.energy) - float(chains.energy[0])
