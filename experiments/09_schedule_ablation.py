@@ -17,6 +17,12 @@ descent had beaten the earlier schedule), with every schedule variant below, the
 - ``cold half``: every second chain at ``cold_factor`` 0.01 of the temperature
   (``cold_share`` 0.5);
 - ``all cold``: every chain at 0.01 of it (``cold_share`` 1);
+- ``final descent``: the last quarter of the iterations (whole blocks) at ``T = 0`` from
+  each chain's best, stalled chains restarting from the population's best there
+  (``final_descent`` 0.25);
+- ``restarts``: before every block, a chain whose best stalled over the last one
+  restarts from the population's best (``restart_stalled``);
+- ``cold half, final descent``: both;
 - ``tempering``: parallel tempering with the default schedule;
 - ``greedy``: descent at ``T = 0`` (the baseline every variant must match).
 
@@ -59,6 +65,9 @@ VARIANTS: dict[str, dict] = {
     "warmer end": {"final_temperature_ratio": 1e-3},
     "cold half": {"cold_share": 0.5},
     "all cold": {"cold_share": 1.0},
+    "final descent": {"final_descent": 0.25},
+    "restarts": {"restart_stalled": True},
+    "cold half, final descent": {"cold_share": 0.5, "final_descent": 0.25},
     "tempering": {"parallel_tempering": True},
     "greedy": {"method": "greedy"},
 }
@@ -239,7 +248,7 @@ def save_figure(path, rows: list[dict], settings: dict, dpi=130) -> Path:
     FigureCanvasAgg(figure)
     ax = figure.subplots()
     width = 0.8 / len(variants)
-    cmap = colormaps["tab10"]
+    cmap = colormaps["tab10" if len(variants) <= 10 else "tab20"]
     for j, variant in enumerate(variants):
         rate = {r["scene"]: r["success_rate"] for r in rows if r["variant"] == variant}
         rates = [100 * rate.get(s, 0.0) for s in scenes]

@@ -144,6 +144,84 @@ def cold_factors(chains: int, share: float, factor: float) -> np.ndarray:
     return np.where(cold, factor, 1.0)
 
 
+def final_descent_blocks(settings: AnnealerSettings, blocks: int) -> int:
+    """Blocks at the end of a ``blocks``-block schedule run at ``T = 0`` from each
+    chain's best (``annealer.final_descent`` of the iterations, rounded to whole blocks;
+    never the first block, so some annealing is left)."""
+    return min(round(settings.final_descent * blocks), blocks - 1)
+
+
+def with_final_descent(
+    temperatures: np.ndarray, settings: AnnealerSettings, block_iterations: int
+) -> np.ndarray:
+    """``temperatures`` (iterations,) with its last :func:`final_descent_blocks` blocks at
+    0 (greedy descent: only downhill proposals are accepted)."""
+    blocks = len(temperatures) // block_iterations
+    descent = final_descent_blocks(settings, blocks) * block_iterations
+    temperatures = np.array(temperatures, np.float64)
+    if descent:
+        temperatures[-descent:] = 0.0
+    return temperatures
+
+
+def restart_sources(best_before: np.ndarray, best_after: np.ndarray) -> np.ndarray | None:
+    """(C,) the chain whose best candidate each chain continues from after a block, from
+    every chain's best energy before and after it: itself, or the chain of the lowest best
+    energy for a chain whose best stalled over the block (:func:`stalled`, elementwise)
+    and is not the lowest itself; None when no chain restarts."""
+    C = best_after.shape[0]
+    finite = np.where(np.isfinite(best_after), best_after, np.inf)
+    leader = int(np.argmin(finite))
+    stuck = ~(best_after < (1.0 - STALL_FRACTION) * best_before)
+    stuck &= finite > finite[leader]
+    if not np.isfinite(finite[leader]) or not np.any(stuck):
+        return None
+    return np.where(stuck, leader, np.arange(C))
+
+
+def from_best_candidates(chains, source: np.ndarray, chain_axis: int):
+    """``chains`` (a ``kernels.annealer.Chain`` or a chain-minor ``ChainState``, chains on
+    ``chain_axis`` of every field) with chain ``c`` continuing from chain ``source[c]``'s
+    best candidate (its ``X``, modes, energy and NNLS weights); each chain's own best, and
+    its counters, stay its own. Host arrays: the planner places them."""
+
+    def take(field):
+        return np.take(np.asarray(field), source, axis=chain_axis)
+
+    return chains._replace(
+        X=take(chains.best_X),
+        modes=take(chains.best_modes),
+        energy=take(chains.best_energy),
+        lam=take(chains.lam),
+    )
+
+
+def block_restarts(settings: AnnealerSettings, blocks: int, chain_axis: int):
+    """``between(chains, block) -> chains``, the moves the annealer makes before each
+    block of a ``blocks``-block schedule (for :func:`anneal_blocks`): at the first block of
+    the final descent (:func:`final_descent_blocks`) every chain goes back to its own best
+    candidate, and before each later block a chain whose best stalled over the last block
+    restarts from the population's best (:func:`restart_sources`), as it does before every
+    block but the first with ``annealer.restart_stalled``. None when neither applies."""
+    descent_from = blocks - final_descent_blocks(settings, blocks)
+    restart = settings.restart_stalled
+    if descent_from == blocks and not restart:
+        return None
+    before: list[np.ndarray] = []
+
+    def between(chains, block):
+        best = np.asarray(chains.best_energy, np.float64)
+        source = None
+        if block == descent_from:
+            source = np.arange(best.shape[0])
+        elif (restart or block > descent_from) and before:
+            source = restart_sources(before[-1], best)
+        before.append(best)
+        return chains if source is None else from_best_candidates(chains, source, chain_axis)
+
+    return between
+
+
 def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:
     """(rungs, (chains,) each chain's temperature factor): ``min(TEMPERING_RUNGS, chains)``
     rungs from 1 to ``1 / ratio`` (geometric), repeated over the chains."""
@@ -184,15 +262,18 @@ def should_stop(
     return admissible()
 
 
-def anneal_blocks(chains, blocks: int, step, stop=None, on_block=None):
+def anneal_blocks(chains, blocks: int, step, stop=None, on_block=None, between=None):
     """Run ``step(chains, block) -> (chains, trace)`` block after block; returns the last
-    chains and the list of traces. With ``stop`` or ``on_block``, the best energy over the
-    chains (``chains.best_energy``) is read after each block: ``on_block(block, blocks,
-    best_energy)`` reports it (block counted from 1), and ``stop(chains, bests)`` (bests:
-    the best energy after each block so far) ends the run before the last block when it
-    returns True."""
+    chains and the list of traces. ``between(chains, block) -> chains`` (for example
+    :func:`block_restarts`) runs before each block. With ``stop`` or ``on_block``, the
+    best energy over the chains (``chains.best_energy``) is read after each block:
+    ``on_block(block, blocks, best_energy)`` reports it (block counted from 1), and
+    ``stop(chains, bests)`` (bests: the best energy after each block so far) ends the run
+    before the last block when it returns True."""
     traces, bests = [], []
     for block in range(blocks):
+        if between is not None:
+            chains = between(chains, block)
         chains, trace = step(chains, block)
         traces.append(trace)
         if stop is None and on_block is None:

@@ -83,6 +83,89 @@ def test_cold_factors_spread_the_cold_chains_evenly():
     np.testing.assert_allclose(annealing.cold_factors(5, 1.0, 0.01), np.full(5, 0.01))
 
 
+def test_the_final_descent_is_whole_blocks_at_zero_temperature():
+    T = np.geomspace(1.0, 1e-3, 300)
+    # 0.25 of 6 blocks is 1.5, rounded to 2 blocks of 50 iterations.
+    cooled = annealing.with_final_descent(T, _with(final_descent=0.25), 50)
+    np.testing.assert_array_equal(cooled[:200], T[:200])
+    assert np.all(cooled[200:] == 0.0)
+    # Never the first block: with one block nothing is left at zero.
+    np.testing.assert_array_equal(
+        annealing.with_final_descent(T[:50], _with(final_descent=0.9), 50), T[:50]
+    )
+    assert annealing.final_descent_blocks(_with(final_descent=0.9), 6) == 5
+    assert annealing.final_descent_blocks(_with(), 6) == 0
+
+
+def test_stalled_chains_restart_from_the_population_best():
+    before = np.array([10.0, 5.0, 4.0, np.inf, 2.0])
+    after = np.array([5.0, 4.999, 4.0, np.inf, 1.0])
+    # Chain 0 improved, 1 and 2 stalled (under 1%), 3 never had a finite energy, 4 leads.
+    np.testing.assert_array_equal(annealing.restart_sources(before, after), [0, 4, 4, 4, 4])
+    improving = np.array([4.0, 3.0, 2.0])
+    assert annealing.restart_sources(improving, improving / 2) is None
+    assert annealing.restart_sources(np.full(3, np.inf), np.full(3, np.inf)) is None
+
+
+def _chain_minor_chains(rng, C=4):
+    """A ChainState-like tuple with chains last: current and best fields apart."""
+    from kernels.planar.chain.annealer import ChainState
+
+    K, n = 3, 2
+    return ChainState(
+        X=rng.normal(size=(K, n, C)),
+        modes=rng.integers(0, 3, (K, n, C)),
+        energy=rng.uniform(1, 2, C),
+        lam=rng.normal(size=(K + 1, 2 * n, C)),
+        best_X=rng.normal(size=(K, n, C)),
+        best_modes=rng.integers(0, 3, (K, n, C)),
+        best_energy=np.array([3.0, 0.5, 2.0, 1.0][:C]),
+        accepted=np.arange(C),
+        nonfinite=np.zeros(C, int),
+    )
+
+
+def test_chains_continue_from_the_chosen_best_candidates():
+    rng = np.random.default_rng(0)
+    chains = _chain_minor_chains(rng)
+    source = np.array([1, 1, 2, 1])
+    moved = annealing.from_best_candidates(chains, source, chain_axis=-1)
+    for c, s in enumerate(source):
+        np.testing.assert_array_equal(moved.X[..., c], chains.best_X[..., s])
+        np.testing.assert_array_equal(moved.modes[..., c], chains.best_modes[..., s])
+        np.testing.assert_array_equal(moved.lam[..., c], chains.lam[..., s])
+        assert moved.energy[c] == chains.best_energy[s]
+    # Each chain keeps its own best and counters.
+    np.testing.assert_array_equal(moved.best_X, chains.best_X)
+    np.testing.assert_array_equal(moved.best_energy, chains.best_energy)
+    np.testing.assert_array_equal(moved.accepted, chains.accepted)
+    # Chains first (the spatial layout) gives the same chains.
+    leading = type(chains)(*(np.moveaxis(np.asarray(f), -1, 0) for f in chains))
+    moved_leading = annealing.from_best_candidates(leading, source, chain_axis=0)
+    np.testing.assert_array_equal(np.moveaxis(moved_leading.X, 0, -1), moved.X)
+
+
+def test_block_restarts_send_chains_back_before_the_descent_and_after_stalls():
+    rng = np.random.default_rng(1)
+    chains = _chain_minor_chains(rng)
+    assert annealing.block_restarts(_with(), 6, -1) is None
+    between = annealing.block_restarts(_with(final_descent=0.34), 6, -1)  # 2 blocks
+    assert between(chains, 0) is chains
+    assert between(chains, 3) is chains
+    at_descent = between(chains, 4)  # every chain to its own best
+    np.testing.assert_array_equal(at_descent.X, chains.best_X)
+    np.testing.assert_array_equal(at_descent.energy, chains.best_energy)
+    # Within the descent a stalled chain restarts from the population's best (chain 1).
+    in_descent = between(chains, 5)
+    np.testing.assert_array_equal(in_descent.X, np.repeat(chains.best_X[..., 1:2], 4, axis=-1))
+    restarting = annealing.block_restarts(_with(restart_stalled=True), 6, -1)
+    assert restarting(chains, 0) is chains  # the first block: nothing to compare yet
+    # Nothing improved over the block: every chain but the leader (chain 1) restarts there.
+    again = restarting(chains, 1)
+    for c in range(4):
+        np.testing.assert_array_equal(again.X[..., c], chains.best_X[..., 1])
+
+
 def test_the_host_stepped_block_runs_the_scans_iterations():
     """``annealing.stepped_block`` (the spatial planner's loop: evaluate, then Metropolis
     with the next proposals, two calls per iteration) gives the chains and traces that

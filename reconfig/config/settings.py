@@ -421,6 +421,17 @@ class AnnealerSettings:
     5% of ``proposal_scale``); >= 0. 0 keeps every proposal at ``proposal_scale``: with
     the earlier 0.5 the cold end of the schedule took steps too small to finish a
     descent (``experiments/09_schedule_ablation``). Default 0.0."""
+    final_descent: float = _setting(0.0, Number(ge=0, lt=1))
+    """Fraction of the iterations, rounded to whole blocks at the end of the schedule (and
+    never the first block), run at ``T = 0`` after every chain goes back to its own best
+    candidate, a chain whose best stalls over one of its blocks restarting from the
+    population's best: a greedy descent that finishes what the annealing found (``method =
+    "annealing"``, with or without parallel tempering; the baselines run without it); in
+    [0, 1). Default 0.0."""
+    restart_stalled: bool = _setting(False, Boolean())
+    """Boolean. Before each block, a chain whose best energy fell by less than 1% over the
+    last block restarts from the population's best candidate (``method = "annealing"``,
+    with or without parallel tempering; the baselines run without it). Default false."""
     mode_flip_probability: float = _setting(0.05, Number(ge=0, le=1))
     """Probability per proposal of changing one contact's mode; in [0, 1]. Default 0.05."""
     proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))

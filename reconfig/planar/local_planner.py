@@ -315,7 +315,8 @@ class LocalPlanner:
 
     def _schedule(self, run: _Run, iterations: int) -> tuple[np.ndarray, np.ndarray]:
         """(iterations,) temperatures and proposal scales: zero and constant for greedy
-        descent, else geometric from ``initial_temperature`` (calibrated when 0)."""
+        descent, else geometric from ``initial_temperature`` (calibrated when 0) with the
+        final descent's blocks at 0 (``annealer.final_descent``)."""
         s = self.settings
         if s.method == "greedy":
             return np.zeros(iterations), np.full(iterations, s.proposal_scale)
@@ -324,7 +325,7 @@ class LocalPlanner:
             T0 = self._calibrate(run)
         temperatures = annealing.geometric_temperatures(T0, s.final_temperature_ratio, iterations)
         scales = annealing.proposal_scales(s.proposal_scale, temperatures / T0, s.proposal_shrink)
-        return temperatures, scales
+        return annealing.with_final_descent(temperatures, s, s.block_iterations), scales
 
     def _calibrate(self, run: _Run) -> float:
         """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of an uphill move at the
@@ -369,8 +370,21 @@ class LocalPlanner:
             admissible = lambda: self._admissible_best(run, chains, judged)  # noqa: E731
             return annealing.should_stop(self.settings, bests, admissible)
 
+        blocks = len(temperatures) // self.settings.block_iterations
+        between = None
+        if self.settings.method == "annealing":
+            between = annealing.block_restarts(self.settings, blocks, chain_axis=-1)
         final, traces = self._run_blocks(
-            run, run.start, run.seed, temperatures, ladder, scales, tempering, stop, on_block
+            run,
+            run.start,
+            run.seed,
+            temperatures,
+            ladder,
+            scales,
+            tempering,
+            stop,
+            on_block,
+            between,
         )
         traces = np.asarray(jax.block_until_ready(traces))
         compiled_while_annealing = run.timings["compile_s"] - run.compiled_before
@@ -388,9 +402,11 @@ class LocalPlanner:
         tempering,
         stop=None,
         on_block=None,
+        between=None,
     ):
-        """Anneal block after block (``annealing.anneal_blocks``), with replica exchange
-        after each block under ``tempering``; (final chains, traces (iterations, C))."""
+        """Anneal block after block (``annealing.anneal_blocks``, ``between`` blocks its
+        restarts), with replica exchange after each block under ``tempering`` (none after a
+        block that ends at ``T = 0``); (final chains, traces (iterations, C))."""
         B = self.settings.block_iterations
 
         def step(chains, block):
@@ -398,14 +414,14 @@ class LocalPlanner:
             chains, trace = self._block(
                 run, chains, seed, block * B, temperatures[window], ladder, scales[window]
             )
-            if tempering is not None:
+            if tempering is not None and temperatures[window][-1] > 0.0:
                 chains = self._exchange(
                     run, chains, seed, block, temperatures[window][-1], tempering
                 )
             return chains, trace
 
         blocks = len(temperatures) // B
-        final, traces = annealing.anneal_blocks(chains, blocks, step, stop, on_block)
+        final, traces = annealing.anneal_blocks(chains, blocks, step, stop, on_block, between)
         return final, jnp.concatenate(traces, axis=0)
 
     def _block(self, run: _Run, chains, seed, first: int, temperatures, ladder, scales):

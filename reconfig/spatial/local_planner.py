@@ -373,8 +373,9 @@ class SpatialLocalPlanner:
 
     def _schedule(self, run: _Run, chains, iterations: int) -> tuple[np.ndarray, np.ndarray]:
         """(iterations,) temperatures, geometric from ``T_0`` (0 for greedy descent,
-        ``initial_temperature``, or calibrated when that is 0), and proposal scales
-        shrinking with the cooling by ``proposal_shrink``."""
+        ``initial_temperature``, or calibrated when that is 0) with the final descent's
+        blocks at 0 (``annealer.final_descent``), and proposal scales shrinking with the
+        cooling by ``proposal_shrink``."""
         s = self.settings
         if s.method == "greedy":
             T0 = 0.0
@@ -388,6 +389,8 @@ class SpatialLocalPlanner:
         scales = annealing.proposal_scales(
             s.proposal_scale, relative, s.proposal_shrink, floor_first=True
         )
+        if s.method != "greedy":
+            temperatures = annealing.with_final_descent(temperatures, s, s.block_iterations)
         return temperatures, scales
 
     def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
@@ -414,7 +417,10 @@ class SpatialLocalPlanner:
             return annealing.should_stop(s, bests, admissible, annealing.stalled_by_difference)
 
         blocks = len(temperatures) // B
-        return annealing.anneal_blocks(chains, blocks, step, stop, on_block)
+        between = None
+        if s.method == "annealing":
+            between = annealing.block_restarts(s, blocks, chain_axis=0)
+        return annealing.anneal_blocks(chains, blocks, step, stop, on_block, between)
 
     def _initial_temperature(self, run: _Run, chains) -> float:
         """``T_0`` accepting :data:`INITIAL_ACCEPTANCE` of an uphill move at the

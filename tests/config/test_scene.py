@@ -297,6 +297,8 @@ CASES = [
             ("annealer", "proposal_shrink", -0.5, ">= 0"),
             ("annealer", "cold_share", 1.5, ">= 0 and <= 1"),
             ("annealer", "cold_factor", 0.0, "> 0 and <= 1"),
+            ("annealer", "final_descent", 1.0, ">= 0 and < 1"),
+            ("annealer", "restart_stalled", 1, "boolean"),
             ("annealer", "mode_flip_probability", 1.1, ">= 0 and <= 1"),
             ("annealer", "mode_flip_probability", -0.1, ">= 0 and <= 1"),
             ("annealer", "proposal_scale", 0, "> 0 (m)"),

@@ -201,6 +201,42 @@ def test_greedy_method_only_ever_descends():
     assert np.any(np.diff(np.asarray(annealed.traces, np.float64), axis=0) > 0.0)
 
 
+def test_the_final_descent_starts_from_each_chains_best_and_only_descends():
+    """A hot constant schedule (chains far from their bests) with its last block a final
+    descent: every chain starts it at or below the lowest energy it had reached, and never
+    rises in it."""
+    scene, state = scene_and_state()
+    settings = _with(initial_temperature=1e4, final_temperature_ratio=1.0, final_descent=0.34)
+    result = LocalPlanner(scene, settings).plan(state, state.pose + STEP)
+    assert np.all(result.temperatures[:100] == 1e4) and np.all(result.temperatures[100:] == 0)
+    traces = np.asarray(result.traces, np.float64)
+    assert np.all(traces[100] <= np.min(traces[:100], axis=0))
+    assert np.all(np.diff(traces[100:], axis=0) <= 0.0)
+    # Hot, the chains had wandered above their bests before the descent began.
+    assert np.mean(traces[99] > np.min(traces[:99], axis=0)) > 0.5
+
+
+def test_stalled_chains_restart_from_the_population_best():
+    """Nearly at T = 0, with restarts: after the first block the chains that stalled
+    continue from the population's best, so more chains start the second block at or below
+    the lowest energy any chain had reached than without (there: only those whose own
+    descent had reached it, the fixed-contact starts being one candidate)."""
+    scene, state = scene_and_state()
+    results = {
+        restart: LocalPlanner(
+            scene,
+            _with(initial_temperature=1e-9, final_temperature_ratio=1.0, restart_stalled=restart),
+        ).plan(state, state.pose + STEP)
+        for restart in (False, True)
+    }
+    at_or_below_best = {}
+    for restart, result in results.items():
+        traces = np.asarray(result.traces, np.float64)
+        at_or_below_best[restart] = np.sum(traces[50] <= np.min(traces[:50]))
+    assert at_or_below_best[True] > at_or_below_best[False]
+    assert at_or_below_best[True] == SETTINGS.chains  # here every chain but the leader stalls
+
+
 def test_random_method_is_the_random_selection_baseline():
     """``method = "random"`` picks the same draw as the baseline random selection (same
     seed, same counters) and reports every draw's energy as its traces."""
