@@ -43,6 +43,8 @@ import numpy as np
 FIXED, ROLL, SLIDE = 0, 1, 2
 INV_PHI = 0.6180339887498949  # 1 / golden ratio
 TWO_PI = 2.0 * math.pi
+# A hard part above these (m, rad, m, N) counts as violated (kernels.energy_weights).
+VIOLATION_TOLERANCES = {"reach": 4e-4, "joint_limits": 4e-6, "penetration": 4e-6, "force": 1e-4}
 
 TERM_NAMES = (
     "energy",
@@ -117,6 +119,7 @@ class Weights(NamedTuple):
     disturbance: np.ndarray
     joint_step: np.ndarray
     friction_margin: np.ndarray
+    violation: np.ndarray
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -668,6 +671,11 @@ def energy_terms(
         + weights.joint_margin * totals["joint_margin_shortfall"]
         + weights.quality * quality
         + weights.friction_margin * totals["friction_margin"]
+        + weights.violation
+        * sum(
+            np.where(totals[name] > VIOLATION_TOLERANCES[name], 1.0, 0.0)
+            for name in ("reach", "joint_limits", "penetration", "force")
+        )
     )
     return dict(
         energy=energy,

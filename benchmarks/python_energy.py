@@ -29,6 +29,8 @@ FIXED, ROLL, SLIDE = 0, 1, 2
 INV_PHI = 0.6180339887498949
 TWO_PI = 2.0 * math.pi
 TINY64 = 2.2250738585072014e-308  # smallest normal float64 (the NNLS step guard)
+# A hard part above these (m, rad, m, N) counts as violated (kernels.energy_weights).
+VIOLATION_TOLERANCES = {"reach": 4e-4, "joint_limits": 4e-6, "penetration": 4e-6, "force": 1e-4}
 
 
 class Disc(NamedTuple):
@@ -84,6 +86,7 @@ class Weights(NamedTuple):
     disturbance: float
     joint_step: float
     friction_margin: float
+    violation: float
 
 
 _SHAPES = {"Disc": Disc, "Ellipse": Ellipse, "RoundedPolygon": RoundedPolygon}
@@ -633,6 +636,11 @@ def energy_terms(
         + weights.joint_margin * totals["joint_margin_shortfall"]
         + weights.quality * quality
         + weights.friction_margin * totals["friction_margin"]
+        + weights.violation
+        * sum(
+            1.0 if totals[name] > VIOLATION_TOLERANCES[name] else 0.0
+            for name in ("reach", "joint_limits", "penetration", "force")
+        )
     )
     return dict(
         energy=energy, **totals, sliding=sliding, smoothness=smoothness, quality=quality, lam=lams

@@ -23,6 +23,10 @@ descent had beaten the earlier schedule), with every schedule variant below, the
 - ``restarts``: before every block, a chain whose best stalled over the last one
   restarts from the population's best (``restart_stalled``);
 - ``cold half, final descent``: both;
+- ``violation step``: 10 energy units more per hard part over its tolerance
+  (``violation_weight`` 10), so a candidate that breaks a rule by a hair no longer ranks
+  below an admissible one; ``restarts, violation step`` and ``greedy, violation step``
+  (greedy descent on that energy) with it;
 - ``tempering``: parallel tempering with the default schedule;
 - ``greedy``: descent at ``T = 0`` (the baseline every variant must match).
 
@@ -70,6 +74,9 @@ VARIANTS: dict[str, dict] = {
     "cold half, final descent": {"cold_share": 0.5, "final_descent": 0.25},
     "tempering": {"parallel_tempering": True},
     "greedy": {"method": "greedy"},
+    "violation step": {"violation_weight": 10.0},
+    "restarts, violation step": {"restart_stalled": True, "violation_weight": 10.0},
+    "greedy, violation step": {"method": "greedy", "violation_weight": 10.0},
 }
 """Variant name -> annealer settings it changes from the defaults."""
 

@@ -27,11 +27,35 @@ class EnergyWeights(NamedTuple):
     disturbance: Array  # N, size of the end-of-segment test disturbances
     joint_step: Array  # rad: a joint turning more than this in one step is a hard violation
     friction_margin: Array  # per N of NNLS residual in the holding contacts' shrunken cones
+    violation: Array  # per hard part above its tolerance (VIOLATION_TOLERANCES), energy units
+
+
+# A hard part (summed over steps and agents) above these counts as violated: the float64
+# judgement's per-step tolerances (``reconfig.planar.local_planner``), times 4 for the
+# float32 kernels' rounding; the force residual's is 1e-4 N.
+VIOLATION_TOLERANCES = {
+    "reach": 4e-4,  # m
+    "joint_limits": 4e-6,  # rad
+    "penetration": 4e-6,  # m
+    "contact_band": 4e-6,  # m (spatial)
+    "force": 1e-4,  # N
+}
+
+
+def violated_parts(**hard: Array) -> Array:
+    """How many of the hard parts given by name (keys of :data:`VIOLATION_TOLERANCES`)
+    exceed their tolerance: a step in the energy (``violation`` times it) that an
+    admissible candidate never pays, however small the residual that breaks the rule."""
+    count = 0.0
+    for name, value in hard.items():
+        count = count + jnp.where(value > VIOLATION_TOLERANCES[name], 1.0, 0.0)
+    return count
 
 
 def default_weights(dtype=jnp.float32) -> EnergyWeights:
-    """Weights that rank any hard violation far above any soft cost."""
-    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5, 0.1)
+    """Weights that rank any hard violation far above any soft cost (no violation step:
+    ``annealer.violation_weight`` sets it)."""
+    values = (1e3, 1.0, 1e2, 10.0, 0.005, 1.0, 0.1, 0.01, 1.0, 0.5, 0.1, 0.0)
     return EnergyWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -52,7 +76,7 @@ class EnergyParts(NamedTuple):
 
 def weighted_energy(weights: EnergyWeights, parts: EnergyParts) -> Array:
     """The energy from its parts (MODEL.md §7): every hard residual times ``hard``, each
-    soft term times its own weight."""
+    soft term times its own weight, and ``violation`` per hard part over its tolerance."""
     return (
         weights.hard * (parts.reach + parts.joint_limits + parts.penetration + parts.force)
         + weights.sliding * parts.sliding
@@ -61,4 +85,11 @@ def weighted_energy(weights: EnergyWeights, parts: EnergyParts) -> Array:
         + weights.joint_margin * parts.joint_margin_shortfall
         + weights.quality * parts.quality
         + weights.friction_margin * parts.friction_margin
+        + weights.violation
+        * violated_parts(
+            reach=parts.reach,
+            joint_limits=parts.joint_limits,
+            penetration=parts.penetration,
+            force=parts.force,
+        )
     )

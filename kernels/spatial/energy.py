@@ -22,6 +22,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from kernels.energy_weights import violated_parts
 from kernels.modes import SLIDE
 from kernels.nnls import nnls_residual
 from kernels.spatial import distance as sd
@@ -65,11 +66,13 @@ class SpatialWeights(NamedTuple):
     weight_floor: Array  # N: floor on each pyramid weight (min normal force / 4)
     lever: Array  # m: torque rows of the force check are divided by it
     friction_margin: Array  # per N of NNLS residual in the holding contacts' shrunken cones
+    violation: Array  # per hard part above its tolerance (kernels.energy_weights), energy units
 
 
 def default_weights(min_normal_force=0.1, lever=0.05, dtype=jnp.float64):
-    """The weights; the largest joint step per plan step is the robots' ``max_step``."""
-    values = (1e3, 1.0, 10.0, 1.0, 0.1, min_normal_force / 4, lever, 0.1)
+    """The weights; the largest joint step per plan step is the robots' ``max_step``; no
+    violation step (``annealer.violation_weight`` sets it)."""
+    values = (1e3, 1.0, 10.0, 1.0, 0.1, min_normal_force / 4, lever, 0.1, 0.0)
     return SpatialWeights(*(jnp.asarray(v, dtype) for v in values))
 
 
@@ -295,6 +298,14 @@ def candidate_energy(
         + weights.smoothness * smoothness
         + weights.joint_margin * joint_margin
         + weights.friction_margin * friction_margin
+        + weights.violation
+        * violated_parts(
+            reach=reach,
+            joint_limits=joint_step,
+            penetration=penetration,
+            contact_band=band,
+            force=force,
+        )
     )
     terms = SpatialTerms(
         energy,

@@ -432,6 +432,13 @@ class AnnealerSettings:
     """Boolean. Before each block, a chain whose best energy fell by less than 1% over the
     last block restarts from the population's best candidate (``method = "annealing"``,
     with or without parallel tempering; the baselines run without it). Default false."""
+    violation_weight: float = _setting(0.0, Number(ge=0, unit="energy units"))
+    """Energy units. Added to a candidate's energy per hard part (reach, joint limits and
+    steps, penetration, contact band, force) whose residual exceeds its tolerance
+    (``kernels.energy_weights.VIOLATION_TOLERANCES``): a step that keeps a candidate
+    breaking a rule by a hair (a 25 um penetration costs 0.025 in the hard term) from
+    ranking below an admissible one with larger soft costs; >= 0, and 0 leaves the
+    energy of MODEL.md §7 as it is. Default 0.0."""
     mode_flip_probability: float = _setting(0.05, Number(ge=0, le=1))
     """Probability per proposal of changing one contact's mode; in [0, 1]. Default 0.05."""
     proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))

@@ -195,7 +195,10 @@ class LocalPlanner:
             raise ReconfigError(f"dtype must be float32 or float64, got {self.dtype}")
         self.weights64 = (
             weights if weights is not None else default_weights(jnp.float64)
-        )._replace(joint_step=jnp.asarray(scene.planner.max_joint_step, jnp.float64))
+        )._replace(
+            joint_step=jnp.asarray(scene.planner.max_joint_step, jnp.float64),
+            violation=jnp.asarray(self.settings.violation_weight, jnp.float64),
+        )
         self.options = options if options is not None else chain_annealer.EnergyOptions()
         self.model = geometry.force_model(scene, lever)
         self.n = len(scene.agents)

@@ -186,7 +186,7 @@ class SpatialLocalPlanner:
         self.weights = spatial_energy.default_weights(
             min_normal_force=scene.forces.min_normal_force,
             lever=sg.bounding_radius(scene.object.shape),
-        )
+        )._replace(violation=jnp.float64(self.settings.violation_weight))
 
     def plan(
         self,

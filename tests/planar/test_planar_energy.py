@@ -138,3 +138,30 @@ def test_weights_are_traced_not_static():
             force_iterations=10,
         )
     assert len(traces) == 1
+
+
+def test_the_violation_step_counts_each_hard_part_over_its_tolerance():
+    """``violation`` adds a constant per hard part above its tolerance, however small its
+    excess; parts at or below their tolerance, and soft parts, add nothing."""
+    from kernels.energy_weights import VIOLATION_TOLERANCES, EnergyParts, weighted_energy
+
+    tol = VIOLATION_TOLERANCES
+    zero = jnp.zeros(())
+    parts = EnergyParts(
+        reach=jnp.asarray(1.01 * tol["reach"]),  # over
+        joint_limits=jnp.asarray(tol["joint_limits"]),  # at: not over
+        penetration=jnp.asarray(2.5e-5),  # over (a 25 um overlap)
+        force=zero,
+        sliding=jnp.asarray(0.3),  # soft: never counted
+        smoothness=zero,
+        clearance_shortfall=zero,
+        joint_margin_shortfall=zero,
+        quality=zero,
+        friction_margin=zero,
+    )
+    weights = default_weights(jnp.float64)
+    without = float(weighted_energy(weights, parts))
+    stepped = float(weighted_energy(weights._replace(violation=jnp.asarray(10.0)), parts))
+    assert stepped - without == pytest.approx(20.0)
+    hard = float(weights.hard) * (1.01 * tol["reach"] + tol["joint_limits"] + 2.5e-5)
+    assert without == pytest.approx(hard + float(weights.sliding) * 0.3)

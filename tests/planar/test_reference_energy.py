@@ -68,7 +68,9 @@ def case(name: str):
     model = geometry.force_model(scene, lever=0.05)
     contacts, q0 = initial_state(scene)
     problem = _problem(segment, model, contacts, q0, steps=STEPS)
-    weights = default_weights(jnp.float64)
+    # With a violation step, so the references check it too (random candidates break
+    # some hard rules and keep others).
+    weights = default_weights(jnp.float64)._replace(violation=jnp.asarray(10.0))
     n = len(scene.agents)
 
     rng = np.random.default_rng(20240611)

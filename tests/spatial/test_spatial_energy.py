@@ -51,3 +51,10 @@ def test_the_margin_term_alone_sees_the_shrunken_pyramids():
         collapsed.friction_margin - held.friction_margin
     )
     assert rise == pytest.approx(expected, rel=1e-9)
+    # The violation step: the frictionless grasp breaks the force rule and no other, so
+    # its energy rises by one step; the held grasp breaks none.
+    stepped_weights = weights._replace(violation=jnp.asarray(10.0))
+    frictionless_segment = segment._replace(mu=zeros, holding_mu=zeros)
+    for seg, before, steps in ((frictionless_segment, frictionless, 1), (segment, held, 0)):
+        after = energy(seg, contacts, q0, X, modes, lam, stepped_weights, force_iterations=2000)
+        assert float(after[0].energy - before.energy) == pytest.approx(10.0 * steps, abs=1e-9)
