@@ -166,7 +166,9 @@ def test_advance_contact_matches_rigid_rolling(shape, fraction, ds_total):
     twist = jnp.zeros(3)
     u0 = start_parameter(shape, fraction)
     start = contact.ContactState(jnp.asarray(u0), jnp.asarray(0.4))
-    advanced = advance_contact(shape, TIP_RADIUS, start, jnp.asarray(ds_total), ROLL, substeps=64)
+    # 256 RK4 substeps: at 64, an ellipse of aspect 4.7 (a = 0.094, b = 0.02, curvature up
+    # to 234 /m) lands 1.4e-8 from the converged contact, over the 1e-8 checked below.
+    advanced = advance_contact(shape, TIP_RADIUS, start, jnp.asarray(ds_total), ROLL, substeps=256)
     # Rigid rolling at unit relative angular velocity until the same arc length is covered.
     s_target = float(shapes.arc_length(shape, advanced.u) - shapes.arc_length(shape, u0))
     assert s_target == pytest.approx(ds_total, rel=1e-7, abs=1e-12)
