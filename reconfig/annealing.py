@@ -155,11 +155,12 @@ def with_final_descent(
     temperatures: np.ndarray, settings: AnnealerSettings, block_iterations: int
 ) -> np.ndarray:
     """``temperatures`` (iterations,) with its last :func:`final_descent_blocks` blocks at
-    0 (greedy descent: only downhill proposals are accepted)."""
+    0 (greedy descent: only downhill proposals are accepted); as they are for a baseline
+    (``method`` other than "annealing")."""
     blocks = len(temperatures) // block_iterations
     descent = final_descent_blocks(settings, blocks) * block_iterations
     temperatures = np.array(temperatures, np.float64)
-    if descent:
+    if descent and settings.method == "annealing":
         temperatures[-descent:] = 0.0
     return temperatures
 
@@ -202,10 +203,11 @@ def block_restarts(settings: AnnealerSettings, blocks: int, chain_axis: int):
     the final descent (:func:`final_descent_blocks`) every chain goes back to its own best
     candidate, and before each later block a chain whose best stalled over the last block
     restarts from the population's best (:func:`restart_sources`), as it does before every
-    block but the first with ``annealer.restart_stalled``. None when neither applies."""
+    block but the first with ``annealer.restart_stalled``. None when neither applies, and
+    for a baseline (``method`` other than "annealing")."""
     descent_from = blocks - final_descent_blocks(settings, blocks)
     restart = settings.restart_stalled
-    if descent_from == blocks and not restart:
+    if settings.method != "annealing" or (descent_from == blocks and not restart):
         return None
     before: list[np.ndarray] = []
 

@@ -95,6 +95,12 @@ def test_the_final_descent_is_whole_blocks_at_zero_temperature():
     )
     assert annealing.final_descent_blocks(_with(final_descent=0.9), 6) == 5
     assert annealing.final_descent_blocks(_with(), 6) == 0
+    # The baselines run without it.
+    greedy = _with(final_descent=0.25, method="greedy")
+    np.testing.assert_array_equal(annealing.with_final_descent(T, greedy, 50), T)
+    assert (
+        annealing.block_restarts(dataclasses.replace(greedy, restart_stalled=True), 6, -1) is None
+    )
 
 
 def test_stalled_chains_restart_from_the_population_best():

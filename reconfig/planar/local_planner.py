@@ -374,9 +374,7 @@ class LocalPlanner:
             return annealing.should_stop(self.settings, bests, admissible)
 
         blocks = len(temperatures) // self.settings.block_iterations
-        between = None
-        if self.settings.method == "annealing":
-            between = annealing.block_restarts(self.settings, blocks, chain_axis=-1)
+        between = annealing.block_restarts(self.settings, blocks, chain_axis=-1)
         final, traces = self._run_blocks(
             run,
             run.start,

@@ -389,9 +389,7 @@ class SpatialLocalPlanner:
         scales = annealing.proposal_scales(
             s.proposal_scale, relative, s.proposal_shrink, floor_first=True
         )
-        if s.method != "greedy":
-            temperatures = annealing.with_final_descent(temperatures, s, s.block_iterations)
-        return temperatures, scales
+        return annealing.with_final_descent(temperatures, s, s.block_iterations), scales
 
     def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
         """The schedule block after block (:meth:`block`) until the early stop (a stalled
@@ -417,9 +415,7 @@ class SpatialLocalPlanner:
             return annealing.should_stop(s, bests, admissible, annealing.stalled_by_difference)
 
         blocks = len(temperatures) // B
-        between = None
-        if s.method == "annealing":
-            between = annealing.block_restarts(s, blocks, chain_axis=0)
+        between = annealing.block_restarts(s, blocks, chain_axis=0)
         return annealing.anneal_blocks(chains, blocks, step, stop, on_block, between)
 
     def _initial_temperature(self, run: _Run, chains) -> float:
