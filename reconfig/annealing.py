@@ -168,13 +168,12 @@ def with_final_descent(
 def restart_sources(best_before: np.ndarray, best_after: np.ndarray) -> np.ndarray | None:
     """(C,) the chain whose best candidate each chain continues from after a block, from
     every chain's best energy before and after it: itself, or the chain of the lowest best
-    energy for a chain whose best stalled over the block (:func:`stalled`, elementwise)
-    and is not the lowest itself; None when no chain restarts."""
+    energy for a chain whose best stalled over the block (:func:`stalled`) and is not the
+    lowest itself; None when no chain restarts."""
     C = best_after.shape[0]
     finite = np.where(np.isfinite(best_after), best_after, np.inf)
     leader = int(np.argmin(finite))
-    stuck = ~(best_after < (1.0 - STALL_FRACTION) * best_before)
-    stuck &= finite > finite[leader]
+    stuck = stalled(best_before, best_after) & (finite > finite[leader])
     if not np.isfinite(finite[leader]) or not np.any(stuck):
         return None
     return np.where(stuck, leader, np.arange(C))
@@ -209,16 +208,17 @@ def block_restarts(settings: AnnealerSettings, blocks: int, chain_axis: int):
     restart = settings.restart_stalled
     if settings.method != "annealing" or (descent_from == blocks and not restart):
         return None
-    before: list[np.ndarray] = []
+    previous = None  # every chain's best energy before the last block
 
     def between(chains, block):
+        nonlocal previous
         best = np.asarray(chains.best_energy, np.float64)
         source = None
         if block == descent_from:
             source = np.arange(best.shape[0])
-        elif (restart or block > descent_from) and before:
-            source = restart_sources(before[-1], best)
-        before.append(best)
+        elif (restart or block > descent_from) and previous is not None:
+            source = restart_sources(previous, best)
+        previous = best
         return chains if source is None else from_best_candidates(chains, source, chain_axis)
 
     return between
@@ -235,10 +235,10 @@ def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:
 # ---------------------------------------------------------------------- blocks
 
 
-def stalled(old: float, new: float) -> bool:
+def stalled(old, new):
     """The best energy fell from ``old`` to ``new`` by less than :data:`STALL_FRACTION`
-    of ``old`` (NaN counts as stalled)."""
-    return not new < (1.0 - STALL_FRACTION) * old
+    of ``old`` (NaN counts as stalled); elementwise for arrays."""
+    return np.logical_not(new < (1.0 - STALL_FRACTION) * old)
 
 
 def stalled_by_difference(old: float, new: float) -> bool:
