@@ -3,7 +3,10 @@
 Runs are grouped by scene, method and the settings that vary across the sweep (those
 every run shares are listed once above the table). Per group: runs, success rate
 (solved / runs; an ``error`` run counts as a failure and is counted apart), median final
-energy (``final_energy``: the plan's worst segment) and median wall time of a run. The
+energy (``final_energy``: the plan's worst segment), median wall time of a run, and the
+same over the runs that compiled no planner kernel (``timings.compile_s`` 0: a worker's
+first run of a scene and budget compiles, and which method runs first is the sweep's
+order, not the method's cost). The
 figures (``reconfig.figures.sweep_figures``): success rate and wall time against chain
 count, and the first segment's best energy against iteration, median and quartiles
 across seeds.
@@ -82,6 +85,9 @@ def summary_rows(groups: dict[Group, list[dict]]) -> list[dict]:
     for group, records in groups.items():
         energies = [r["final_energy"] for r in records if r.get("final_energy") is not None]
         walls = [r["wall_s"] for r in records if r.get("wall_s") is not None]
+        warm = [
+            r["wall_s"] for r in records if r.get("wall_s") is not None and _compiled_nothing(r)
+        ]
         rows.append(
             {
                 "scene": group.scene,
@@ -96,9 +102,16 @@ def summary_rows(groups: dict[Group, list[dict]]) -> list[dict]:
                 ),
                 "median_final_energy": float(np.median(energies)) if energies else math.nan,
                 "median_wall_s": float(np.median(walls)) if walls else math.nan,
+                "warm_runs": len(warm),
+                "median_warm_wall_s": float(np.median(warm)) if warm else math.nan,
             }
         )
     return rows
+
+
+def _compiled_nothing(record: dict) -> bool:
+    """The run found every planner kernel compiled (its ``timings.compile_s`` is 0)."""
+    return (record.get("timings") or {}).get("compile_s", math.nan) == 0.0
 
 
 def markdown_table(rows: list[dict], shared: dict, title: str) -> str:
@@ -112,16 +125,18 @@ def markdown_table(rows: list[dict], shared: dict, title: str) -> str:
         lines.append("")
     lines += [
         "| scene | method | settings | runs | success | median final energy "
-        "| median wall time (s) | errors | solved, failing verify |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| median wall time (s) | median wall time, runs compiling nothing (s) "
+        "| errors | solved, failing verify |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         energy = "-" if math.isnan(r["median_final_energy"]) else f"{r['median_final_energy']:.3g}"
         wall = "-" if math.isnan(r["median_wall_s"]) else f"{r['median_wall_s']:.1f}"
+        warm = "-" if math.isnan(r["median_warm_wall_s"]) else f"{r['median_warm_wall_s']:.1f}"
         lines.append(
             f"| {r['scene']} | {r['method']} | {r['settings'] or '-'} | {r['runs']} | "
             f"{100 * r['success_rate']:.0f}% ({r['solved']}/{r['runs']}) | {energy} | {wall} | "
-            f"{r['errors']} | {r['unverified']} |"
+            f"{warm} ({r['warm_runs']}) | {r['errors']} | {r['unverified']} |"
         )
     lines += [
         "",
@@ -130,7 +145,9 @@ def markdown_table(rows: list[dict], shared: dict, title: str) -> str:
         "fails a check is counted in the last column (a planner bug). "
         "Final energy: the highest float64 energy among a "
         "plan's accepted segments (a failed plan: its failing segment's). Wall time: one "
-        "run in its worker, compilation included.",
+        "run in its worker, compilation included; beside it the median over the runs "
+        "that compiled no planner kernel (their count in brackets), since a worker's "
+        "first run of a scene and budget compiles whichever method comes first.",
         "",
     ]
     return "\n".join(lines)

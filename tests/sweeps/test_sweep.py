@@ -269,6 +269,9 @@ def test_report_counts_every_group_and_draws_both_figures(swept, tmp_path):
         assert f"({solved}/{len(mine)})" in row and f"{energy:.3g}" in row
         unverified = sum(r["status"] == "solved" and not r["verified"] for r in mine)
         assert row.endswith(f"| {unverified} |")
+        warm = [r["wall_s"] for r in mine if r["timings"]["compile_s"] == 0.0]
+        shown = f"{np.median(warm):.1f} ({len(warm)})" if warm else "- (0)"
+        assert f"| {shown} |" in row
     assert "annealer.chains=32" in text  # a shared setting, listed once
     for p in paths[1:]:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
