@@ -38,6 +38,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import reconfig  # noqa: F401  (float64 on the host)
+from experiments.success_rows import success_rows
 from reconfig import pipeline
 from reconfig.config.loading import load_scene, override_settings
 from reconfig.config.scene import Scene
@@ -276,34 +277,9 @@ def benchmark(scene: Scene, state: LocalState, target, args, say) -> list[dict]:
 def write_summaries(output: Path, document: dict) -> None:
     """``table.md`` and ``baselines.png`` from a ``results.json`` document."""
     runs, settings = document["runs"], document["settings"]
-    rows = summarise(runs, [s["scene"] for s in document["segments"]])
+    rows = success_rows(runs, [s["scene"] for s in document["segments"]], "method", METHODS)
     atomic_write_text(output / "table.md", table_markdown(rows, settings))
     save_figure(output / "baselines.png", runs, rows, settings)
-
-
-def summarise(runs: list[dict], scenes: list[str]) -> list[dict]:
-    """Per scene and method: runs, successes, success rate, median final energy (None
-    counts as infinite), median wall time."""
-    rows = []
-    for scene in scenes:
-        for method in METHODS:
-            mine = [r for r in runs if r["scene"] == scene and r["method"] == method]
-            if not mine:
-                continue
-            energies = np.array([_energy(r) for r in mine])
-            successes = sum(r["status"] == "admissible" for r in mine)
-            rows.append(
-                {
-                    "scene": scene,
-                    "method": method,
-                    "runs": len(mine),
-                    "successes": successes,
-                    "success_rate": successes / len(mine),
-                    "median_energy": float(np.median(energies)),
-                    "median_wall_s": float(np.median([r["wall_s"] for r in mine])),
-                }
-            )
-    return rows
 
 
 def table_markdown(rows: list[dict], settings: dict) -> str:
