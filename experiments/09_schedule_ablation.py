@@ -8,8 +8,11 @@ the schedule change (``segments-02-before.json`` here, labelled "before"; on the
 descent had beaten the earlier schedule), with every schedule variant below, the same budget
 (``chains x iterations`` energy evaluations, early stopping off) and seeds ``0 .. N-1``:
 
-- ``default``: the settings' defaults (``temperature_quantile`` 0.5,
-  ``final_temperature_ratio`` 1e-5, ``proposal_shrink`` 0, one schedule for every chain);
+- ``plain``: the settings' defaults without the restarts (``temperature_quantile`` 0.5,
+  ``final_temperature_ratio`` 1e-5, ``proposal_shrink`` 0, one schedule for every chain,
+  ``restart_stalled`` false); every variant below changes this base (:data:`BASE`), so
+  the rows keep their meaning now that the restarts are a default. Results written
+  before that change (commit 41748da) call this row ``default``;
 - ``earlier default``: ``proposal_shrink`` 0.5 and ``final_temperature_ratio`` 1e-3 (the
   schedule before this experiment);
 - ``shrinking proposals``: ``proposal_shrink`` 0.5 alone;
@@ -21,12 +24,15 @@ descent had beaten the earlier schedule), with every schedule variant below, the
   each chain's best, stalled chains restarting from the population's best there
   (``final_descent`` 0.25);
 - ``restarts``: before every block, a chain whose best stalled over the last one
-  restarts from the population's best (``restart_stalled``);
+  restarts from the population's best (``restart_stalled``: the default now);
 - ``cold half, final descent``: both;
 - ``violation step``: 10 energy units more per hard part over its tolerance
   (``violation_weight`` 10), so a candidate that breaks a rule by a hair no longer ranks
   below an admissible one; ``restarts, violation step`` and ``greedy, violation step``
   (greedy descent on that energy) with it;
+- ``adaptive proposals``: the proposal scales adapted after every block toward a quarter
+  of the proposals accepted (``target_acceptance`` 0.25), and ``restarts, adaptive
+  proposals`` with the restarts as well;
 - ``tempering``: parallel tempering with the default schedule;
 - ``greedy``: descent at ``T = 0`` (the baseline every variant must match).
 
@@ -52,6 +58,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import reconfig  # noqa: F401  (float64 on the host)
+from experiments.success_rows import success_rows
 from reconfig.config.loading import load_scene, override_settings
 from reconfig.io.atomic_files import atomic_path, atomic_write_text
 from reconfig.planar.local_planner import LocalPlanner, LocalState
@@ -62,8 +69,11 @@ SEGMENTS = (
     RESULTS / "02_annealing_vs_baselines" / "results.json",
     OUTPUT / "segments-02-before.json",
 )
+BASE: dict = {"restart_stalled": False}
+"""The annealer settings every variant starts from, besides the scene's and the
+settings' defaults: the schedule before the restarts became a default."""
 VARIANTS: dict[str, dict] = {
-    "default": {},
+    "plain": {},
     "earlier default": {"proposal_shrink": 0.5, "final_temperature_ratio": 1e-3},
     "shrinking proposals": {"proposal_shrink": 0.5},
     "warmer end": {"final_temperature_ratio": 1e-3},
@@ -77,8 +87,10 @@ VARIANTS: dict[str, dict] = {
     "violation step": {"violation_weight": 10.0},
     "restarts, violation step": {"restart_stalled": True, "violation_weight": 10.0},
     "greedy, violation step": {"method": "greedy", "violation_weight": 10.0},
+    "adaptive proposals": {"target_acceptance": 0.25},
+    "restarts, adaptive proposals": {"restart_stalled": True, "target_acceptance": 0.25},
 }
-"""Variant name -> annealer settings it changes from the defaults."""
+"""Variant name -> annealer settings it changes from :data:`BASE`."""
 
 
 def main(argv=None) -> int:
@@ -123,6 +135,7 @@ def main(argv=None) -> int:
             "stop_energy": 0.0,
             "patience_blocks": 0,
             "segments": args.segments,
+            "base": BASE,
             "variants": {name: VARIANTS[name] for name in args.variants},
         },
         "segments": [s["label"] for s in segments],
@@ -133,7 +146,13 @@ def main(argv=None) -> int:
     output = Path(args.output)
     output.mkdir(parents=True, exist_ok=True)
     atomic_write_text(output / "results.json", json.dumps(document, indent=2) + "\n")
-    rows = summarise(runs, document["segments"], args.variants)
+    rows = success_rows(
+        runs,
+        document["segments"],
+        "variant",
+        args.variants,
+        lambda mine: {"median_T0": float(np.median([r["T0"] for r in mine]))},
+    )
     atomic_write_text(output / "table.md", table_markdown(rows, document["settings"]))
     save_figure(output / "ablation.png", rows, document["settings"])
     say(f"wrote {output} in {document['wall_s']:.0f} s")
@@ -173,7 +192,7 @@ def run_segment(segment: dict, args, say) -> list[dict]:
     )
     records = []
     for name in args.variants:
-        settings = dataclasses.replace(base.annealer, **VARIANTS[name])
+        settings = dataclasses.replace(base.annealer, **{**BASE, **VARIANTS[name]})
         warm = dataclasses.replace(settings, iterations=settings.block_iterations, seed=2**31)
         LocalPlanner(base, warm).plan(state, target)  # compiles outside the timings
         for seed in range(args.seeds):
@@ -197,30 +216,6 @@ def run_segment(segment: dict, args, say) -> list[dict]:
     return records
 
 
-def summarise(runs: list[dict], scenes: list[str], variants: list[str]) -> list[dict]:
-    rows = []
-    for scene in scenes:
-        for variant in variants:
-            mine = [r for r in runs if r["scene"] == scene and r["variant"] == variant]
-            if not mine:
-                continue
-            energies = [math.inf if r["energy"] is None else r["energy"] for r in mine]
-            successes = sum(r["status"] == "admissible" for r in mine)
-            rows.append(
-                {
-                    "scene": scene,
-                    "variant": variant,
-                    "runs": len(mine),
-                    "successes": successes,
-                    "success_rate": successes / len(mine),
-                    "median_energy": float(np.median(energies)),
-                    "median_wall_s": float(np.median([r["wall_s"] for r in mine])),
-                    "median_T0": float(np.median([r["T0"] for r in mine])),
-                }
-            )
-    return rows
-
-
 def table_markdown(rows: list[dict], settings: dict) -> str:
     lines = [
         "# The annealing schedule's parts (ablation)",
@@ -228,7 +223,9 @@ def table_markdown(rows: list[dict], settings: dict) -> str:
         f"Experiment 02's segments, {settings['chains']} chains x {settings['iterations']} "
         f"iterations, early stopping off, seeds 0-{settings['seeds'] - 1}. Success: the "
         "best candidate is admissible under the planner's float64 judgement. Variants "
-        "change these annealer settings from the defaults: "
+        "change these annealer settings from the defaults"
+        + (f" and {json.dumps(settings['base'])}" if settings.get("base") else "")
+        + ": "
         + "; ".join(
             f"{name}: {json.dumps(change) if change else 'none'}"
             for name, change in settings["variants"].items()

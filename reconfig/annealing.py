@@ -36,6 +36,10 @@ MIN_SCALE_FRACTION = 0.05
 TEMPERING_RUNGS = 8
 # Early stop: the best energy "stalls" when it falls by less than this fraction.
 STALL_FRACTION = 0.01
+# Adaptive proposals (settings.target_acceptance): after each block the proposal scales'
+# factor is multiplied by exp(ADAPT_GAIN * (acceptance - target)), kept within these bounds.
+ADAPT_GAIN = 2.0
+ADAPT_BOUNDS = (0.05, 20.0)
 
 
 class ExecutableCache:
@@ -224,6 +228,44 @@ def block_restarts(settings: AnnealerSettings, blocks: int, chain_axis: int):
     return between
 
 
+class ProposalAdaptation:
+    """The factor on every proposal scale, adapted after each block toward
+    ``annealer.target_acceptance``: ``factor *= exp(ADAPT_GAIN * (rate - target))``, with
+    ``rate`` the block's accepted share of proposals over every chain, within
+    ``ADAPT_BOUNDS`` (a Robbins-Monro step on the log scale: too many acceptances mean
+    steps too timid, too few steps too bold)."""
+
+    def __init__(self, target: float, proposals_per_block: int):
+        self.target = target
+        self.proposals_per_block = proposals_per_block
+        self.factor = 1.0
+        self.factors: list[float] = []
+        """The factor each block ran with, in order."""
+        self._accepted: float | None = None
+
+    @classmethod
+    def for_settings(cls, settings: AnnealerSettings) -> ProposalAdaptation | None:
+        """The adaptation of ``settings`` (None when ``target_acceptance`` is 0, and for
+        a baseline: ``method`` other than "annealing")."""
+        if settings.method != "annealing" or settings.target_acceptance <= 0.0:
+            return None
+        return cls(settings.target_acceptance, settings.chains * settings.block_iterations)
+
+    def start(self, chains) -> None:
+        """Count acceptances from ``chains`` on (before the first block)."""
+        self._accepted = float(np.sum(np.asarray(chains.accepted)))
+
+    def ran(self, chains) -> None:
+        """A block ran at :attr:`factor` and left ``chains``: adapt the factor."""
+        accepted = float(np.sum(np.asarray(chains.accepted)))
+        rate = (accepted - (self._accepted or 0.0)) / self.proposals_per_block
+        self._accepted = accepted
+        self.factors.append(self.factor)
+        self.factor = float(
+            np.clip(self.factor * math.exp(ADAPT_GAIN * (rate - self.target)), *ADAPT_BOUNDS)
+        )
+
+
 def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:
     """(rungs, (chains,) each chain's temperature factor): ``min(TEMPERING_RUNGS, chains)``
     rungs from 1 to ``1 / ratio`` (geometric), repeated over the chains."""
@@ -358,6 +400,10 @@ class AnnealingResult:
     """Seconds per stage (compile_s, anneal_s, refine_s, total_s, ...)."""
     nonfinite_proposals: int = 0
     """Candidates whose kernel energy was NaN or infinite: never accepted, never chosen."""
+    proposal_factors: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """(blocks run,) the factor on the proposal scales each block ran with
+    (:class:`ProposalAdaptation`; ones without ``annealer.target_acceptance``, empty for
+    random selection)."""
 
     @property
     def admissible(self) -> bool:

@@ -9,8 +9,10 @@ world's annealing local planner from the state the previous one reached: first w
 ``planner.preferred_holding_contacts`` contacts holding in every step where it asks for
 more than ``min_holding_contacts``, then at ``min_holding_contacts``. A segment that
 fails so is split in half (up to ``MAX_SPLITS`` times, each half with twice the
-iterations); when its smallest piece still fails, the motion is marked blocked and A*
-replans from the last reached pose (up to ``planner.max_replans`` times). The reached
+iterations). Every attempt after a segment's first (another holding count, a half) runs
+the annealer's retry settings (``annealer.retry``). When its smallest piece still
+fails, the motion is marked blocked and A* replans from the last reached pose (up to
+``planner.max_replans`` times). The reached
 steps are joined, their contact forces refined once more under the plan's conventions
 (the world's ``join``), and written as a FORMATS.md document.
 
@@ -82,6 +84,8 @@ class SegmentAttempt:
     """The full state the attempt started from (pose, contacts, joint angles)."""
     min_holding: int | None = None
     """Contacts every step had to hold (None: the scene's ``min_holding_contacts``)."""
+    retry: bool = False
+    """Whether it ran the annealer's retry settings (``annealer.retry``)."""
 
     @property
     def accepted(self) -> bool:
@@ -214,7 +218,7 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
     counts = holding_counts(scene.planner)
     while queue and not failure:
         target, depth = queue[0]
-        for holding in counts:
+        for tried, holding in enumerate(counts):
             progress.segment(
                 len(accepted) + 1,
                 len(accepted) + len(queue),
@@ -223,10 +227,12 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
                 depth,
                 holding if len(counts) > 1 else None,
             )
+            # A retry (another holding count, a half) runs the annealer's retry settings.
             # A halved segment is harder than it looks (it failed once): it gets twice
             # the iterations per halving (a traced budget: nothing recompiles).
+            retry = depth > 0 or tried > 0
             settings = dataclasses.replace(
-                scene.annealer,
+                scene.annealer.for_retry() if retry else scene.annealer,
                 seed=_attempt_seed(scene.annealer.seed, attempt_index),
                 iterations=scene.annealer.iterations * 2**depth,
             )
@@ -236,7 +242,9 @@ def plan_segments(scene, state, search, subgoals_of, local_plan, interpolate, pr
             timings["local_s"] += time.perf_counter() - t0
             timings["compile_s"] += result.timings.get("compile_s", 0.0)
             attempts.append(
-                SegmentAttempt(state.pose, target, depth, len(searches) - 1, result, state, holding)
+                SegmentAttempt(
+                    state.pose, target, depth, len(searches) - 1, result, state, holding, retry
+                )
             )
             progress.segment_done(result)
             if result.admissible:
@@ -332,6 +340,7 @@ def plan_stats(searches, attempts, accepted, forces, target_margin: float) -> di
                 "depth": a.depth,
                 "replan": a.replan,
                 "min_holding": a.min_holding,
+                "retry": a.retry,
                 "status": a.result.status,
                 "reason": a.result.reason,
                 "energy": _finite(a.result.energy),

@@ -124,18 +124,19 @@ def parse_path(path: str) -> list[str | int]:
     return [int(index) if index else key for key, index in _TOKEN.findall(path)]
 
 
-def _parent(scene: dict, path: str) -> tuple[Any, str | int]:
+def _parent(scene: dict, path: str, create: bool = False) -> tuple[Any, str | int]:
     *head, last = parse_path(path)
     node = scene
     for part in head:
-        node = node[part]
+        node = node.setdefault(part, {}) if create and isinstance(part, str) else node[part]
     return node, last
 
 
 def with_key(scene: dict, path: str, value: Any) -> dict:
-    """A deep copy of ``scene`` with ``path`` set to ``value`` (created if absent)."""
+    """A deep copy of ``scene`` with ``path`` set to ``value`` (created if absent, with
+    the tables above it)."""
     scene = copy.deepcopy(scene)
-    node, last = _parent(scene, path)
+    node, last = _parent(scene, path, create=True)
     node[last] = value
     return scene
 

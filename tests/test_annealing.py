@@ -154,8 +154,10 @@ def test_chains_continue_from_the_chosen_best_candidates():
 def test_block_restarts_send_chains_back_before_the_descent_and_after_stalls():
     rng = np.random.default_rng(1)
     chains = _chain_minor_chains(rng)
-    assert annealing.block_restarts(_with(), 6, -1) is None
-    between = annealing.block_restarts(_with(final_descent=0.34), 6, -1)  # 2 blocks
+    assert annealing.block_restarts(_with(restart_stalled=False), 6, -1) is None
+    between = annealing.block_restarts(
+        _with(final_descent=0.34, restart_stalled=False), 6, -1
+    )  # 2 blocks
     assert between(chains, 0) is chains
     assert between(chains, 3) is chains
     at_descent = between(chains, 4)  # every chain to its own best
@@ -230,3 +232,25 @@ def test_the_host_stepped_block_runs_the_scans_iterations():
     for got, want in zip(stepped, expected, strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-12)
     assert 0 < int(jnp.sum(stepped.accepted)) < C * B  # some accepted, some refused
+
+
+def test_proposal_adaptation_steps_the_log_factor_by_the_acceptance_error():
+    """``ProposalAdaptation``: the factor is multiplied by exp(ADAPT_GAIN (rate - target))
+    after each block, rate counted from the chains' acceptance counters, within bounds."""
+    adaptation = annealing.ProposalAdaptation.for_settings(
+        _with(target_acceptance=0.25, chains=4, block_iterations=10)
+    )
+    adaptation.start(SimpleNamespace(accepted=np.array([1, 0, 2, 0])))
+    # Block 1: 20 of 40 proposals accepted (rate 0.5); block 2: 2 of 40 (0.05).
+    adaptation.ran(SimpleNamespace(accepted=np.array([6, 5, 7, 5])))
+    first = np.exp(annealing.ADAPT_GAIN * (0.5 - 0.25))
+    assert adaptation.factor == pytest.approx(first)
+    adaptation.ran(SimpleNamespace(accepted=np.array([7, 5, 8, 5])))
+    assert adaptation.factor == pytest.approx(first * np.exp(annealing.ADAPT_GAIN * -0.2))
+    assert adaptation.factors == [1.0, pytest.approx(first)]
+    for _ in range(100):  # never accepting: down to the lower bound, no further
+        adaptation.ran(SimpleNamespace(accepted=np.array([7, 5, 8, 5])))
+    assert adaptation.factor == annealing.ADAPT_BOUNDS[0]
+    assert annealing.ProposalAdaptation.for_settings(_with()) is None
+    greedy = _with(target_acceptance=0.25, method="greedy")
+    assert annealing.ProposalAdaptation.for_settings(greedy) is None

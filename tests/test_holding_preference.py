@@ -1,6 +1,7 @@
-"""The pipeline's holding preference (``planner.preferred_holding_contacts``): a segment is
-tried with the preferred count of holding contacts first and at ``min_holding_contacts``
-only where that fails, before any halving."""
+"""The pipeline's retry order: a segment is tried with the preferred count of holding
+contacts first (``planner.preferred_holding_contacts``) and at ``min_holding_contacts``
+only where that fails, before any halving; every attempt but a segment's first runs the
+annealer's retry settings (``annealer.retry``)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from reconfig.config.settings import PlannerSettings
+from reconfig.config.settings import AnnealerSettings, PlannerSettings
 from reconfig.pipeline import SilentProgress, holding_counts, plan_segments
 
 
@@ -23,16 +24,19 @@ def test_holding_counts_put_the_preferred_count_first():
     ) == (3, 0)
 
 
-def _run(planner: PlannerSettings, admissible_at):
+def _run(planner: PlannerSettings, admissible_at, annealer=None, settings_seen=None):
     """plan_segments from 0 over the subgoals 1 and 2 (1-D poses) with a fake local
     planner that is admissible only when ``admissible_at(target, min_holding)``; returns
-    the attempts' (target, depth, min_holding), the accepted count and the failure."""
-    annealer = dataclasses.make_dataclass("Annealer", ["seed", "iterations"])(0, 10)
+    the attempts' (target, depth, min_holding), the accepted count and the failure, and
+    appends each attempt's annealer settings to ``settings_seen``."""
+    annealer = annealer or AnnealerSettings(iterations=10)
     scene = SimpleNamespace(planner=planner, annealer=annealer)
     goals = np.array([[0.0], [1.0], [2.0]])
     path = SimpleNamespace(found=True, reason="", expansions=1)
 
     def local_plan(settings, state, target, min_holding):
+        if settings_seen is not None:
+            settings_seen.append(settings)
         ok = admissible_at(float(target[0]), min_holding)
         end = SimpleNamespace(pose=np.asarray(target, np.float64))
         return SimpleNamespace(
@@ -78,3 +82,36 @@ def test_a_segment_failing_at_both_counts_is_halved_and_tried_at_both_again():
         planner, lambda target, holding: target == 1 or (holding == 2 and target != 2)
     )
     assert attempts[:5] == [(1.0, 0, 3), (2.0, 0, 3), (2.0, 0, 2), (1.5, 1, 3), (1.5, 1, 2)]
+
+
+def test_only_a_segments_first_attempt_runs_the_first_settings_and_every_retry_the_retry_ones():
+    planner = PlannerSettings(min_holding_contacts=2, preferred_holding_contacts=3)
+    annealer = AnnealerSettings(
+        iterations=10, cold_share=0.25, retry=(("cold_share", 0.75), ("violation_weight", 3.0))
+    )
+    seen: list[AnnealerSettings] = []
+    attempts, _, _ = _run(
+        planner,
+        lambda target, holding: target == 1 or (holding == 2 and target != 2),
+        annealer,
+        seen,
+    )
+    # (1, 0, 3) and (2, 0, 3) are first attempts; the rest retry (another count, halves).
+    first = [depth == 0 and holding == 3 for _, depth, holding in attempts]
+    assert first[:5] == [True, True, False, False, False]
+    for is_first, settings in zip(first, seen, strict=True):
+        expected = (0.25, 0.0) if is_first else (0.75, 3.0)
+        assert (settings.cold_share, settings.violation_weight) == expected
+        assert settings.restart_stalled == annealer.restart_stalled  # not in the retry table
+    # A halving doubles the iterations, first settings or retry alike.
+    assert [s.iterations for s in seen[:5]] == [10, 10, 10, 20, 20]
+    assert len({s.seed for s in seen}) == len(seen)
+
+
+def test_an_empty_retry_table_retries_with_the_first_settings():
+    annealer = AnnealerSettings(iterations=10, retry=())
+    seen: list[AnnealerSettings] = []
+    _run(PlannerSettings(), lambda target, holding: target != 2, annealer, seen)
+    assert len(seen) > 2
+    for settings in seen:
+        assert dataclasses.replace(settings, seed=0, iterations=10) == annealer

@@ -245,6 +245,34 @@ class Numbers:
         return None if len(problems) > before else tuple(items)  # type: ignore[arg-type]
 
 
+@dataclass(frozen=True)
+class SettingOverrides:
+    """A table of overrides of some of one settings class's fields (``allowed``), each
+    checked by that field's own check; read as a sorted tuple of ``(name, value)`` pairs
+    (hashable, so the settings stay frozen). ``of`` names the class in
+    :data:`SETTINGS_TABLES`, looked up when a table is read."""
+
+    of: str
+    allowed: tuple[str, ...]
+
+    def describe(self) -> str:
+        return "a table of [" + self.of + "] settings among " + ", ".join(self.allowed)
+
+    def read(self, value: Any, path: str, problems: Problems) -> tuple | None:
+        if not isinstance(value, Mapping):
+            problems.add(path, f"got {show(value)}; allowed: {self.describe()}")
+            return None
+        before = len(problems)
+        read_table(value, path, problems, self.allowed)
+        checks = {f.name: f.metadata["check"] for f in dataclasses.fields(SETTINGS_TABLES[self.of])}
+        pairs = []
+        for name in sorted(value):
+            if name in self.allowed:
+                checked = checks[name].read(value[name], key_path(path, name), problems)
+                pairs.append((name, checked))
+        return None if len(problems) > before else tuple(pairs)
+
+
 REQUIRED: Any = object()
 """Marker for :func:`read_key`: the key must be present."""
 
@@ -372,6 +400,32 @@ class PlannerSettings:
     Default 0.05."""
 
 
+RETRY_KEYS = (
+    "initial_temperature",
+    "final_temperature_ratio",
+    "temperature_quantile",
+    "cold_share",
+    "cold_factor",
+    "proposal_shrink",
+    "final_descent",
+    "restart_stalled",
+    "violation_weight",
+    "mode_flip_probability",
+    "proposal_scale",
+    "target_acceptance",
+    "stop_energy",
+    "patience_blocks",
+    "parallel_tempering",
+    "method",
+)
+"""The ``[annealer]`` settings its ``retry`` table may change: not ``chains``,
+``block_iterations`` or ``steps_per_segment`` (each a compiled shape: a retry would
+compile again), not ``iterations`` (a halved segment's retries double it) nor ``seed``
+(every attempt has its own)."""
+
+DEFAULT_RETRY = (("restart_stalled", False), ("violation_weight", 10.0))
+
+
 @dataclass(frozen=True)
 class AnnealerSettings:
     """The local planner: simulated annealing over relative velocity matrices."""
@@ -428,10 +482,13 @@ class AnnealerSettings:
     population's best: a greedy descent that finishes what the annealing found (``method =
     "annealing"``, with or without parallel tempering; the baselines run without it); in
     [0, 1). Default 0.0."""
-    restart_stalled: bool = _setting(False, Boolean())
+    restart_stalled: bool = _setting(True, Boolean())
     """Boolean. Before each block, a chain whose best energy fell by less than 1% over the
     last block restarts from the population's best candidate (``method = "annealing"``,
-    with or without parallel tempering; the baselines run without it). Default false."""
+    with or without parallel tempering; the baselines run without it). It exploits what
+    the population found: more segments solved at the first attempt, fewer where the
+    search must leave a violation behind, so ``retry`` turns it off
+    (``experiments/09_schedule_ablation``). Default true."""
     violation_weight: float = _setting(0.0, Number(ge=0, unit="energy units"))
     """Energy units. Added to a candidate's energy per hard part (reach, joint limits and
     steps, penetration, contact band, force) whose residual exceeds its tolerance
@@ -439,6 +496,12 @@ class AnnealerSettings:
     breaking a rule by a hair (a 25 um penetration costs 0.025 in the hard term) from
     ranking below an admissible one with larger soft costs; >= 0, and 0 leaves the
     energy of MODEL.md §7 as it is. Default 0.0."""
+    target_acceptance: float = _setting(0.0, Number(ge=0, lt=1))
+    """Fraction of proposals each block should accept: after every block the proposal
+    scales' factor is multiplied by ``exp(2 (acceptance - target))`` (within 0.05-20;
+    ``reconfig.annealing.ProposalAdaptation``), so steps grow where most are accepted
+    and shrink where few are (``method = "annealing"`` only); in [0, 1), and 0 keeps the
+    scales as the schedule sets them. Default 0.0."""
     mode_flip_probability: float = _setting(0.05, Number(ge=0, le=1))
     """Probability per proposal of changing one contact's mode; in [0, 1]. Default 0.05."""
     proposal_scale: float = _setting(0.005, Number(gt=0, unit="m"))
@@ -464,16 +527,31 @@ class AnnealerSettings:
     selection; it runs every draw, no early stop). Default "annealing"."""
     seed: int = _setting(0, Integer(ge=0, le=2**32 - 1))
     """Integer in [0, 2**32 - 1]. Seed of the random number generator. Default 0."""
+    retry: tuple = _setting(DEFAULT_RETRY, SettingOverrides("annealer", RETRY_KEYS))
+    """Table of the settings above that a segment's retries use instead (the fallback
+    holding count, then the halves: ``reconfig.pipeline``); its keys are among
+    ``RETRY_KEYS`` (the schedule, not the compiled shapes or the seed), and the other
+    settings stay as they are. The table is one setting: one given in a scene, a sweep or
+    ``--set annealer.retry.KEY=VALUE`` replaces the default as a whole, so it names every
+    setting the retries change, and an empty table ``{}`` retries with the first
+    attempt's settings. Default ``{ restart_stalled = false, violation_weight = 10.0 }``:
+    the first attempt exploits (restarts from the population's best), a retry explores
+    (independent hot chains, with the violation step)."""
+
+    def for_retry(self) -> AnnealerSettings:
+        """These settings as a segment's retries use them (``retry`` applied)."""
+        return dataclasses.replace(self, **dict(self.retry))
 
     def _relation_problems(self) -> list[tuple[str, str]]:
-        if self.parallel_tempering and self.method != "annealing":
-            return [
-                (
-                    "parallel_tempering",
-                    f"got true with method {self.method!r}; allowed: true only with "
-                    'method "annealing"',
-                )
-            ]
+        for settings, name in ((self, "parallel_tempering"), (self.for_retry(), "retry")):
+            if settings.parallel_tempering and settings.method != "annealing":
+                return [
+                    (
+                        name,
+                        f"parallel_tempering true with method {settings.method!r}; allowed: "
+                        'true only with method "annealing"',
+                    )
+                ]
         return []
 
 
@@ -570,6 +648,7 @@ def apply_overrides(
     cls = type(settings)
     if path is None:
         path = next((k for k, c in SETTINGS_TABLES.items() if c is cls), "")
+    overrides = _nested_overrides(settings, overrides)
     problems = Problems()
     valid = _check_fields(cls, overrides, path, problems)
     if not problems:
@@ -578,6 +657,31 @@ def apply_overrides(
     if problems:
         raise SceneError(problems.messages, "(command-line overrides)")
     return settings
+
+
+def _nested_overrides(settings: Any, overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``overrides`` with dotted keys into a table of overrides (``retry.violation_weight``)
+    gathered into that table, as TOML reads them: the table is one setting, and it
+    replaces the one ``settings`` has (no merging with its keys)."""
+    out: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        head, dot, rest = str(key).partition(".")
+        if dot and head in _override_tables(type(settings)):
+            nested.setdefault(head, {})[rest] = value
+        else:
+            out[key] = value
+    for head, values in nested.items():
+        base = out.get(head, {})
+        base = dict(base) if isinstance(base, Mapping) else {}
+        out[head] = {**base, **values}
+    return out
+
+
+def _override_tables(cls: type) -> set[str]:
+    return {
+        f.name for f in dataclasses.fields(cls) if isinstance(f.metadata["check"], SettingOverrides)
+    }
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:

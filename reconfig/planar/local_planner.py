@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -163,6 +163,8 @@ class _Run:
     timings: dict
     t_anneal: float
     compiled_before: float
+    proposal_factors: list = field(default_factory=list)
+    """The factor on the proposal scales of each annealing block run."""
 
 
 class LocalPlanner:
@@ -332,15 +334,17 @@ class LocalPlanner:
 
     def _calibrate(self, run: _Run) -> float:
         """``T_0`` accepting ``INITIAL_ACCEPTANCE`` of an uphill move at the
-        ``temperature_quantile`` of the first uphill moves: one block whose first
-        iteration accepts everything (``T = inf``) and the rest nothing, run from the start
-        and thrown away (:func:`reconfig.annealing.calibrated_temperature`)."""
+        ``temperature_quantile`` of the first uphill moves: one iteration that accepts
+        everything (``T = inf``; the block's executable, its other iterations skipped),
+        run from the start and thrown away
+        (:func:`reconfig.annealing.calibrated_temperature`)."""
         B = self.settings.block_iterations
-        temperatures = np.zeros(B)
-        temperatures[0] = np.inf
+        temperatures = np.full(B, np.inf)
         scales = np.full(B, self.settings.proposal_scale)
         seed = jnp.uint32(int(run.seed) ^ 0x5A5A5A5A)
-        _, trace = self._block(run, run.start, seed, 0, temperatures, self._ones(), scales)
+        _, trace = self._block(
+            run, run.start, seed, 0, temperatures, self._ones(), scales, active=1
+        )
         energy = np.asarray(run.start.energy, np.float64)
         with np.errstate(invalid="ignore"):  # inf - inf: a chain that is never accepted
             dE = np.asarray(trace[0], np.float64) - energy
@@ -375,6 +379,7 @@ class LocalPlanner:
 
         blocks = len(temperatures) // self.settings.block_iterations
         between = annealing.block_restarts(self.settings, blocks, chain_axis=-1)
+        adaptation = annealing.ProposalAdaptation.for_settings(self.settings)
         final, traces = self._run_blocks(
             run,
             run.start,
@@ -386,8 +391,11 @@ class LocalPlanner:
             stop,
             on_block,
             between,
+            adaptation,
         )
         traces = np.asarray(jax.block_until_ready(traces))
+        blocks_run = traces.shape[0] // self.settings.block_iterations
+        run.proposal_factors[:] = adaptation.factors if adaptation else [1.0] * blocks_run
         compiled_while_annealing = run.timings["compile_s"] - run.compiled_before
         run.timings["anneal_s"] = time.perf_counter() - run.t_anneal - compiled_while_annealing
         return final, traces, judged
@@ -404,17 +412,25 @@ class LocalPlanner:
         stop=None,
         on_block=None,
         between=None,
+        adaptation=None,
     ):
         """Anneal block after block (``annealing.anneal_blocks``, ``between`` blocks its
         restarts), with replica exchange after each block under ``tempering`` (none after a
-        block that ends at ``T = 0``); (final chains, traces (iterations, C))."""
+        block that ends at ``T = 0``) and the proposal scales times ``adaptation``'s factor
+        (``annealing.ProposalAdaptation``, None: 1); (final chains, traces (iterations,
+        C))."""
         B = self.settings.block_iterations
+        if adaptation is not None:
+            adaptation.start(chains)
 
         def step(chains, block):
             window = slice(block * B, (block + 1) * B)
+            factor = 1.0 if adaptation is None else adaptation.factor
             chains, trace = self._block(
-                run, chains, seed, block * B, temperatures[window], ladder, scales[window]
+                run, chains, seed, block * B, temperatures[window], ladder, scales[window] * factor
             )
+            if adaptation is not None:
+                adaptation.ran(chains)
             if tempering is not None and temperatures[window][-1] > 0.0:
                 chains = self._exchange(
                     run, chains, seed, block, temperatures[window][-1], tempering
@@ -425,9 +441,13 @@ class LocalPlanner:
         final, traces = annealing.anneal_blocks(chains, blocks, step, stop, on_block, between)
         return final, jnp.concatenate(traces, axis=0)
 
-    def _block(self, run: _Run, chains, seed, first: int, temperatures, ladder, scales):
+    def _block(
+        self, run: _Run, chains, seed, first: int, temperatures, ladder, scales, active=None
+    ):
         """One compiled block of iterations ``first``, ... at ``temperatures`` and
-        proposal ``scales``: (chains, trace (B, C))."""
+        proposal ``scales``, or only its first ``active`` iterations: (chains, trace (B,
+        C))."""
+        active = len(temperatures) if active is None else active
         args = (
             run.problem,
             run.weights,
@@ -435,6 +455,7 @@ class LocalPlanner:
             *self._replicated((seed, jnp.int32(first), jnp.asarray(temperatures, self.dtype))),
             ladder,
             *self._replicated((jnp.asarray(scales, self.dtype), run.flip, run.min_holding)),
+            self._replicated(jnp.int32(active)),
         )
         block, compile_s = EXECUTABLES.get(
             "block", _block_function(self.options), self.options, *args
@@ -496,6 +517,7 @@ class LocalPlanner:
             baselines=result_baselines,
             nonfinite_proposals=int(np.sum(np.asarray(final.nonfinite))),
             nonfinite_chains=int(np.count_nonzero(np.asarray(final.nonfinite))),
+            proposal_factors=np.asarray(run.proposal_factors, np.float64),
         )
 
     def _plan_random(self, run: _Run, iterations: int, total_start: float) -> LocalPlanResult:
@@ -755,7 +777,9 @@ def _start_function(options):
 
 
 def _block_function(options):
-    def block(problem, weights, state, seed, first, temperatures, ladder, scales, flip, holding):
+    def block(
+        problem, weights, state, seed, first, temperatures, ladder, scales, flip, holding, active
+    ):
         return chain_annealer.anneal_block(
             problem,
             weights,
@@ -769,6 +793,7 @@ def _block_function(options):
             holding,
             width=2,
             options=options,
+            active=active,
         )
 
     return block

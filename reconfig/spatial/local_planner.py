@@ -217,11 +217,14 @@ class SpatialLocalPlanner:
         t0 = time.perf_counter()
         chains = self._start(run, X0, modes0)
         temperatures = np.zeros(iterations)
+        adaptation = annealing.ProposalAdaptation.for_settings(s)
         if s.method == "random":
             chains, trace_list = self._random(run, chains, iterations)
         else:
             temperatures, scales = self._schedule(run, chains, iterations)
-            chains, trace_list = self._anneal(run, chains, temperatures, scales, on_block)
+            chains, trace_list = self._anneal(
+                run, chains, temperatures, scales, on_block, adaptation
+            )
         timings["anneal_s"] = time.perf_counter() - t0
         traces = np.concatenate(trace_list, axis=0)
         best = int(jnp.argmin(chains.best_energy))
@@ -232,7 +235,13 @@ class SpatialLocalPlanner:
         still = np.all(X == 0.0, axis=-1) & ~spin_free[:, None]
         modes = np.where(still, FIXED, np.asarray(chains.best_modes[best]))
         judged = self._judged(run, X, modes, traces, t_total)
-        return dataclasses.replace(judged, temperatures=temperatures[: traces.shape[0]])
+        blocks_run = 0 if s.method == "random" else len(trace_list)
+        factors = adaptation.factors if adaptation else [1.0] * blocks_run
+        return dataclasses.replace(
+            judged,
+            temperatures=temperatures[: traces.shape[0]],
+            proposal_factors=np.asarray(factors, np.float64),
+        )
 
     def run_for(
         self,
@@ -391,23 +400,29 @@ class SpatialLocalPlanner:
         )
         return annealing.with_final_descent(temperatures, s, s.block_iterations), scales
 
-    def _anneal(self, run: _Run, chains, temperatures, scales, on_block):
+    def _anneal(self, run: _Run, chains, temperatures, scales, on_block, adaptation=None):
         """The schedule block after block (:meth:`block`) until the early stop (a stalled
         best counts as admissible below ``ADMISSIBLE_ENERGY``): (chains, traces per
-        block)."""
+        block), the proposal scales times ``adaptation``'s factor
+        (``annealing.ProposalAdaptation``, None: 1)."""
         s = self.settings
         B, C = s.block_iterations, s.chains
         factors = annealing.cold_factors(C, s.cold_share, s.cold_factor)
+        if adaptation is not None:
+            adaptation.start(chains)
 
         def step(chains, b):
             window = slice(b * B, (b + 1) * B)
+            factor = 1.0 if adaptation is None else adaptation.factor
             chains, trace = self.block(
                 run,
                 chains,
                 jax.random.split(jax.random.fold_in(run.key, b), C),
                 jnp.asarray(factors[:, None] * temperatures[window][None, :]),
-                jnp.asarray(scales[window]),
+                jnp.asarray(scales[window] * factor),
             )
+            if adaptation is not None:
+                adaptation.ran(chains)
             return chains, np.asarray(trace).T
 
         def stop(chains, bests):

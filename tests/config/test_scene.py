@@ -299,6 +299,10 @@ CASES = [
             ("annealer", "cold_factor", 0.0, "> 0 and <= 1"),
             ("annealer", "final_descent", 1.0, ">= 0 and < 1"),
             ("annealer", "restart_stalled", 1, "boolean"),
+            ("annealer", "retry", 3, "a table of [annealer] settings among"),
+            ("annealer", "retry.chains", 64, "unknown key; allowed keys in [annealer.retry]"),
+            ("annealer", "retry.cold_share", 2.0, ">= 0 and <= 1"),
+            ("annealer", "retry.method", "descent", "one of 'annealing', 'greedy'"),
             ("annealer", "mode_flip_probability", 1.1, ">= 0 and <= 1"),
             ("annealer", "mode_flip_probability", -0.1, ">= 0 and <= 1"),
             ("annealer", "proposal_scale", 0, "> 0 (m)"),
@@ -516,6 +520,31 @@ def test_overrides_are_validated_like_the_tables():
     with pytest.raises(SceneError) as info:
         override_settings(scene, {"annealer.seed": -3, "solver.x": 1})
     assert_problem(info.value.problems, "solver.x", "unknown setting", "planner")
+
+
+def test_the_retry_table_is_one_setting_read_in_a_scene_and_in_overrides():
+    data = with_key(ellipse_scene(), "annealer.retry", {"cold_share": 0.5, "method": "greedy"})
+    annealer = parse_scene(data).annealer
+    assert annealer.retry == (("cold_share", 0.5), ("method", "greedy"))
+    retry = annealer.for_retry()
+    assert (retry.cold_share, retry.method, retry.restart_stalled) == (0.5, "greedy", True)
+    assert dataclasses.replace(retry, cold_share=0.0, method="annealing") == annealer
+    # The default retry turns the restarts off and the violation step on.
+    default = AnnealerSettings()
+    assert default.restart_stalled and default.violation_weight == 0.0
+    assert not default.for_retry().restart_stalled
+    assert default.for_retry().violation_weight > 0
+    # Dotted overrides gather into one table that replaces the scene's.
+    changed = apply_overrides(annealer, {"retry.violation_weight": 2.0, "retry.cold_share": 0.1})
+    assert changed.retry == (("cold_share", 0.1), ("violation_weight", 2.0))
+    cleared = apply_overrides(annealer, {"retry": {}})
+    assert cleared.for_retry() == cleared == dataclasses.replace(annealer, retry=())
+    with pytest.raises(SceneError) as info:
+        apply_overrides(annealer, {"retry.parallel_tempering": True, "retry.method": "greedy"})
+    assert_problem(info.value.problems, "annealer.retry", 'only with method "annealing"')
+    with pytest.raises(SceneError) as info:
+        apply_overrides(annealer, {"retry.seed": 3})
+    assert_problem(info.value.problems, "annealer.retry.seed", "unknown key", "cold_share")
 
 
 # --------------------------------------------------------------------------------------

@@ -271,3 +271,37 @@ def test_replica_exchange_permutes_states():
         np.asarray(out.X)[:, :, moved], np.asarray(X)[:, :, partner[moved]]
     )
     np.testing.assert_array_equal(out.best_energy, state.best_energy)
+
+
+@pytest.mark.slow  # two float64 compilations of the block (about a minute)
+def test_a_block_run_for_its_first_iterations_only_equals_a_shorter_block():
+    """``anneal_block(..., active=k)`` (one executable for the calibration's single
+    iteration and the full blocks) ends where a block of just those ``k`` iterations
+    does, its trace repeating the last energy after them."""
+    scene, _, _, _, _, problem = setup("three-arms-ellipse")
+    n = len(scene.agents)
+    X, modes, lam = random_candidates(n, chains=8, scale=0.001)
+    X, modes = np.moveaxis(X, 0, -1).transpose(1, 0, 2), np.moveaxis(modes, 0, -1)
+    modes = modes.transpose(1, 0, 2).astype(np.int32)
+    lam = np.moveaxis(lam, 0, -1)
+    weights = default_weights()
+    options = chain_annealer.EnergyOptions()
+    state = chain_annealer.start(problem, weights, X, modes, lam, options)
+    B, k = 6, 2
+    temperatures = jnp.asarray([1e3, 1.0, 0.5, 0.1, 0.0, 0.0])
+    scales = jnp.full((B,), 0.004)
+
+    def block(temperatures, scales, active):
+        return chain_annealer.anneal_block(
+            problem, weights, state, jnp.uint32(7), jnp.int32(0), temperatures,
+            jnp.ones(8), scales, jnp.asarray(0.2), jnp.int32(2), 2, options, active,
+        )  # fmt: skip
+
+    short_state, short_trace = block(temperatures[:k], scales[:k], None)
+    long_state, long_trace = block(temperatures, scales, jnp.int32(k))
+    for a, b in zip(short_state, long_state, strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    np.testing.assert_array_equal(long_trace[:k], short_trace)
+    np.testing.assert_array_equal(long_trace[k:], np.broadcast_to(short_trace[-1], (B - k, 8)))
+    full_state, _ = block(temperatures, scales, jnp.int32(B))
+    assert int(np.sum(full_state.accepted)) > int(np.sum(long_state.accepted)) > 0

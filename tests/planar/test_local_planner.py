@@ -237,6 +237,23 @@ def test_stalled_chains_restart_from_the_population_best():
     assert at_or_below_best[True] == SETTINGS.chains  # here every chain but the leader stalls
 
 
+def test_adaptive_proposals_grow_when_most_are_accepted_and_shrink_when_few_are():
+    """``target_acceptance``: on a schedule that is hot throughout, most proposals but not
+    all are accepted, so below a target of 0.999 the scales' factor shrinks block after
+    block, and above one of 0.001 it grows; without a target every block runs at 1."""
+    scene, state = scene_and_state()
+    hot = dict(initial_temperature=1e3, final_temperature_ratio=1.0, restart_stalled=False)
+    factors = {
+        target: LocalPlanner(scene, _with(**hot, target_acceptance=target))
+        .plan(state, state.pose + STEP)
+        .proposal_factors
+        for target in (0.0, 0.001, 0.999)
+    }
+    np.testing.assert_array_equal(factors[0.0], np.ones(3))
+    assert factors[0.001][0] == 1.0 and np.all(np.diff(factors[0.001]) > 0)
+    assert factors[0.999][0] == 1.0 and np.all(np.diff(factors[0.999]) < 0)
+
+
 def test_random_method_is_the_random_selection_baseline():
     """``method = "random"`` picks the same draw as the baseline random selection (same
     seed, same counters) and reports every draw's energy as its traces."""
@@ -254,7 +271,8 @@ def test_random_method_is_the_random_selection_baseline():
 
 def test_chains_with_nan_energies_are_never_accepted_and_are_reported(monkeypatch):
     """Four chains start from NaN advances: every proposal of theirs has a NaN energy.
-    None is ever accepted, none is chosen, and the result counts them."""
+    None is ever accepted, none is chosen, and the result counts them (without the
+    restarts, which would move those chains to the population's best)."""
     scene, state = scene_and_state()
     start_candidates = LocalPlanner._start_candidates
 
@@ -264,7 +282,7 @@ def test_chains_with_nan_energies_are_never_accepted_and_are_reported(monkeypatc
         return X0
 
     monkeypatch.setattr(LocalPlanner, "_start_candidates", poisoned)
-    result = LocalPlanner(scene, SETTINGS).plan(state, state.pose + STEP)
+    result = LocalPlanner(scene, _with(restart_stalled=False)).plan(state, state.pose + STEP)
     traces = np.asarray(result.traces, np.float64)
     assert np.all(np.isinf(traces[:, :4]))  # their energy stays "never accepted"
     assert np.all(np.isfinite(traces[:, 4:]))

@@ -8,7 +8,7 @@ acceptance and best-so-far bookkeeping, but over ``C`` chains at once with
 ``chain_energy``'s layout, and random numbers from ``counter_rng`` (a pure function of
 the seed, the iteration and the chain: same seed, same result).
 
-``anneal_block`` fuses a fixed number of iterations (one ``lax.scan``); temperatures and
+``anneal_block`` fuses a fixed number of iterations (one loop); temperatures and
 proposal scales are traced arrays, so a new schedule or weight does not recompile.
 A chain's temperature at an iteration is ``temperatures[iteration] * ladder[chain]``:
 a ladder of ones is plain annealing, a geometric ladder is parallel tempering (with
@@ -123,10 +123,14 @@ def anneal_block(
     min_holding: Array,
     width: int,
     options: EnergyOptions,
+    active: Array | None = None,
 ) -> tuple[ChainState, Array]:
-    """``len(temperatures)`` Metropolis iterations of every chain. ``temperatures`` and
-    ``scales`` (B,) are per iteration, ``ladder`` (C,) per chain. Returns the state and
-    the trace: every chain's energy after each iteration, (B, C)."""
+    """``len(temperatures)`` Metropolis iterations of every chain, or only the first
+    ``active`` of them (a traced count: the same executable runs a block's first
+    iteration alone, as the ``T_0`` calibration does). ``temperatures`` and ``scales``
+    (B,) are per iteration, ``ladder`` (C,) per chain. Returns the state and the trace:
+    every chain's energy after each iteration, (B, C), the last one repeated after
+    ``active``."""
 
     def step(state: ChainState, inputs):
         iteration, T, scale = inputs
@@ -160,7 +164,18 @@ def anneal_block(
 
     B = temperatures.shape[0]
     iterations = first_iteration + jnp.arange(B, dtype=jnp.int32)
-    return jax.lax.scan(step, state, (iterations, temperatures, scales))
+    if active is None:
+        return jax.lax.scan(step, state, (iterations, temperatures, scales))
+
+    def body(i, carry):
+        state, trace = carry
+        state, energy = step(state, (iterations[i], temperatures[i], scales[i]))
+        return state, trace.at[i].set(energy)
+
+    trace = jnp.zeros((B,) + state.energy.shape, state.energy.dtype)
+    state, trace = jax.lax.fori_loop(0, jnp.minimum(active, B), body, (state, trace))
+    ran = jnp.arange(B)[:, None] < active
+    return state, jnp.where(ran, trace, state.energy[None])
 
 
 def exchange_partners(chains: int, rungs: int, offset: int) -> np.ndarray:
