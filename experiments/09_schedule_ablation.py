@@ -33,7 +33,9 @@ descent had beaten the earlier schedule), with every schedule variant below, the
 - ``adaptive proposals``: the proposal scales adapted after every block toward a quarter
   of the proposals accepted (``target_acceptance`` 0.25), and ``restarts, adaptive
   proposals`` with the restarts as well;
-- ``tempering``: parallel tempering with the default schedule;
+- ``tempering``: parallel tempering with the default schedule, and ``tempering,
+  swap-rate ladder`` with its rungs moved toward equal swap rates
+  (``tempering_ladder = "swap_rates"``);
 - ``greedy``: descent at ``T = 0`` (the baseline every variant must match).
 
 Success: the best candidate is admissible under the planner's float64 judgement. Writes
@@ -83,6 +85,7 @@ VARIANTS: dict[str, dict] = {
     "restarts": {"restart_stalled": True},
     "cold half, final descent": {"cold_share": 0.5, "final_descent": 0.25},
     "tempering": {"parallel_tempering": True},
+    "tempering, swap-rate ladder": {"parallel_tempering": True, "tempering_ladder": "swap_rates"},
     "greedy": {"method": "greedy"},
     "violation step": {"violation_weight": 10.0},
     "restarts, violation step": {"restart_stalled": True, "violation_weight": 10.0},

@@ -40,6 +40,9 @@ STALL_FRACTION = 0.01
 # factor is multiplied by exp(ADAPT_GAIN * (acceptance - target)), kept within these bounds.
 ADAPT_GAIN = 2.0
 ADAPT_BOUNDS = (0.05, 20.0)
+# A swap-rate ladder (settings.tempering_ladder "swap_rates"): the gain of each gap's log
+# width on its swap rate's difference from the mean.
+LADDER_GAIN = 1.0
 
 
 class ExecutableCache:
@@ -272,6 +275,52 @@ def tempering_ladder(chains: int, ratio: float) -> tuple[int, np.ndarray]:
     rungs = min(TEMPERING_RUNGS, chains)
     rung_values = (1.0 / ratio) ** (np.arange(rungs) / max(rungs - 1, 1))
     return rungs, np.resize(rung_values, chains)
+
+
+class LadderAdaptation:
+    """A tempering ladder placed by measured swap rates (``annealer.tempering_ladder =
+    "swap_rates"``): the rungs keep their ends (1 and ``1 / ratio``), and after each
+    replica exchange every attempted gap between neighbouring rungs has its log width
+    multiplied by ``exp(LADDER_GAIN * (rate - mean rate))`` (the mean over the attempted
+    gaps), the widths then scaled back to span the ladder. Gaps whose pairs swap often
+    widen, those that rarely swap narrow, toward equal swap rates along the ladder (the
+    placement that lets a state travel the whole ladder soonest)."""
+
+    def __init__(self, chains: int, ratio: float):
+        self.rungs = min(TEMPERING_RUNGS, chains)
+        self.chains = chains
+        self.span = math.log(1.0 / ratio)
+        self.gaps = np.full(self.rungs - 1, self.span / max(self.rungs - 1, 1))
+        self.swap_rates: list[np.ndarray] = []
+        """Per exchange, each gap's swap rate (NaN where it was not attempted)."""
+
+    @property
+    def values(self) -> np.ndarray:
+        """(rungs,) the rungs' temperature factors, from 1 up."""
+        return np.exp(np.concatenate([[0.0], np.cumsum(self.gaps)]))
+
+    @property
+    def rung_of(self) -> np.ndarray:
+        """(chains,) each chain's temperature factor (chain ``c`` on rung ``c % rungs``)."""
+        return np.resize(self.values, self.chains)
+
+    def exchanged(self, partner: np.ndarray, swapped: np.ndarray) -> None:
+        """An exchange with partner list ``partner`` (C,) swapped the chains ``swapped``
+        (C,) bool: adapt the gaps it attempted."""
+        index = np.arange(self.chains)
+        left = partner > index  # one entry per attempted pair, its lower rung's chain
+        gap = index[left] % self.rungs
+        tried = np.bincount(gap, minlength=self.rungs - 1)[: self.rungs - 1]
+        swaps = np.bincount(gap, weights=swapped[left], minlength=self.rungs - 1)
+        with np.errstate(invalid="ignore"):
+            rate = swaps[: self.rungs - 1] / tried
+        self.swap_rates.append(rate)
+        attempted = tried > 0
+        if attempted.sum() < 1:
+            return
+        step = LADDER_GAIN * (rate[attempted] - np.mean(rate[attempted]))
+        self.gaps[attempted] *= np.exp(step)
+        self.gaps *= self.span / np.sum(self.gaps)
 
 
 # ---------------------------------------------------------------------- blocks

@@ -254,3 +254,28 @@ def test_proposal_adaptation_steps_the_log_factor_by_the_acceptance_error():
     assert annealing.ProposalAdaptation.for_settings(_with()) is None
     greedy = _with(target_acceptance=0.25, method="greedy")
     assert annealing.ProposalAdaptation.for_settings(greedy) is None
+
+
+def test_a_swap_rate_ladder_widens_gaps_that_swap_often_and_keeps_its_ends():
+    """``LadderAdaptation``: 16 chains on 8 rungs (2 groups); an exchange over the even
+    gaps (0-1, 2-3, 4-5, 6-7) where gap 0 always swaps and the others never moves the
+    log widths by exp(LADDER_GAIN (rate - mean rate)), rescaled to the same span."""
+    from kernels.planar.chain.annealer import exchange_partners
+
+    ladder = annealing.LadderAdaptation(16, 1e-4)
+    np.testing.assert_allclose(ladder.values, annealing.tempering_ladder(16, 1e-4)[1][:8])
+    partner = exchange_partners(16, 8, 0)
+    swapped = np.zeros(16, bool)
+    swapped[[0, 1, 8, 9]] = True  # both groups' rungs 0 and 1
+    ladder.exchanged(partner, swapped)
+    rates = np.array([1.0, np.nan, 0.0, np.nan, 0.0, np.nan, 0.0])
+    np.testing.assert_array_equal(ladder.swap_rates[-1], rates)
+    gap = np.log(1e4) / 7
+    widths = np.full(7, gap)
+    widths[[0, 2, 4, 6]] *= np.exp(annealing.LADDER_GAIN * (np.array([1.0, 0, 0, 0]) - 0.25))
+    widths *= np.log(1e4) / widths.sum()
+    np.testing.assert_allclose(ladder.gaps, widths)
+    values = ladder.values
+    assert values[0] == 1.0 and values[-1] == pytest.approx(1e4)
+    assert np.all(np.diff(values) > 0.0)
+    np.testing.assert_allclose(ladder.rung_of, np.resize(values, 16))

@@ -416,6 +416,7 @@ RETRY_KEYS = (
     "stop_energy",
     "patience_blocks",
     "parallel_tempering",
+    "tempering_ladder",
     "method",
 )
 """The ``[annealer]`` settings its ``retry`` table may change: not ``chains``,
@@ -519,6 +520,11 @@ class AnnealerSettings:
     parallel_tempering: bool = _setting(False, Boolean())
     """Boolean. Run the chains at a ladder of temperatures with replica exchange instead
     of one schedule (``method = "annealing"`` only). Default false."""
+    tempering_ladder: str = _setting("geometric", Text(choices=("geometric", "swap_rates")))
+    """Where parallel tempering's 8 rungs sit between 1 and ``1 / final_temperature_ratio``
+    times the schedule's temperature: ``"geometric"`` (fixed, equal ratios) or
+    ``"swap_rates"`` (moved after every exchange toward equal swap rates between
+    neighbouring rungs: ``reconfig.annealing.LadderAdaptation``). Default "geometric"."""
     method: str = _setting("annealing", Text(choices=("annealing", "greedy", "random")))
     """How each segment's candidates are searched, on the same budget of ``chains x
     iterations`` energy evaluations: ``"annealing"`` (the schedule above), ``"greedy"``

@@ -141,6 +141,9 @@ class LocalPlanResult(AnnealingResult):
     nonfinite_chains: int = 0
     """Chains (random selection: draw columns) that met at least one non-finite
     proposal."""
+    tempering_rungs: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Parallel tempering's rung factors (8,) at the end, from 1 up (geometric unless
+    ``annealer.tempering_ladder`` moves them); empty without tempering."""
 
 
 @dataclass(frozen=True)
@@ -165,6 +168,24 @@ class _Run:
     compiled_before: float
     proposal_factors: list = field(default_factory=list)
     """The factor on the proposal scales of each annealing block run."""
+    tempering_rungs: list = field(default_factory=list)
+    """Parallel tempering's rung factors at the end (empty without)."""
+
+
+@dataclass
+class _Tempering:
+    """Parallel tempering's exchange partners (the two alternating (C,) lists) and the
+    ladder: each chain's temperature factor, fixed or moved by ``adaptation``'s swap
+    rates (``annealer.tempering_ladder``)."""
+
+    partners: list
+    fixed_rung_of: np.ndarray
+    adaptation: annealing.LadderAdaptation | None
+
+    @property
+    def rung_of(self) -> np.ndarray:
+        """(C,) each chain's temperature factor now."""
+        return self.fixed_rung_of if self.adaptation is None else self.adaptation.rung_of
 
 
 class LocalPlanner:
@@ -356,16 +377,18 @@ class LocalPlanner:
     def _tempering(self):
         """(ladder (C,) each chain's temperature factor, tempering): without parallel
         tempering the ladder is :func:`reconfig.annealing.cold_factors` and tempering is
-        None, else (the two alternating exchange partner lists,
-        the (C,) rung factors)."""
+        None, else a :class:`_Tempering`."""
         s = self.settings
         if not s.parallel_tempering:
             factors = annealing.cold_factors(s.chains, s.cold_share, s.cold_factor)
             return self._by_chain(jnp.asarray(factors, self.dtype)), None
         rungs, rung_of = annealing.tempering_ladder(s.chains, s.final_temperature_ratio)
+        adaptation = None
+        if s.tempering_ladder == "swap_rates":
+            adaptation = annealing.LadderAdaptation(s.chains, s.final_temperature_ratio)
         ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
         partners = [chain_annealer.exchange_partners(s.chains, rungs, o) for o in (0, 1)]
-        return ladder, ([self._replicated(jnp.asarray(p)) for p in partners], rung_of)
+        return ladder, _Tempering(partners, rung_of, adaptation)
 
     def _anneal(self, run: _Run, temperatures, scales, on_block):
         """(final chains, (iterations, chains) traces, judged): the schedule block after
@@ -396,6 +419,8 @@ class LocalPlanner:
         traces = np.asarray(jax.block_until_ready(traces))
         blocks_run = traces.shape[0] // self.settings.block_iterations
         run.proposal_factors[:] = adaptation.factors if adaptation else [1.0] * blocks_run
+        if tempering is not None:
+            run.tempering_rungs[:] = tempering.rung_of[: annealing.TEMPERING_RUNGS]
         compiled_while_annealing = run.timings["compile_s"] - run.compiled_before
         run.timings["anneal_s"] = time.perf_counter() - run.t_anneal - compiled_while_annealing
         return final, traces, judged
@@ -420,12 +445,17 @@ class LocalPlanner:
         (``annealing.ProposalAdaptation``, None: 1); (final chains, traces (iterations,
         C))."""
         B = self.settings.block_iterations
+        fixed_ladder = ladder
         if adaptation is not None:
             adaptation.start(chains)
 
         def step(chains, block):
             window = slice(block * B, (block + 1) * B)
             factor = 1.0 if adaptation is None else adaptation.factor
+            if tempering is not None and tempering.adaptation is not None:
+                ladder = self._by_chain(jnp.asarray(tempering.rung_of, self.dtype))
+            else:
+                ladder = fixed_ladder
             chains, trace = self._block(
                 run, chains, seed, block * B, temperatures[window], ladder, scales[window] * factor
             )
@@ -465,18 +495,24 @@ class LocalPlanner:
 
     def _exchange(self, run: _Run, chains, seed, block: int, T_last: float, tempering):
         """Replica exchange after ``block`` (partners alternate) at the block's last
-        temperature ``T_last`` times each chain's rung."""
-        partners, rung_of = tempering
-        current = jnp.asarray(T_last * rung_of, self.dtype)
+        temperature ``T_last`` times each chain's rung; a swap-rate ladder then moves by
+        the swaps made."""
+        partner = tempering.partners[block % 2]
+        current = jnp.asarray(T_last * tempering.rung_of, self.dtype)
         args = (
             self._by_chain(chains),
             self._by_chain(current),
-            partners[block % 2],
+            self._replicated(jnp.asarray(partner)),
             *self._replicated((seed, jnp.int32(block))),
         )
-        swap, compile_s = EXECUTABLES.get("exchange", chain_annealer.replica_exchange, None, *args)
+        exchange, compile_s = EXECUTABLES.get(
+            "exchange", chain_annealer.replica_exchange_swaps, None, *args
+        )
         run.timings["compile_s"] += compile_s
-        return swap(*args)
+        chains, swapped = exchange(*args)
+        if tempering.adaptation is not None:
+            tempering.adaptation.exchanged(partner, np.asarray(swapped))
+        return chains
 
     def _admissible_best(self, run: _Run, chains, judged: dict) -> bool:
         """Whether the chains' best candidate is admissible in the float64 judgement
@@ -518,6 +554,7 @@ class LocalPlanner:
             nonfinite_proposals=int(np.sum(np.asarray(final.nonfinite))),
             nonfinite_chains=int(np.count_nonzero(np.asarray(final.nonfinite))),
             proposal_factors=np.asarray(run.proposal_factors, np.float64),
+            tempering_rungs=np.asarray(run.tempering_rungs, np.float64),
         )
 
     def _plan_random(self, run: _Run, iterations: int, total_start: float) -> LocalPlanResult:

@@ -9,6 +9,7 @@ import reconfig  # noqa: F401
 from kernels.energy_weights import default_weights
 from kernels.modes import FIXED, ROLL, SLIDE
 from kernels.planar import energy as planar_energy
+from reconfig import annealing
 from reconfig.annealing import EXECUTABLES
 from reconfig.config.loading import load_scene
 from reconfig.config.settings import AnnealerSettings
@@ -122,6 +123,24 @@ def test_parallel_tempering_runs_a_ladder():
     assert np.isfinite(result.energy)
     plain = planned()
     assert not np.array_equal(result.traces, plain.traces)
+    ratio = SETTINGS.final_temperature_ratio
+    np.testing.assert_allclose(result.tempering_rungs, annealing.tempering_ladder(8, ratio)[1])
+    assert plain.tempering_rungs.size == 0
+
+
+def test_a_swap_rate_ladder_moves_its_rungs_between_fixed_ends():
+    """``tempering_ladder = "swap_rates"``: after the exchanges the rungs are no longer
+    geometric, still rise from 1 to 1 / final_temperature_ratio, and the search differs
+    from the fixed ladder's."""
+    scene, state = scene_and_state()
+    settings = _with(parallel_tempering=True, tempering_ladder="swap_rates")
+    moved = LocalPlanner(scene, settings).plan(state, state.pose + STEP)
+    fixed = planned(tempering=True)
+    rungs, geometric = moved.tempering_rungs, fixed.tempering_rungs
+    assert rungs[0] == 1.0 and rungs[-1] == pytest.approx(1.0 / SETTINGS.final_temperature_ratio)
+    assert np.all(np.diff(rungs) > 0.0)
+    assert not np.allclose(rungs, geometric)
+    assert not np.array_equal(moved.traces, fixed.traces)
 
 
 def test_unreachable_target_is_inadmissible_with_a_reason():

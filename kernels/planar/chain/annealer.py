@@ -196,6 +196,13 @@ def replica_exchange(
     ``min(1, exp((E_i - E_j)(1/T_i - 1/T_j)))`` (keeps every rung's Boltzmann distribution
     stationary). ``temperatures`` (C,) are the chains' current ones; best-so-far fields
     stay with their chain."""
+    return replica_exchange_swaps(state, temperatures, partner, seed, sweep)[0]
+
+
+def replica_exchange_swaps(
+    state: ChainState, temperatures: Array, partner: Array, seed: Array, sweep: Array
+) -> tuple[ChainState, Array]:
+    """:func:`replica_exchange` and which chains swapped, (C,) bool (both of a pair)."""
     C = state.energy.shape[0]
     index = jnp.arange(C)
     beta = 1.0 / temperatures
@@ -205,12 +212,13 @@ def replica_exchange(
     swap = (jnp.log(u[left]) < log_ratio[left]) & (partner != index)
     swap = swap & jnp.isfinite(state.energy) & jnp.isfinite(state.energy[partner])
     source = jnp.where(swap, partner, index)
-    return state._replace(
+    swapped = state._replace(
         X=state.X[:, :, source],
         modes=state.modes[:, :, source],
         energy=state.energy[source],
         lam=state.lam[:, :, source],
     )
+    return swapped, swap
 
 
 def random_candidates(
