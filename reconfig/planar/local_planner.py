@@ -174,11 +174,12 @@ class _Run:
 
 @dataclass
 class _Tempering:
-    """Parallel tempering's exchange partners (the two alternating (C,) lists) and the
-    ladder: each chain's temperature factor, fixed or moved by ``adaptation``'s swap
-    rates (``annealer.tempering_ladder``)."""
+    """Parallel tempering's exchange partners (the two alternating (C,) lists, on the host
+    and placed on the devices once) and the ladder: each chain's temperature factor,
+    fixed or moved by ``adaptation``'s swap rates (``annealer.tempering_ladder``)."""
 
     partners: list
+    device_partners: list
     fixed_rung_of: np.ndarray
     adaptation: annealing.LadderAdaptation | None
 
@@ -388,7 +389,8 @@ class LocalPlanner:
             adaptation = annealing.LadderAdaptation(s.chains, s.final_temperature_ratio)
         ladder = self._by_chain(jnp.asarray(rung_of, self.dtype))
         partners = [chain_annealer.exchange_partners(s.chains, rungs, o) for o in (0, 1)]
-        return ladder, _Tempering(partners, rung_of, adaptation)
+        placed = [self._replicated(jnp.asarray(p)) for p in partners]
+        return ladder, _Tempering(partners, placed, rung_of, adaptation)
 
     def _anneal(self, run: _Run, temperatures, scales, on_block):
         """(final chains, (iterations, chains) traces, judged): the schedule block after
@@ -497,12 +499,11 @@ class LocalPlanner:
         """Replica exchange after ``block`` (partners alternate) at the block's last
         temperature ``T_last`` times each chain's rung; a swap-rate ladder then moves by
         the swaps made."""
-        partner = tempering.partners[block % 2]
         current = jnp.asarray(T_last * tempering.rung_of, self.dtype)
         args = (
             self._by_chain(chains),
             self._by_chain(current),
-            self._replicated(jnp.asarray(partner)),
+            tempering.device_partners[block % 2],
             *self._replicated((seed, jnp.int32(block))),
         )
         exchange, compile_s = EXECUTABLES.get(
@@ -511,7 +512,7 @@ class LocalPlanner:
         run.timings["compile_s"] += compile_s
         chains, swapped = exchange(*args)
         if tempering.adaptation is not None:
-            tempering.adaptation.exchanged(partner, np.asarray(swapped))
+            tempering.adaptation.exchanged(tempering.partners[block % 2], np.asarray(swapped))
         return chains
 
     def _admissible_best(self, run: _Run, chains, judged: dict) -> bool:
