@@ -29,6 +29,7 @@ from reconfig.spatial.forces import refine_spatial_forces, spatial_force_closure
 from reconfig.spatial.mass_properties import mass_properties
 from reconfig.spatial.placement import initial_state
 from reconfig.spatial.robot_model import scene_robots
+from reconfig.spatial.swept_collisions import step_distances
 
 
 @dataclass
@@ -55,14 +56,13 @@ class GraspReport:
 
 
 @jax.jit
-def _start_terms(segment, contacts, q, T):
-    """Body distances, grasp matrix, contact frames and world contact points at ``T``."""
-    distances = spatial_energy.body_distances(segment, T, q)
+def _start_terms(segment, contacts, T):
+    """Grasp matrix, contact frames and world contact points at ``T``."""
     G, frames = spatial_energy.step_grasp(segment, contacts, T)
     points = jax.vmap(lambda c: spatial_rollout.contact_in_world(segment.surface, c, T)[0])(
         contacts
     )
-    return distances, G, frames, points
+    return G, frames, points
 
 
 def check_grasp(scene: sc.Scene) -> GraspReport:
@@ -91,10 +91,12 @@ def check_grasp(scene: sc.Scene) -> GraspReport:
             scene, None, None, None, start_clearance, goal_clearance, float("nan"), None, problems
         )
     T = jnp.asarray(scene.object.start, jnp.float64)
-    segment = sg.segment(scene, np.asarray(T)[None])
-    distances, G, frames, points = (
-        np.asarray(x) for x in _start_terms(segment, contacts, jnp.asarray(q), T)
-    )
+    # The start held for a segment's steps: the body distances then run the executable
+    # of the planner's judgement (a segment's shape), compiled once for both.
+    held = scene.annealer.steps_per_segment + 1
+    segment = sg.segment(scene, np.repeat(np.asarray(T)[None], held, axis=0))
+    distances = step_distances(segment, np.repeat(np.asarray(q)[None], held, axis=0))[0]
+    G, frames, points = (np.asarray(x) for x in _start_terms(segment, contacts, T))
     body_clearance = float(distances.min())
     if body_clearance < clearance:
         problems.append(

@@ -50,7 +50,7 @@ from reconfig.spatial import model as sg
 from reconfig.spatial.forces import refine_spatial_segment
 from reconfig.spatial.placement import initial_state
 from reconfig.spatial.robot_model import scene_robots
-from reconfig.spatial.swept_collisions import swept_violation
+from reconfig.spatial.swept_collisions import step_distances, swept_violation
 
 REACH_TOLERANCE = 1e-4  # m of fingertip miss (position plus tip radius times rotation)
 PENETRATION_TOLERANCE = 1e-6  # m
@@ -163,13 +163,9 @@ def _advance(chains, X, modes, energy, lam, accept_keys, temperatures, keys, sca
     return chains, e, X_next, modes_next
 
 
-def _step_distances(segment, q, contacts):
-    """Per step: every body pair's distance (S, D) and the contacts' band excess (S, n)."""
-    distances = jax.vmap(lambda T, qk: spatial_energy.body_distances(segment, T, qk))(
-        segment.poses, q
-    )
-    band = jax.vmap(lambda c: spatial_energy.contact_band_excess(segment, c))(contacts)
-    return distances, band
+def _band_excess(segment, contacts):
+    """Per step (S): the contacts' band excess (S, n), m."""
+    return jax.vmap(lambda c: spatial_energy.contact_band_excess(segment, c))(contacts)
 
 
 class SpatialLocalPlanner:
@@ -558,12 +554,9 @@ class SpatialLocalPlanner:
         max_step = np.asarray(segment.robots.max_step)
         steps = miss.shape[0]
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
-        distances, band = (
-            np.asarray(x)
-            for x in EXECUTABLES.caller(_step_distances, self._timings)(
-                segment, jnp.asarray(rollout.q), contacts
-            )
-        )
+        # Every body pair's distance (K+1, D), by the swept check's executable.
+        distances = step_distances(segment, rollout.q)
+        band = np.asarray(EXECUTABLES.caller(_band_excess, self._timings)(segment, contacts))
         labels = robots.distance_labels(spatial_energy.object_obstacle_count(segment))
         for k in range(steps):
             for i, name in enumerate(names):
@@ -604,8 +597,8 @@ class SpatialLocalPlanner:
         host QPs) at the largest friction margin up to ``forces.target_margin``; ``X_at``
         (n, S, 2) and ``modes_at`` (n, S) are the motions from each of the S steps. With
         ``forces.torque_limits``, agents' ``max_torque`` bound ``|J^T f|``."""
-        modes_at = np.asarray(modes_at).T
-        X_at = np.swapaxes(np.asarray(X_at), 0, 1)
+        modes_at = np.asarray(modes_at, np.int32).T  # one executable for every caller
+        X_at = np.swapaxes(np.asarray(X_at, np.float64), 0, 1)
         contacts = jax.tree_util.tree_map(jnp.asarray, rollout.contacts)
         G, slips, torque_maps = (
             np.asarray(x)

@@ -44,6 +44,7 @@ __all__ = [
     "motion_samples",
     "object_travel",
     "sample_distances",
+    "step_distances",
     "swept_violation",
 ]
 
@@ -158,6 +159,26 @@ def sample_distances(
     ]
     distances = np.concatenate(parts)[: len(interval)] if parts else np.zeros((0, 0))
     return SampleDistances(interval, fraction, distances)
+
+
+def step_distances(segment: spatial_rollout.SpatialSegment, q) -> np.ndarray:
+    """(K+1, D) the planner's body distances (m, ``body_distances``' order) at the steps
+    of a rolled-out segment (``q`` (K+1, J)), through the between-step samples'
+    executable: step ``k`` as fraction 0 of interval ``k``, the last step as fraction 1
+    of the last interval. One compilation serves the judgement's steps and its swept
+    check."""
+    q = np.asarray(q, np.float64)
+    index = np.arange(q.shape[0])
+    interval = np.minimum(index, q.shape[0] - 2)
+    fraction = (index == q.shape[0] - 1).astype(np.float64)
+    q_steps = jnp.asarray(q)
+    parts = [
+        np.asarray(
+            _CHUNK_DISTANCES(segment, q_steps, jnp.asarray(interval[i]), jnp.asarray(fraction[i]))
+        )
+        for i in sm.chunks(len(index))
+    ]
+    return np.concatenate(parts)[: len(index)]
 
 
 def swept_violation(

@@ -23,7 +23,7 @@ from reconfig.spatial import model as sg
 from reconfig.spatial import scene as sp
 from reconfig.spatial.placement import initial_state
 from reconfig.spatial.robot_model import scene_robots
-from reconfig.spatial.swept_collisions import sample_distances, swept_violation
+from reconfig.spatial.swept_collisions import sample_distances, step_distances, swept_violation
 from reconfig.verify import format_report, verify_plan
 from tests.paths import ROOT
 from tests.spatial.test_spatial_verify import make_plan, start_contacts
@@ -221,3 +221,21 @@ def test_sampled_distance_matches_numpy_and_the_sampling_bound(flip):
     sampled = float(ours.min())
     assert dense.min() - 1e-10 <= sampled <= dense.min() + sm.SWEEP_FRACTION / 2 * agent.tip_radius
     assert sampled - dense.min() > 1e-6  # the bound is exercised, not trivially met
+
+
+def test_step_distances_are_the_body_distances_at_each_step(flip):
+    """The judgement's per-step distances (``step_distances``, through the swept check's
+    executable) equal ``body_distances`` evaluated at each step's own pose and joints, the
+    last step included (fraction 1 of the last interval)."""
+    scene, plan, _ = flip
+    poses, q = _steps(plan)
+    q = q.copy()
+    q[:, 0] += np.linspace(0.0, 0.2, len(q))  # a different configuration at every step
+    segment = sg.segment(scene, poses)
+    ours = step_distances(segment, q)
+    direct = jax.vmap(lambda T, qk: spatial_energy.body_distances(segment, T, qk))(
+        segment.poses, jnp.asarray(q)
+    )
+    assert ours.shape == direct.shape and len(ours) == len(q)
+    np.testing.assert_allclose(ours, np.asarray(direct), rtol=0, atol=1e-12)
+    assert np.ptp(ours, axis=0).max() > 1e-4  # the steps differ: a wrong step would show
