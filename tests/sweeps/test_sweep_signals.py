@@ -9,6 +9,7 @@ pid that the system hands out again is not taken for the same process.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import signal
@@ -22,6 +23,7 @@ import pytest
 from reconfig.io.plan_file import read_plan
 from reconfig.sweeps.results import RESULTS
 from reconfig.sweeps.sweep_file import load_sweep
+from reconfig.sweeps.worker import execute_run
 from tests.paths import ROOT
 from tests.scenes import disc_scene, toml_text
 
@@ -54,6 +56,21 @@ def _sweep_file(folder: Path) -> Path:
     path = folder / "sweep.toml"
     path.write_text(SWEEP)
     return path
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _compiled(tmp_path_factory):
+    """One run of each of the sweep's methods made here first, as a worker makes it
+    (plan and re-check), so the session's compilation cache holds their kernels and the
+    sweep's two workers load them instead of compiling the same kernels side by side
+    (on two cores, with the other test worker's tests beside them, that took minutes)."""
+    path = _sweep_file(tmp_path_factory.mktemp("warm"))
+    first = {}
+    for run in load_sweep(path).runs:
+        first.setdefault(run.method, run)
+    for run in first.values():
+        result = execute_run({**dataclasses.asdict(run), "run": run.run_id})
+        assert result["record"]["status"] != "error", result["record"].get("traceback")
 
 
 def _identity(pid: int) -> tuple[int, str] | None:
