@@ -1,17 +1,19 @@
 """The annealing schedule's parts, each against the others (issue 17's ablation).
 
 ``python -m experiments.09_schedule_ablation [-o DIR] [--segments FILE ...]
-[--seeds N] [--chains N] [--iterations N] [--variants NAME ...]`` runs the local planner
-on segments experiment 02 recorded (each example's hardest segment, start state and
-target): by default those of its current ``results.json`` and those it recorded before
-the schedule change (``segments-02-before.json`` here, labelled "before"; on them greedy
-descent had beaten the earlier schedule), with every schedule variant below, the same budget
-(``chains x iterations`` energy evaluations, early stopping off) and seeds ``0 .. N-1``:
+[--scenes NAME ...] [--seeds N] [--chains N] [--iterations N] [--variants NAME ...]``
+runs the local planner on segments experiment 02 recorded (each example's hardest
+segment, start state and target): by default those of its current ``results.json`` and
+those it recorded before the schedule change (``segments-02-before.json`` here, labelled
+"before"; on them greedy descent had beaten the earlier schedule), with every schedule
+variant below, the same budget (``chains x iterations`` energy evaluations, early
+stopping off) and seeds ``0 .. N-1``:
 
 - ``plain``: the settings' defaults without the restarts (``temperature_quantile`` 0.5,
   ``final_temperature_ratio`` 1e-5, ``proposal_shrink`` 0, one schedule for every chain,
-  ``restart_stalled`` false); every variant below changes this base (:data:`BASE`), so
-  the rows keep their meaning now that the restarts are a default. Results written
+  ``restart_stalled`` false, ``violation_weight`` 0, ``cold_share`` 0); every variant
+  below changes this base (:data:`BASE`), so the rows keep their meaning now that the
+  restarts, the violation step and the cold chains are defaults. Results written
   before that change (commit 41748da) call this row ``default``;
 - ``earlier default``: ``proposal_shrink`` 0.5 and ``final_temperature_ratio`` 1e-3 (the
   schedule before this experiment);
@@ -28,8 +30,11 @@ descent had beaten the earlier schedule), with every schedule variant below, the
 - ``cold half, final descent``: both;
 - ``violation step``: 10 energy units more per hard part over its tolerance
   (``violation_weight`` 10), so a candidate that breaks a rule by a hair no longer ranks
-  below an admissible one; ``restarts, violation step`` and ``greedy, violation step``
-  (greedy descent on that energy) with it;
+  below an admissible one; ``restarts, violation step`` and
+  ``greedy, violation step`` (greedy descent on that energy) with it;
+- ``restarts, cold half``, ``restarts, all cold``, ``restarts, final descent``, and
+  ``restarts, all cold, violation step`` (the settings' defaults) and ``restarts, cold
+  half, violation step``: the restarts with each of the other parts;
 - ``adaptive proposals``: the proposal scales adapted after every block toward a quarter
   of the proposals accepted (``target_acceptance`` 0.25), and ``restarts, adaptive
   proposals`` with the restarts as well;
@@ -71,9 +76,10 @@ SEGMENTS = (
     RESULTS / "02_annealing_vs_baselines" / "results.json",
     OUTPUT / "segments-02-before.json",
 )
-BASE: dict = {"restart_stalled": False}
+BASE: dict = {"restart_stalled": False, "violation_weight": 0.0, "cold_share": 0.0}
 """The annealer settings every variant starts from, besides the scene's and the
-settings' defaults: the schedule before the restarts became a default."""
+settings' defaults: the schedule before the restarts, the violation step and the cold
+chains became defaults."""
 VARIANTS: dict[str, dict] = {
     "plain": {},
     "earlier default": {"proposal_shrink": 0.5, "final_temperature_ratio": 1e-3},
@@ -92,6 +98,19 @@ VARIANTS: dict[str, dict] = {
     "greedy, violation step": {"method": "greedy", "violation_weight": 10.0},
     "adaptive proposals": {"target_acceptance": 0.25},
     "restarts, adaptive proposals": {"restart_stalled": True, "target_acceptance": 0.25},
+    "restarts, cold half": {"restart_stalled": True, "cold_share": 0.5},
+    "restarts, all cold": {"restart_stalled": True, "cold_share": 1.0},
+    "restarts, final descent": {"restart_stalled": True, "final_descent": 0.25},
+    "restarts, all cold, violation step": {
+        "restart_stalled": True,
+        "cold_share": 1.0,
+        "violation_weight": 10.0,
+    },
+    "restarts, cold half, violation step": {
+        "restart_stalled": True,
+        "cold_share": 0.5,
+        "violation_weight": 10.0,
+    },
 }
 """Variant name -> annealer settings it changes from :data:`BASE`."""
 
@@ -105,6 +124,9 @@ def main(argv=None) -> int:
         default=[str(p) for p in SEGMENTS],
         help="files with experiment 02's 'segments' (default: its results.json and "
         "segments-02-before.json)",
+    )
+    parser.add_argument(
+        "--scenes", nargs="+", metavar="NAME", help="only these scenes' segments (default all)"
     )
     parser.add_argument("--seeds", type=int, default=20, help="seeds 0 .. N-1 (default 20)")
     parser.add_argument("--chains", type=int, default=64, help="chains (default 64)")
@@ -123,6 +145,14 @@ def main(argv=None) -> int:
     if missing:
         parser.error(f"no such file: {', '.join(missing)} (experiment 02 writes results.json)")
     segments = labelled_segments([Path(p) for p in args.segments])
+    if args.scenes:
+        unknown = sorted(set(args.scenes) - {s["scene"] for s in segments})
+        if unknown:
+            parser.error(
+                f"no segment of scene {', '.join(unknown)} in {', '.join(args.segments)}; "
+                f"allowed: {', '.join(sorted({s['scene'] for s in segments}))}"
+            )
+        segments = [s for s in segments if s["scene"] in args.scenes]
     say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
 
     t_start = time.perf_counter()
@@ -138,6 +168,7 @@ def main(argv=None) -> int:
             "stop_energy": 0.0,
             "patience_blocks": 0,
             "segments": args.segments,
+            "scenes": args.scenes,
             "base": BASE,
             "variants": {name: VARIANTS[name] for name in args.variants},
         },

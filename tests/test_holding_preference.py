@@ -87,7 +87,10 @@ def test_a_segment_failing_at_both_counts_is_halved_and_tried_at_both_again():
 def test_only_a_segments_first_attempt_runs_the_first_settings_and_every_retry_the_retry_ones():
     planner = PlannerSettings(min_holding_contacts=2, preferred_holding_contacts=3)
     annealer = AnnealerSettings(
-        iterations=10, cold_share=0.25, retry=(("cold_share", 0.75), ("violation_weight", 3.0))
+        iterations=10,
+        cold_share=0.25,
+        violation_weight=1.0,
+        retry=(("cold_share", 0.75), ("violation_weight", 3.0)),
     )
     seen: list[AnnealerSettings] = []
     attempts, _, _ = _run(
@@ -100,7 +103,7 @@ def test_only_a_segments_first_attempt_runs_the_first_settings_and_every_retry_t
     first = [depth == 0 and holding == 3 for _, depth, holding in attempts]
     assert first[:5] == [True, True, False, False, False]
     for is_first, settings in zip(first, seen, strict=True):
-        expected = (0.25, 0.0) if is_first else (0.75, 3.0)
+        expected = (0.25, 1.0) if is_first else (0.75, 3.0)
         assert (settings.cold_share, settings.violation_weight) == expected
         assert settings.restart_stalled == annealer.restart_stalled  # not in the retry table
     # A halving doubles the iterations, first settings or retry alike.

@@ -424,7 +424,7 @@ RETRY_KEYS = (
 compile again), not ``iterations`` (a halved segment's retries double it) nor ``seed``
 (every attempt has its own)."""
 
-DEFAULT_RETRY = (("restart_stalled", False), ("violation_weight", 10.0))
+DEFAULT_RETRY = (("cold_share", 0.0), ("restart_stalled", False))
 
 
 @dataclass(frozen=True)
@@ -460,14 +460,17 @@ class AnnealerSettings:
     on the soft terms' scale, like greedy descent (tried by hand: more segments solved,
     but at 0.25 with ratio 1e-4 the obstacle example's whole plan failed at its seed).
     Default 0.5."""
-    cold_share: float = _setting(0.0, Number(ge=0, le=1))
+    cold_share: float = _setting(1.0, Number(ge=0, le=1))
     """Fraction of the chains that run the schedule ``cold_factor`` times colder, spread
     evenly over them (plain annealing; parallel tempering's ladder sets every chain's
     temperature instead); in [0, 1]. Cold chains finish descents the way greedy descent
-    does, hot ones leave hard-constraint violations behind. At 0.5 more segments are
-    solved (``experiments/09_schedule_ablation``), but the obstacle example's whole plan
-    then fails at its seed, so the default is 0: one schedule for every chain.
-    Default 0.0."""
+    does, hot ones leave hard-constraint violations behind. The calibrated ``T_0`` is set
+    by hard-constraint jumps (about 1e3), so at 1 every chain anneals on the soft terms'
+    scale, from 0.01 of it: with the restarts and the violation step that solved every
+    seed of the three-arm and polygon segments of two sets of experiment 02's segments
+    and of the disc's, and 2 of 20 of the obstacle one (greedy descent 0;
+    ``experiments/09_schedule_ablation``, results in ``defaults/`` and
+    ``defaults-later-segments/``). ``retry`` runs hot chains (0). Default 1.0."""
     cold_factor: float = _setting(0.01, Number(gt=0, le=1))
     """Dimensionless. The cold chains' temperature over the schedule's (see
     ``cold_share``); in (0, 1]. Default 0.01."""
@@ -490,13 +493,18 @@ class AnnealerSettings:
     the population found: more segments solved at the first attempt, fewer where the
     search must leave a violation behind, so ``retry`` turns it off
     (``experiments/09_schedule_ablation``). Default true."""
-    violation_weight: float = _setting(0.0, Number(ge=0, unit="energy units"))
+    violation_weight: float = _setting(10.0, Number(ge=0, unit="energy units"))
     """Energy units. Added to a candidate's energy per hard part (reach, joint limits and
     steps, penetration, contact band, force) whose residual exceeds its tolerance
     (``kernels.energy_weights.VIOLATION_TOLERANCES``): a step that keeps a candidate
     breaking a rule by a hair (a 25 um penetration costs 0.025 in the hard term) from
     ranking below an admissible one with larger soft costs; >= 0, and 0 leaves the
-    energy of MODEL.md §7 as it is. Default 0.0."""
+    weighted residuals alone. With the restarts it solved all 20 seeds of a three-arm
+    segment of experiment 02 (16 without it) and 2 of the obstacle segment's (3 without
+    it), and 18 of a polygon segment's (20 without it); with the cold chains as well
+    (``cold_share`` 1, the default) every seed of both polygon segments
+    (``experiments/09_schedule_ablation``, results in ``defaults/`` and
+    ``defaults-later-segments/``). Default 10.0."""
     target_acceptance: float = _setting(0.0, Number(ge=0, lt=1))
     """Fraction of proposals each block should accept: after every block the proposal
     scales' factor is multiplied by ``exp(2 (acceptance - target))`` (within 0.05-20;
@@ -540,9 +548,9 @@ class AnnealerSettings:
     settings stay as they are. The table is one setting: one given in a scene, a sweep or
     ``--set annealer.retry.KEY=VALUE`` replaces the default as a whole, so it names every
     setting the retries change, and an empty table ``{}`` retries with the first
-    attempt's settings. Default ``{ restart_stalled = false, violation_weight = 10.0 }``:
-    the first attempt exploits (restarts from the population's best), a retry explores
-    (independent hot chains, with the violation step)."""
+    attempt's settings. Default ``{ cold_share = 0.0, restart_stalled = false }``: the
+    first attempt exploits (cold chains restarting from the population's best), a retry
+    explores (independent hot chains)."""
 
     def for_retry(self) -> AnnealerSettings:
         """These settings as a segment's retries use them (``retry`` applied)."""

@@ -528,12 +528,15 @@ def test_the_retry_table_is_one_setting_read_in_a_scene_and_in_overrides():
     assert annealer.retry == (("cold_share", 0.5), ("method", "greedy"))
     retry = annealer.for_retry()
     assert (retry.cold_share, retry.method, retry.restart_stalled) == (0.5, "greedy", True)
-    assert dataclasses.replace(retry, cold_share=0.0, method="annealing") == annealer
-    # The default retry turns the restarts off and the violation step on.
+    assert (
+        dataclasses.replace(retry, cold_share=annealer.cold_share, method="annealing") == annealer
+    )
+    # The default retry runs hot independent chains and changes nothing else.
     default = AnnealerSettings()
-    assert default.restart_stalled and default.violation_weight == 0.0
-    assert not default.for_retry().restart_stalled
-    assert default.for_retry().violation_weight > 0
+    assert default.restart_stalled and default.cold_share == 1.0
+    assert default.for_retry() == dataclasses.replace(
+        default, restart_stalled=False, cold_share=0.0
+    )
     # Dotted overrides gather into one table that replaces the scene's.
     changed = apply_overrides(annealer, {"retry.violation_weight": 2.0, "retry.cold_share": 0.1})
     assert changed.retry == (("cold_share", 0.1), ("violation_weight", 2.0))
