@@ -148,17 +148,21 @@ def sample_distances(
         scene_robots(scene),
     )
     interval, fraction = sm.schedule(counts)
-    q_steps = jnp.asarray(q)
+    return SampleDistances(interval, fraction, _distances_at(segment, q, interval, fraction))
+
+
+def _distances_at(segment, q, interval, fraction) -> np.ndarray:
+    """(S, D) body distances at the samples ``fraction`` (S,) of the way from step
+    ``interval`` (S,) to the next, in chunks of ``swept_motion.SAMPLE_CHUNK`` (one
+    executable per scene shape); (0, 0) for no sample."""
+    q_steps = jnp.asarray(q, jnp.float64)
     parts = [
         np.asarray(
-            _CHUNK_DISTANCES(
-                segment, q_steps, jnp.asarray(interval[index]), jnp.asarray(fraction[index])
-            )
+            _CHUNK_DISTANCES(segment, q_steps, jnp.asarray(interval[i]), jnp.asarray(fraction[i]))
         )
-        for index in sm.chunks(len(interval))
+        for i in sm.chunks(len(interval))
     ]
-    distances = np.concatenate(parts)[: len(interval)] if parts else np.zeros((0, 0))
-    return SampleDistances(interval, fraction, distances)
+    return np.concatenate(parts)[: len(interval)] if parts else np.zeros((0, 0))
 
 
 def step_distances(segment: spatial_rollout.SpatialSegment, q) -> np.ndarray:
@@ -167,18 +171,10 @@ def step_distances(segment: spatial_rollout.SpatialSegment, q) -> np.ndarray:
     executable: step ``k`` as fraction 0 of interval ``k``, the last step as fraction 1
     of the last interval. One compilation serves the judgement's steps and its swept
     check."""
-    q = np.asarray(q, np.float64)
-    index = np.arange(q.shape[0])
-    interval = np.minimum(index, q.shape[0] - 2)
-    fraction = (index == q.shape[0] - 1).astype(np.float64)
-    q_steps = jnp.asarray(q)
-    parts = [
-        np.asarray(
-            _CHUNK_DISTANCES(segment, q_steps, jnp.asarray(interval[i]), jnp.asarray(fraction[i]))
-        )
-        for i in sm.chunks(len(index))
-    ]
-    return np.concatenate(parts)[: len(index)]
+    index = np.arange(np.shape(q)[0])
+    interval = np.minimum(index, len(index) - 2)
+    fraction = (index == len(index) - 1).astype(np.float64)
+    return _distances_at(segment, q, interval, fraction)
 
 
 def swept_violation(
