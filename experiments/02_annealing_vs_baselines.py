@@ -1,13 +1,15 @@
 """Annealing against random selection, greedy descent and parallel tempering (MODEL.md §7).
 
 ``python -m experiments.02_annealing_vs_baselines [-o DIR] [--chains N] [--iterations N]
-[--seeds N] [--scenes NAME ...] [--pipeline-set TABLE.KEY=VALUE ...]`` benchmarks one
-segment per example scene:
+[--seeds N] [--scenes NAME ...] [--segment hardest|first] [--pipeline-set
+TABLE.KEY=VALUE ...]`` benchmarks one segment per example scene:
 
-- the segment: ``plan`` runs once with the scene's own settings and seed 0; its
-  accepted attempt that needed the most iterations (ties: the higher final energy, then
-  the first) is the hardest segment the planner solved; when the plan failed, its last
-  (failing) attempt. Its start state and target are recorded;
+- the segment (``--segment hardest``, the default): ``plan`` runs once with the scene's
+  own settings and seed 0; its accepted attempt that needed the most iterations (ties:
+  the higher final energy, then the first) is the hardest segment the planner solved;
+  when the plan failed, its last (failing) attempt. ``--segment first``: the scene's
+  start to the first subgoal of its global path, the segment the hard scenes
+  (``examples/hard-*.toml``) are built around. Its start state and target are recorded;
 - the methods, on that segment with the same evaluation budget (``chains x iterations``,
   early stopping off) and seeds ``0 .. N-1``: ``annealing`` (the default schedule),
   ``tempering`` (parallel tempering), ``greedy`` (``T = 0`` from the same start) and
@@ -45,8 +47,9 @@ from reconfig.config.scene import Scene
 from reconfig.config.settings import parse_override
 from reconfig.errors import SceneError
 from reconfig.io.atomic_files import atomic_path, atomic_write_text
-from reconfig.pipeline import SegmentAttempt
+from reconfig.pipeline import SegmentAttempt, subgoals_along
 from reconfig.planar.local_planner import LocalPlanner, LocalState
+from reconfig.world import world_for
 
 EXAMPLES = Path(__file__).parent.parent / "examples"
 SCENES = (
@@ -78,6 +81,13 @@ def main(argv=None) -> int:
         nargs="+",
         default=list(SCENES),
         help="example names (examples/NAME.toml) or scene files (default: the four examples)",
+    )
+    parser.add_argument(
+        "--segment",
+        choices=("hardest", "first"),
+        default="hardest",
+        help="which segment of each scene: the seed-0 plan's hardest attempt (default) or "
+        "the start to the first subgoal",
     )
     parser.add_argument(
         "--pipeline-set",
@@ -122,7 +132,11 @@ def main(argv=None) -> int:
     for path in paths:
         scene = load_scene(path)
         t0 = time.perf_counter()
-        index, attempts, how = benchmark_segment(override_settings(scene, pipeline_overrides))
+        overridden = override_settings(scene, pipeline_overrides)
+        if args.segment == "first":
+            index, attempts, how = first_segment(overridden)
+        else:
+            index, attempts, how = benchmark_segment(overridden)
         attempt = attempts[index]
         segment = _segment_record(scene, path, index, attempts, how)
         segment["pipeline_s"] = time.perf_counter() - t0
@@ -146,6 +160,7 @@ def main(argv=None) -> int:
         "patience_blocks": 0,
         "evaluations_per_run": args.chains * iterations,
         "pipeline_overrides": pipeline_overrides,
+        "segment": args.segment,
     }
     document = {
         "experiment": "02_annealing_vs_baselines",
@@ -188,6 +203,24 @@ def benchmark_segment(scene: Scene) -> tuple[int, list[SegmentAttempt], str]:
         key=lambda i: (attempts[i].result.traces.shape[0], _finite(attempts[i].result.energy) or 0),
     )
     return index, attempts, "hardest accepted attempt"
+
+
+def first_segment(scene: Scene) -> tuple[int, list[SegmentAttempt], str]:
+    """The scene's first segment as (0, [one attempt], why): its start state to the first
+    subgoal of the global path, as the pipeline would plan it first (the attempt runs the
+    local planner once, seed 0, so that the record has the pipeline's fields)."""
+    world = world_for(scene)
+    state = world.initial_state(scene)
+    goal = np.asarray(scene.object.goal, np.float64)
+    lattice = world.lattice(scene)
+    path = lattice.search(state.pose, goal)
+    if not path.found:
+        raise SystemExit(f"{scene.name}: the global planner found no path: {path.reason}")
+    target = subgoals_along(scene, lattice.shortcut(path.poses, []))[1]
+    settings = dataclasses.replace(scene.annealer, seed=0)
+    result = world.local_planner(scene, settings).plan(state, target)
+    attempt = SegmentAttempt(state.pose, target, 0, 0, result, state=state)
+    return 0, [attempt], "first segment"
 
 
 def _segment_record(scene, path, index: int, attempts: list[SegmentAttempt], how: str) -> dict:
@@ -282,10 +315,17 @@ def write_summaries(output: Path, document: dict) -> None:
     save_figure(output / "baselines.png", runs, rows, settings)
 
 
+SEGMENT_CHOICES = {
+    "hardest": "each scene's hardest segment of its seed-0 plan",
+    "first": "each scene's first segment (its start to the first subgoal)",
+}
+
+
 def table_markdown(rows: list[dict], settings: dict) -> str:
     lines = [
         "# Annealing against its baselines",
         "",
+        f"On {SEGMENT_CHOICES[settings.get('segment', 'hardest')]}: "
         f"{settings['chains']} chains x {settings['iterations']} iterations "
         f"({settings['evaluations_per_run']} energy evaluations per run), early stopping "
         f"off, seeds 0-{settings['seeds'] - 1}. Success: the best candidate is admissible "
@@ -357,8 +397,9 @@ def save_figure(path, runs: list[dict], rows: list[dict], settings: dict, dpi=13
     axes[0][1].set_title("final energy (dots: admissible, x: not)")
     axes[0][2].set_title("search wall time (bars: median)")
     figure.suptitle(
-        f"Annealing vs baselines: {settings['chains']} chains x {settings['iterations']} "
-        f"iterations, {settings['seeds']} seeds, early stopping off"
+        f"Annealing vs baselines on {settings.get('segment', 'hardest')} segments: "
+        f"{settings['chains']} chains x {settings['iterations']} iterations, "
+        f"{settings['seeds']} seeds, early stopping off"
     )
     figure.tight_layout(rect=(0, 0, 1, 1 - 0.35 / figure.get_figheight()))
     with atomic_path(path) as temporary:

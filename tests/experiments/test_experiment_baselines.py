@@ -6,6 +6,8 @@ import json
 
 import numpy as np
 
+from reconfig import pipeline
+from reconfig.config.loading import load_scene, override_settings
 from tests.scenes import disc_scene, toml_text
 
 experiment = importlib.import_module("experiments.02_annealing_vs_baselines")
@@ -71,3 +73,23 @@ def test_writes_runs_table_and_figure(tmp_path):
     (output / "table.md").unlink()
     assert experiment.main(["-o", str(output), "--replot"]) == 0
     assert (output / "table.md").read_text().splitlines() == table
+
+
+def test_first_segment_is_the_pipelines_first_attempt(tmp_path):
+    """``--segment first``: the scene's start state and the target the pipeline's first
+    local-planner attempt had."""
+    data = disc_scene()
+    data["object"]["goal"] = [0.04, 0.31, 0.9]  # more than one segment away
+    scene_path = tmp_path / "disc.toml"
+    scene_path.write_text(toml_text(data))
+    scene = override_settings(
+        load_scene(scene_path), {"annealer.chains": 32, "annealer.iterations": 150}
+    )
+    index, (attempt,), how = experiment.first_segment(scene)
+    assert (index, how) == (0, "first segment")
+    planned = pipeline.plan(override_settings(scene, {"planner.max_replans": 0}))
+    first = planned.attempts[0]
+    np.testing.assert_array_equal(attempt.state.pose, scene.object.start)
+    np.testing.assert_allclose(attempt.target, first.target, atol=1e-12)
+    np.testing.assert_allclose(attempt.state.q, first.state.q, atol=1e-12)
+    assert not np.allclose(attempt.target, scene.object.goal)
