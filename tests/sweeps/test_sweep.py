@@ -331,7 +331,7 @@ def test_a_sweep_runs_on_a_local_ray_cluster(tmp_path):
         assert read_plan(out / r["plan"])["seed"] == 5
 
 
-@pytest.mark.parametrize("name", ["sweep-small.toml", "sweep-methods.toml"])
+@pytest.mark.parametrize("name", ["sweep-small.toml", "sweep-methods.toml", "sweep-hard.toml"])
 def test_shipped_sweeps_are_valid(name):
     sweep = load_sweep(ROOT / "examples" / name)
     scenes = {r.scene_name for r in sweep.runs}
