@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import reconfig  # noqa: F401  (float64 on the host)
+from benchmarks import numpy_energy
 from reconfig.config.loading import load_scene
 from reconfig.pipeline import subgoals_along
 from reconfig.planar.local_planner import LocalPlanner, LocalState
@@ -43,64 +44,44 @@ def first_segment(path):
     return scene, LocalState.initial(scene), target
 
 
-def _unit(angle: float) -> np.ndarray:
-    return np.array([math.cos(angle), math.sin(angle)])
-
-
-def _fingertip(agent, q) -> tuple[np.ndarray, float]:
-    """Planar 3R forward kinematics: fingertip centre (world, m) and the last link's
-    world angle (rad)."""
-    x, y, angle = agent.base
-    point = np.array([x, y])
-    for length, qi in zip(agent.links, q, strict=True):
-        angle += qi
-        point = point + length * _unit(angle)
-    return point, angle
-
-
-def _joints(agent, centre: np.ndarray, last_angle: float, elbow_sign: float) -> np.ndarray:
-    """Closed-form 3R inverse kinematics on the elbow branch ``elbow_sign``."""
-    l1, l2, l3 = agent.links
-    x, y, base_angle = agent.base
-    wrist = centre - l3 * _unit(last_angle) - np.array([x, y])
-    cos_q2 = (wrist @ wrist - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    assert abs(cos_q2) <= 1, "the wrist point left the first two links' reach"
-    q2 = math.copysign(math.acos(cos_q2), elbow_sign)
-    q1 = math.atan2(wrist[1], wrist[0]) - base_angle
-    q1 -= math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
-    q3 = last_angle - base_angle - q1 - q2
-    return np.array([q1, q2, math.remainder(q3, 2 * math.pi)])
+def _rotation(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
 
 
 @pytest.mark.parametrize("path", HARD, ids=[p.stem for p in HARD])
 def test_fixed_contacts_drive_a_wrist_out_of_its_range(path):
     """Carried rigidly with the object (every contact fixed), some fingertip needs its
-    wrist beyond the joint's range before the first segment ends: the contacts must roll."""
+    wrist beyond the joint's range before the first segment ends: the contacts must roll.
+    Kinematics from the plain NumPy reference (``benchmarks.numpy_energy``)."""
     scene, state, target = first_segment(path)
     start = np.asarray(scene.object.start, np.float64)
     world = world_for(scene)
-    tips = []
-    for agent, q, u in zip(scene.agents, state.q, state.u, strict=True):
-        centre, last_angle = _fingertip(agent, q)
-        # the start placement puts the fingertip on the object along the contact normal
+    base = np.array([a.base for a in scene.agents], np.float64)  # (n, 3)
+    links = np.array([a.links for a in scene.agents], np.float64)  # (n, 3)
+    low, high = np.moveaxis(np.array([a.joint_limits for a in scene.agents]), -1, 0)
+    q0 = np.asarray(state.q, np.float64)[None]  # (1, n, 3)
+    x, y = numpy_energy.forward_kinematics(base, links, q0)[-1]
+    centres = np.stack([x[0], y[0]], axis=-1)  # (n, 2) fingertip centres, world
+    last_angles = base[:, 2] + q0[0].sum(axis=-1)  # (n,) the last links' world angles
+    # the start placement puts each fingertip on the object along its contact normal
+    for agent, u, centre in zip(scene.agents, state.u, centres, strict=True):
         p_object, n_object = boundary_point(scene.object.shape, float(u))
-        c, s = math.cos(start[2]), math.sin(start[2])
-        R = np.array([[c, -s], [s, c]])
-        touching = start[:2] + R @ (p_object + agent.tip_radius * n_object)
+        touching = start[:2] + _rotation(start[2]) @ (p_object + agent.tip_radius * n_object)
         np.testing.assert_allclose(centre, touching, atol=1e-6)
-        tips.append((centre, last_angle))
     excess = []
     for fraction in np.linspace(0.0, 1.0, 9):
         pose = world.interpolate(start, target, fraction)
         turn = pose[2] - start[2]
-        c, s = math.cos(turn), math.sin(turn)
-        R = np.array([[c, -s], [s, c]])
-        worst = -np.inf
-        for agent, q0, (centre, last_angle) in zip(scene.agents, state.q, tips, strict=True):
-            q = _joints(agent, pose[:2] + R @ (centre - start[:2]), last_angle + turn, q0[1])
-            low, high = np.asarray(agent.joint_limits).T
-            worst = max(worst, float(np.max(np.maximum(low - q, q - high))))
-        excess.append(worst)
+        carried = pose[:2] + (centres - start[:2]) @ _rotation(turn).T  # (n, 2)
+        q = numpy_energy.inverse_kinematics_3r(
+            base, links, carried[None, :, 0], carried[None, :, 1], (last_angles + turn)[None], q0
+        )
+        # every carried fingertip stays within the first two links' reach: the joints
+        # found place it exactly there
+        x, y = numpy_energy.forward_kinematics(base, links, q)[-1]
+        np.testing.assert_allclose(np.stack([x[0], y[0]], axis=-1), carried, atol=1e-9)
+        excess.append(float(np.max(np.maximum(low - q[0], q[0] - high))))
     assert excess[0] <= 0  # the start is within every range
     assert max(excess) > 0.01, excess
 
